@@ -1,0 +1,244 @@
+#!/usr/bin/env python3
+"""Inverse dynamics of the 55-DOF body model: our CasADi Eq. (10) versus Pinocchio, side by side.
+
+At one random state of the default model this measures, per call from Python (median of many):
+
+* our torques: the CasADi Functions of ``dynamics`` (hanging inverse dynamics, standing with the ground
+  reaction) in the CasADi virtual machine, the same torques compiled to C, and the full Python-level
+  ``model.inverse_dynamics`` / ``model.standing_inverse_dynamics`` calls (input checks included);
+* torques + Jacobian w.r.t. (q, q̇, q̈) — the derivative information an optimiser needs — as one SX
+  Function built from ``kinematics.recursion`` and ``dynamics.lagrangian_torques``, in the VM and compiled
+  (CasADi code generation, ``gcc -shared -fPIC``, loaded with ``casadi.external``);
+* Pinocchio on the model's URDF: ``pin.rnea`` and ``pin.computeRNEADerivatives``.
+
+Compilation runs in the background while the rest is measured; a compile that does not finish within
+``--compile-timeout`` seconds (default 300) is skipped with a note. Usage::
+
+    python benchmarks/bench_dynamics.py [--compile-timeout 300] [--cflags "-O2"] [--seconds 0.5]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO / "ros2_ws" / "src" / "exo_motion_predictor"))
+
+import casadi as ca  # noqa: E402
+import numpy as np  # noqa: E402
+import pinocchio as pin  # noqa: E402
+
+from exo_motion_predictor import dynamics, kinematics  # noqa: E402
+from exo_motion_predictor.body_model import HumanModel, random_state  # noqa: E402
+from exo_motion_predictor.dynamics import ExternalForce, ExternalMoment  # noqa: E402
+
+
+def per_call(fn, seconds: float, samples: int = 15) -> float:
+    """Median time per call (s) over `samples` batches filling about `seconds` in total."""
+    fn()
+    t0 = time.perf_counter()
+    fn()
+    once = max(time.perf_counter() - t0, 1e-7)
+    batch = max(1, int(seconds / samples / once))
+    times = []
+    for _ in range(samples):
+        t0 = time.perf_counter()
+        for _ in range(batch):
+            fn()
+        times.append((time.perf_counter() - t0) / batch)
+    return statistics.median(times)
+
+
+class Compile:
+    """CasADi codegen of `fn` to C, then gcc into a shared library in the background."""
+
+    def __init__(self, fn: ca.Function, workdir: Path, cflags: list[str], codegen_opts: dict) -> None:
+        self.name = fn.name()
+        t0 = time.perf_counter()
+        cwd = os.getcwd()
+        os.chdir(workdir)
+        try:
+            fn.generate(f"{self.name}.c", codegen_opts)
+        finally:
+            os.chdir(cwd)
+        self.codegen_s = time.perf_counter() - t0
+        self.c_file = workdir / f"{self.name}.c"
+        self.so_file = workdir / f"{self.name}.so"
+        self.cmd = ["gcc", *cflags, "-shared", "-fPIC", str(self.c_file), "-o", str(self.so_file)]
+        self.t_start = time.perf_counter()
+        self.proc = subprocess.Popen(self.cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+        self.compile_s: float | None = None
+        self.note = ""
+
+    def wait(self, deadline_s: float) -> ca.Function | None:
+        remaining = deadline_s - (time.perf_counter() - self.t_start)
+        try:
+            out, _ = self.proc.communicate(timeout=max(remaining, 0.0))
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            self.proc.communicate()
+            self.note = f"skipped: `{' '.join(self.cmd[:-3])} ...` did not finish within {deadline_s:.0f} s"
+            return None
+        self.compile_s = time.perf_counter() - self.t_start
+        if self.proc.returncode != 0:
+            self.note = f"skipped: gcc failed ({self.proc.returncode}): {out.decode(errors='replace')[:300]}"
+            return None
+        return ca.external(self.name, str(self.so_file))
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--compile-timeout", type=float, default=300.0, help="s per compile (default 300)")
+    parser.add_argument("--cflags", default="-O2", help="gcc optimisation flags (default -O2)")
+    parser.add_argument("--avoid-stack", action=argparse.BooleanOptionalAction, default=True,
+                        help="CasADi codegen option avoid_stack: work vector in memory instead of ~60k C "
+                             "locals (default on; gcc's register allocator takes > 5 min on the locals)")
+    parser.add_argument("--seconds", type=float, default=0.5, help="measuring time per row (default 0.5 s)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--keep", action="store_true", help="keep the generated C and .so files")
+    args = parser.parse_args(argv)
+    t_run = time.perf_counter()
+
+    model = HumanModel()
+    n = model.ndof
+    rng = np.random.default_rng(args.seed)
+    q = random_state(model, rng, 0.05)
+    qd, qdd = rng.uniform(-2, 2, n), rng.uniform(-10, 10, n)
+
+    # ---------------------------------------------------------------- our functions
+    t0 = time.perf_counter()
+    free = dynamics._free_function(model, (), ())
+    standing = dynamics.standing_function(model)
+    build_ours = time.perf_counter() - t0
+    qs, qds, qdds = dynamics._sym(model)
+    t0 = time.perf_counter()
+    fr = kinematics.recursion(model, qs, qds, qdds)
+    tau_sx = dynamics.lagrangian_torques(model, fr, dynamics.Loads([], [], []))
+    tau_fn = ca.Function("tau", [qs, qds, qdds], [tau_sx], ["q", "qd", "qdd"], ["tau"])
+    jac_sx = ca.jacobian(tau_sx, ca.vertcat(qs, qds, qdds))
+    jac_fn = ca.Function("tau_jac", [qs, qds, qdds], [tau_sx, jac_sx], ["q", "qd", "qdd"], ["tau", "jac"])
+    build_jac = time.perf_counter() - t0
+
+    workdir = Path(tempfile.mkdtemp(prefix="bench_dynamics_"))
+    cflags = args.cflags.split()
+    opts = {"avoid_stack": bool(args.avoid_stack)}
+    jobs = {"tau": Compile(tau_fn, workdir, cflags, opts), "tau_jac": Compile(jac_fn, workdir, cflags, opts)}
+
+    # ---------------------------------------------------------------- Pinocchio
+    pm = pin.buildModelFromXML(model.to_urdf())
+    pd = pm.createData()
+    idx = np.array([pm.joints[pm.getJointId(name)].idx_q for name in model.dof_names])
+
+    def to_pin(v: np.ndarray) -> np.ndarray:
+        out = np.zeros(pm.nq)
+        out[idx] = v
+        return out
+
+    qp, vp, ap = to_pin(q), to_pin(qd), to_pin(qdd)
+
+    # ---------------------------------------------------------------- correctness at this state
+    tau_ours = np.asarray(free(q, qd, qdd, np.zeros((3, 0)), np.zeros((3, 0)), np.zeros((3, 0)))).ravel()
+    tau_pin = pin.rnea(pm, pd, qp, vp, ap)[idx]
+    tau_j, jac = (np.asarray(v) for v in jac_fn(q, qd, qdd))
+    dq, dv, da = (np.asarray(m) for m in pin.computeRNEADerivatives(pm, pd, qp, vp, ap))
+    da = np.triu(da) + np.triu(da, 1).T  # Pinocchio fills the upper triangle of ∂τ/∂q̈ = M
+    jac_pin = np.hstack([d[np.ix_(idx, idx)] for d in (dq, dv, da)])
+    err_tau = np.max(np.abs(tau_ours - tau_pin)) / np.max(np.abs(tau_pin))
+    err_jac = np.max(np.abs(jac - jac_pin)) / np.max(np.abs(jac_pin))
+
+    # ---------------------------------------------------------------- timings
+    sec = args.seconds
+    e = np.zeros((3, 0))
+    forces = [ExternalForce("right_hand", model.local_point("right_hand", "GRIP"), (0, 0, -70.0)),
+              ExternalForce("left_hand", model.local_point("left_hand", "L_GRIP"), (0, 0, -70.0))]
+    moments = [ExternalMoment("pelvis", (0, 5.0, 0))]
+    model.inverse_dynamics(q, qd, qdd, forces, moments)  # build its Function before timing
+    rows: list[tuple[str, str, float | None, str]] = []  # (group, label, seconds, note)
+    rows.append(("tau", "ours: inverse_dynamics Function (CasADi VM)", per_call(lambda: free(q, qd, qdd, e, e, e), sec), ""))
+    rows.append(("tau", "ours: standing_function (VM, ground reaction + load)",
+                 per_call(lambda: standing(q, qd, qdd, 15.0, np.zeros(4)), sec), ""))
+    rows.append(("tau", "ours: model.inverse_dynamics(...) Python API",
+                 per_call(lambda: model.inverse_dynamics(q, qd, qdd), sec), ""))
+    rows.append(("tau", "ours: model.inverse_dynamics, 2 forces + 1 moment",
+                 per_call(lambda: model.inverse_dynamics(q, qd, qdd, forces, moments), sec), ""))
+    rows.append(("tau", "ours: model.standing_inverse_dynamics(...) API",
+                 per_call(lambda: model.standing_inverse_dynamics(q, qd, qdd, 15.0), sec), ""))
+    t_pin_rnea = per_call(lambda: pin.rnea(pm, pd, qp, vp, ap), sec)
+    t_pin_der = per_call(lambda: pin.computeRNEADerivatives(pm, pd, qp, vp, ap), sec)
+    rows.append(("jac", "ours: tau + Jacobian (CasADi VM)", per_call(lambda: jac_fn(q, qd, qdd), max(sec, 2.0), 7), ""))
+
+    # ---------------------------------------------------------------- compiled variants
+    compiled = {}
+    for key, job in jobs.items():
+        ext = job.wait(args.compile_timeout)
+        if ext is not None:
+            outs = [np.asarray(v) for v in ext(q, qd, qdd)]
+            ref = [np.asarray(v) for v in (tau_fn(q, qd, qdd),) ] if key == "tau" else [tau_j, jac]
+            same = max(float(np.max(np.abs(a - b)) / max(np.max(np.abs(b)), 1.0)) for a, b in zip(outs, ref))
+            compiled[key] = (ext, same)
+    if "tau" in compiled:
+        ext = compiled["tau"][0]
+        rows.insert(1, ("tau", f"ours: torques compiled (gcc {args.cflags})", per_call(lambda: ext(q, qd, qdd), sec), ""))
+    else:
+        rows.insert(1, ("tau", f"ours: torques compiled (gcc {args.cflags})", None, jobs["tau"].note))
+    if "tau_jac" in compiled:
+        ext = compiled["tau_jac"][0]
+        rows.append(("jac", f"ours: tau + Jacobian compiled (gcc {args.cflags})", per_call(lambda: ext(q, qd, qdd), sec), ""))
+    else:
+        rows.append(("jac", f"ours: tau + Jacobian compiled (gcc {args.cflags})", None, jobs["tau_jac"].note))
+    rows.insert(len([r for r in rows if r[0] == "tau"]), ("tau", "Pinocchio: pin.rnea", t_pin_rnea, ""))
+    rows.append(("jac", "Pinocchio: pin.computeRNEADerivatives", t_pin_der, ""))
+
+    # ---------------------------------------------------------------- report
+    print(f"model: {model.summary()}")
+    print(f"state: random within the joint limits (seed {args.seed}); |qd| <= 2, |qdd| <= 10")
+    print(f"check: max |tau_ours - tau_pin| / max|tau_pin| = {err_tau:.2e};  "
+          f"Jacobian vs computeRNEADerivatives: {err_jac:.2e}")
+    for key, (_, same) in compiled.items():
+        print(f"check: compiled {key} vs VM, max scaled difference {same:.1e}")
+    print()
+    print("SX instructions / build time (s):")
+    print(f"  inverse_dynamics (no loads)   {free.n_instructions():>9,d}   built {build_ours:.2f} (with standing)")
+    print(f"  standing_function             {standing.n_instructions():>9,d}")
+    print(f"  tau (script)                  {tau_fn.n_instructions():>9,d}")
+    print(f"  tau + Jacobian (55 x 165)     {jac_fn.n_instructions():>9,d}   built {build_jac:.2f}; "
+          f"Jacobian nonzeros {jac_sx.nnz()} of {55 * 165}")
+    print()
+    print(f"compile (CasADi codegen + gcc {args.cflags} -shared -fPIC, avoid_stack={opts['avoid_stack']}; "
+          "gcc ran in the background during the measurements):")
+    for key, job in jobs.items():
+        size = job.c_file.stat().st_size / 1e6
+        took = f"gcc {job.compile_s:.1f} s" if job.compile_s is not None else job.note
+        print(f"  {key:<8} codegen {job.codegen_s:5.1f} s, C file {size:6.1f} MB, {took}")
+    print()
+    header = f"{'':54s} {'µs/call':>10s} {'× Pinocchio':>12s}"
+    print(header)
+    print("-" * len(header))
+    for group, title, ref_t in (("tau", "joint torques", t_pin_rnea), ("jac", "torques + ∂τ/∂(q, q̇, q̈)", t_pin_der)):
+        print(f"{title} (ratio to {'pin.rnea' if group == 'tau' else 'pin.computeRNEADerivatives'})")
+        for g, label, t, note in rows:
+            if g != group:
+                continue
+            if t is None:
+                print(f"  {label:52s} {'—':>10s} {'':>12s}  {note}")
+            else:
+                print(f"  {label:52s} {t * 1e6:10.1f} {t / ref_t:12.1f}")
+    print()
+    print(f"total run time {time.perf_counter() - t_run:.0f} s")
+    if args.keep:
+        print(f"generated files kept in {workdir}")
+    else:
+        shutil.rmtree(workdir, ignore_errors=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

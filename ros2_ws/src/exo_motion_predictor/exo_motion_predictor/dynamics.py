@@ -1,0 +1,295 @@
+"""Recursive Lagrangian dynamics with external loads (chapter section 3.2, Eq. (7)-(10)).
+
+Joint torques follow Eq. (10):
+
+    τ_i = tr(∂A_i/∂q_i · D_i) − gᵀ ∂A_i/∂q_i · e_i − Σ_k f_kᵀ ∂A_i/∂q_i · ⁱT_k ᵏr_f − G_i · A_{i-1} z₀
+
+with the backward recursions D_i = J_i C_iᵀ + Σ_children ⁱT_c D_c and e_i = m_i ⁱr̄_i + Σ_children ⁱT_c e_c
+(the sums over j ≥ i of Eq. (10) taken over the subtree of i). The external-force term is evaluated as
+f·(∂A_i/∂q_i A_i⁻¹ ⁰r) = f·(z_{i-1} × (⁰r − o_{i-1})) for a revolute DOF (f·z_{i-1} for a prismatic one),
+which is the same quantity written with the force's world point.
+
+Ground reaction ("global force transformation"): the wrench the ground must supply is the generalised
+force of Eq. (10) along six world-fixed virtual axes through the inertial frame (translations along and
+rotations about x, y, z). It is applied where the body meets the ground, split between the feet:
+
+* ZMP: x = −M_y/F_z, y = M_x/F_z on the ground (z = 0), moments about the inertial origin.
+* Split (documented choice): the right foot takes w = (y_L − y_zmp)/(y_L − y_R) of the force and the free
+  moment, the left foot 1 − w, where y_R, y_L are the lateral positions of the ankle joint centres. Each
+  foot's centre of pressure is (x_zmp, y_foot, 0), so the two forces reproduce the total force and moment
+  exactly and the residual at the six global DOF vanishes. The task keeps y_R ≤ y_zmp ≤ y_L (0 ≤ w ≤ 1).
+
+Exoskeleton assist (section 5.1): a moment G about an axis parallel to the inertial y-axis, applied to
+the distal segment of a joint and its reaction to the proximal one (an exoskeleton acts between two
+segments). Only the DOF between the two segments receive −G·z_{i-1}; the pair cancels elsewhere.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+from typing import Sequence
+
+import casadi as ca
+import numpy as np
+
+from .body_model import HumanModel, check_state
+from .kinematics import Frames, hand_points, point, recursion
+
+ASSIST_JOINTS = ("right_hip", "left_hip", "right_knee", "left_knee")
+"""Order of the assist moments. Positive values extend the joint (help the lift), in N·m about world y."""
+
+_ASSIST_SEGMENTS = {  # (proximal, distal, sign of the moment on the distal segment along world +y)
+    "right_hip": ("pelvis", "right_thigh", 1.0),  # hip extension turns the thigh backward: +y
+    "left_hip": ("pelvis", "left_thigh", 1.0),
+    "right_knee": ("right_thigh", "right_shank", -1.0),  # knee extension turns the shank forward: -y
+    "left_knee": ("left_thigh", "left_shank", -1.0),
+}
+
+
+def _axis_term(model: HumanModel, fr: Frames, i: int, p: ca.SX) -> ca.SX:
+    """∂A_i/∂q_i A_i⁻¹ ⁰r: the velocity of world point p per unit q̇_i (revolute: z × (p − o))."""
+    z = fr.pre[i][:3, 2]
+    if model.dofs[i].prismatic:
+        return z
+    return ca.cross(z, p - fr.pre[i][:3, 3])
+
+
+@dataclass
+class Loads:
+    """External loads on the body: point forces (segment DOF, world point, world force in N), moments on
+    single segments (DOF, world moment in N·m) and moment pairs between segments (proximal DOF,
+    distal DOF, world moment on the distal segment in N·m)."""
+
+    forces: list[tuple[int, ca.SX, ca.SX]]
+    moments: list[tuple[int, ca.SX]]
+    pairs: list[tuple[int, int, ca.SX]]
+
+
+def lagrangian_torques(model: HumanModel, fr: Frames, loads: Loads) -> ca.SX:
+    """Eq. (10) for every DOF (N·m, or N for the prismatic global DOF)."""
+    n = model.ndof
+    g = ca.DM([*model.gravity, 0.0])
+    children: list[list[int]] = [[] for _ in range(n)]
+    for d in model.dofs:
+        if d.parent >= 0:
+            children[d.parent].append(d.index)
+    by_dof = {s.dof: s for s in model.segments}
+    D: list[ca.SX | None] = [None] * n
+    e: list[ca.SX | None] = [None] * n
+    for i in reversed(range(n)):
+        seg = by_dof.get(i)
+        di = ca.mtimes(ca.DM(seg.pseudo_inertia()), fr.C[i].T) if seg else ca.SX.zeros(4, 4)
+        ei = ca.DM([*(seg.mass * seg.com), seg.mass]) if seg else ca.SX.zeros(4, 1)
+        for c in children[i]:
+            di = di + ca.mtimes(fr.T[c], D[c])
+            ei = ei + ca.mtimes(fr.T[c], e[c])
+        D[i], e[i] = di, ei
+    tau = []
+    for i in range(n):
+        tau.append(ca.sum1(ca.sum2(fr.A_q[i] * D[i].T)) - ca.dot(g, ca.mtimes(fr.A_q[i], e[i])))
+    tau = ca.vertcat(*tau)
+    ext = [ca.SX(0)] * n
+    for k, p, f in loads.forces:
+        for i in model.ancestors(k):
+            ext[i] = ext[i] + ca.dot(f, _axis_term(model, fr, i, p))
+    for k, m in loads.moments:
+        for i in model.ancestors(k):
+            if not model.dofs[i].prismatic:
+                ext[i] = ext[i] + ca.dot(m, fr.pre[i][:3, 2])
+    for prox, dist, m in loads.pairs:
+        for i in sorted(set(model.ancestors(dist)) - set(model.ancestors(prox))):
+            ext[i] = ext[i] + ca.dot(m, fr.pre[i][:3, 2])
+    return tau - ca.vertcat(*ext)
+
+
+def ground_wrench(model: HumanModel, fr: Frames, loads: Loads) -> tuple[ca.SX, ca.SX]:
+    """Force (N) and moment about the inertial origin (N·m) the ground must apply: Eq. (10) along six
+    world-fixed virtual axes (moment pairs are internal and cancel)."""
+    w = ca.SX.zeros(4, 4)
+    mc = ca.SX.zeros(3, 1)
+    for s in model.segments:
+        w = w + ca.mtimes([fr.A[s.dof], ca.DM(s.pseudo_inertia()), fr.C[s.dof].T])
+        mc = mc + s.mass * point(fr.A[s.dof], s.com)
+    g = ca.DM(model.gravity)
+    force = w[3, :3].T - model.total_mass * g
+    moment = ca.vertcat(w[1, 2] - w[2, 1], w[2, 0] - w[0, 2], w[0, 1] - w[1, 0]) - ca.cross(mc, g)
+    for _, p, f in loads.forces:
+        force = force - f
+        moment = moment - ca.cross(p, f)
+    for _, m in loads.moments:
+        moment = moment - m
+    return force, moment
+
+
+@dataclass
+class Contact:
+    """Ground contact at one time: ZMP (m), right-foot share w, per-foot forces (N), CoPs (m), free moment (N·m)."""
+
+    zmp: ca.SX
+    weight_right: ca.SX
+    force_right: ca.SX
+    force_left: ca.SX
+    cop_right: ca.SX
+    cop_left: ca.SX
+    free_moment: ca.SX
+    total_force: ca.SX
+
+
+def split_contact(model: HumanModel, fr: Frames, force: ca.SX, moment: ca.SX) -> Contact:
+    """ZMP and the documented split of the ground reaction between the feet (module docstring)."""
+    x = -moment[1] / force[2]
+    y = moment[0] / force[2]
+    free = moment[2] - (x * force[1] - y * force[0])
+    y_r = fr.A[model.segment_dof("right_hindfoot")][1, 3]
+    y_l = fr.A[model.segment_dof("left_hindfoot")][1, 3]
+    w = (y_l - y) / (y_l - y_r)
+    cop_r = ca.vertcat(x, y_r, 0)
+    cop_l = ca.vertcat(x, y_l, 0)
+    return Contact(ca.vertcat(x, y), w, w * force, (1 - w) * force, cop_r, cop_l, free, force)
+
+
+def load_forces(model: HumanModel, fr: Frames, load_mass: ca.SX) -> list[tuple[int, ca.SX, ca.SX]]:
+    """The load held in both hands: a point mass shared equally by the grip points, so each hand takes
+    (m/2)(g − a_grip) (its weight and its inertia when it accelerates)."""
+    grips = hand_points(model, fr, "A")
+    accels = hand_points(model, fr, "C")
+    g = ca.DM(model.gravity)
+    out = []
+    for seg, p, a in zip(("right_hand", "left_hand"), grips, accels):
+        out.append((model.segment_dof(seg), p, 0.5 * load_mass * (g - a)))
+    return out
+
+
+def assist_pairs(model: HumanModel, assist: ca.SX) -> list[tuple[int, int, ca.SX]]:
+    """Exoskeleton moment pairs for assist = (right hip, left hip, right knee, left knee) extension moments."""
+    out = []
+    for k, name in enumerate(ASSIST_JOINTS):
+        prox, dist, sign = _ASSIST_SEGMENTS[name]
+        out.append((model.segment_dof(prox), model.segment_dof(dist), ca.vertcat(0, sign * assist[k], 0)))
+    return out
+
+
+def standing_dynamics(model: HumanModel, fr: Frames, load_mass: ca.SX, assist: ca.SX) -> tuple[ca.SX, Contact]:
+    """Torques of a person standing on both feet holding the load, with exo assist: the ground reaction is
+    applied at the feet, so the global DOF residual vanishes (returned τ includes it for checking)."""
+    loads = Loads(load_forces(model, fr, load_mass), [], assist_pairs(model, assist))
+    force, moment = ground_wrench(model, fr, loads)
+    contact = split_contact(model, fr, force, moment)
+    feet = [(model.segment_dof("right_hindfoot"), contact.cop_right, contact.force_right),
+            (model.segment_dof("left_hindfoot"), contact.cop_left, contact.force_left)]
+    free = [(model.segment_dof("right_hindfoot"), ca.vertcat(0, 0, contact.weight_right * contact.free_moment)),
+            (model.segment_dof("left_hindfoot"), ca.vertcat(0, 0, (1 - contact.weight_right) * contact.free_moment))]
+    loads = Loads(loads.forces + feet, free, loads.pairs)
+    return lagrangian_torques(model, fr, loads), contact
+
+
+def energy(model: HumanModel, fr: Frames) -> tuple[ca.SX, ca.SX]:
+    """Kinetic energy Eq. (8), K = ½ Σ tr(B_i J_i B_iᵀ), and gravitational potential Eq. (9), J."""
+    k = sum(0.5 * ca.trace(ca.mtimes([fr.B[s.dof], ca.DM(s.pseudo_inertia()), fr.B[s.dof].T])) for s in model.segments)
+    v = -sum(s.mass * ca.dot(ca.DM(model.gravity), point(fr.A[s.dof], s.com)) for s in model.segments)
+    return k, v
+
+
+# ---------------------------------------------------------------- CasADi functions and numeric API
+def _sym(model: HumanModel) -> tuple[ca.SX, ca.SX, ca.SX]:
+    n = model.ndof
+    return ca.SX.sym("q", n), ca.SX.sym("qd", n), ca.SX.sym("qdd", n)
+
+
+@lru_cache(maxsize=None)
+def _free_function(model: HumanModel, force_dofs: tuple[int, ...], moment_dofs: tuple[int, ...]) -> ca.Function:
+    q, qd, qdd = _sym(model)
+    fr = recursion(model, q, qd, qdd)
+    nf, nm = len(force_dofs), len(moment_dofs)
+    pts, fs, ms = ca.SX.sym("points", 3, nf), ca.SX.sym("forces", 3, nf), ca.SX.sym("moments", 3, nm)
+    loads = Loads([(k, point(fr.A[k], pts[:, j]), fs[:, j]) for j, k in enumerate(force_dofs)],
+                  [(k, ms[:, j]) for j, k in enumerate(moment_dofs)], [])
+    tau = lagrangian_torques(model, fr, loads)
+    return ca.Function("inverse_dynamics", [q, qd, qdd, pts, fs, ms], [tau],
+                       ["q", "qd", "qdd", "points", "forces", "moments"], ["tau"])
+
+
+@lru_cache(maxsize=None)
+def standing_function(model: HumanModel) -> ca.Function:
+    """(q, q̇, q̈, load mass, assist[4]) ↦ (τ, ZMP, right-foot force, left-foot force, right share, free moment)."""
+    q, qd, qdd = _sym(model)
+    load, assist = ca.SX.sym("load_mass"), ca.SX.sym("assist", 4)
+    fr = recursion(model, q, qd, qdd)
+    tau, c = standing_dynamics(model, fr, load, assist)
+    return ca.Function("standing_dynamics", [q, qd, qdd, load, assist],
+                       [tau, c.zmp, c.force_right, c.force_left, c.weight_right, c.free_moment],
+                       ["q", "qd", "qdd", "load_mass", "assist"],
+                       ["tau", "zmp", "grf_right", "grf_left", "weight_right", "free_moment"])
+
+
+@lru_cache(maxsize=None)
+def energy_function(model: HumanModel) -> ca.Function:
+    q, qd, _ = _sym(model)
+    fr = recursion(model, q, qd)
+    k, v = energy(model, fr)
+    return ca.Function("energy", [q, qd], [k, v], ["q", "qd"], ["kinetic", "potential"])
+
+
+@lru_cache(maxsize=None)
+def mass_matrix_function(model: HumanModel) -> ca.Function:
+    """M(q) = ∂τ/∂q̈ of Eq. (10) (τ is linear in q̈), and the bias h(q, q̇) = τ(q, q̇, 0)."""
+    q, qd, qdd = _sym(model)
+    tau = _free_function(model, (), ())(q, qd, qdd, ca.SX(3, 0), ca.SX(3, 0), ca.SX(3, 0))
+    return ca.Function("mass_matrix", [q, qd], [ca.jacobian(tau, qdd), ca.substitute(tau, qdd, ca.SX.zeros(model.ndof))],
+                       ["q", "qd"], ["M", "h"])
+
+
+@dataclass(frozen=True)
+class ExternalForce:
+    """A force (N, inertial frame) at a point (m, in the DH frame of the segment) of a named segment."""
+
+    segment: str
+    point: Sequence[float]
+    force: Sequence[float]
+
+
+@dataclass(frozen=True)
+class ExternalMoment:
+    """A moment (N·m, inertial frame) applied to a named segment."""
+
+    segment: str
+    moment: Sequence[float]
+
+
+def inverse_dynamics(model: HumanModel, q, qd, qdd, forces: Sequence[ExternalForce] = (),
+                     moments: Sequence[ExternalMoment] = ()) -> np.ndarray:
+    """Joint torques (N·m; N for prismatic DOF) of Eq. (10) with the body hanging from the virtual global
+    DOF (no ground contact): the global DOF torques are then the reaction the ground would have to give."""
+    q, qd, qdd = (check_state(model, n, v) for n, v in (("q", q), ("qd", qd), ("qdd", qdd)))
+    f_dofs = tuple(model.segment_dof(f.segment) for f in forces)
+    m_dofs = tuple(model.segment_dof(m.segment) for m in moments)
+    pts = np.array([check_state(model, "force point", f.point, 3) for f in forces]).reshape(-1, 3).T
+    fs = np.array([check_state(model, "force", f.force, 3) for f in forces]).reshape(-1, 3).T
+    ms = np.array([check_state(model, "moment", m.moment, 3) for m in moments]).reshape(-1, 3).T
+    fn = _free_function(model, f_dofs, m_dofs)
+    return np.asarray(fn(q, qd, qdd, pts, fs, ms)).ravel()
+
+
+@dataclass(frozen=True)
+class StandingResult:
+    """Inverse dynamics of a person standing on both feet: torques (N·m), ZMP (m), per-foot ground reaction (N)."""
+
+    tau: np.ndarray
+    zmp: np.ndarray
+    grf_right: np.ndarray
+    grf_left: np.ndarray
+    weight_right: float
+    free_moment: float
+
+
+def standing_inverse_dynamics(model: HumanModel, q, qd, qdd, load_mass: float = 0.0,
+                              assist: Sequence[float] = (0.0, 0.0, 0.0, 0.0)) -> StandingResult:
+    """Eq. (10) with the load in the hands, exo assist (ASSIST_JOINTS order, N·m) and the ground reaction at the feet."""
+    q, qd, qdd = (check_state(model, n, v) for n, v in (("q", q), ("qd", qd), ("qdd", qdd)))
+    if not (np.isfinite(load_mass) and load_mass >= 0):
+        raise ValueError(f"load_mass must be finite and >= 0 kg, got {load_mass}")
+    assist = check_state(model, "assist", assist, 4)
+    out = standing_function(model)(q, qd, qdd, load_mass, assist)
+    tau, zmp, fr, fl, w, free = (np.asarray(o).ravel() for o in out)
+    return StandingResult(tau, zmp, fr, fl, float(w[0]), float(free[0]))

@@ -1,0 +1,170 @@
+"""The predicted lift: motion, torques, assist, ground reaction and solver statistics (SI units).
+
+Arrays are time-major: q[k, i] is DOF i at time[k]. ``evaluate`` recomputes every quantity from the
+control points on any time grid, through the body model's own functions (not the NLP's).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .body_model import HumanModel
+from .dynamics import ASSIST_JOINTS, standing_function
+from .kinematics import fk_function
+from .splines import basis
+
+
+@dataclass
+class Trajectory:
+    """Motion and loads on a time grid (s): angles (rad, m), torques (N·m), forces (N), positions (m)."""
+
+    time: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
+    tau: np.ndarray
+    assist: np.ndarray  # (n, 4) extension moments, ASSIST_JOINTS order
+    grf_right: np.ndarray
+    grf_left: np.ndarray
+    zmp: np.ndarray
+    com: np.ndarray
+    right_grip: np.ndarray
+    left_grip: np.ndarray
+    right_foot: np.ndarray  # (n, 4, 4) hindfoot frame poses
+    left_foot: np.ndarray
+
+
+def evaluate(model: HumanModel, control_points: np.ndarray, duration: float, times: np.ndarray,
+             load_mass: float, assist_fn) -> Trajectory:
+    """Motion from the B-spline control points (n_dof × n_control) and its inverse dynamics standing on the
+    feet; ``assist_fn(q) -> (4,)`` gives the assist extension moments at a posture and time index."""
+    b = basis(control_points.shape[1], duration, times)
+    q, qd, qdd = (m.T for m in b.evaluate(control_points))
+    sd, fk = standing_function(model), fk_function(model)
+    rows: dict[str, list] = {k: [] for k in ("tau", "zmp", "grf_right", "grf_left", "assist", "com", "rg", "lg",
+                                             "rf", "lf")}
+    for k in range(len(times)):
+        a = np.asarray(assist_fn(q[k], k), float)
+        tau, zmp, fr, fl, _, _ = (np.asarray(v) for v in sd(q[k], qd[k], qdd[k], load_mass, a))
+        rg, lg, rf, lf, com, _ = (np.asarray(v) for v in fk(q[k]))
+        for key, val in (("tau", tau.ravel()), ("zmp", zmp.ravel()), ("grf_right", fr.ravel()),
+                         ("grf_left", fl.ravel()), ("assist", a), ("com", com.ravel()), ("rg", rg.ravel()),
+                         ("lg", lg.ravel()), ("rf", rf), ("lf", lf)):
+            rows[key].append(val)
+    arr = {k: np.array(v) for k, v in rows.items()}
+    return Trajectory(np.asarray(times, float), q, qd, qdd, arr["tau"], arr["assist"], arr["grf_right"],
+                      arr["grf_left"], arr["zmp"], arr["com"], arr["rg"], arr["lg"], arr["rf"], arr["lf"])
+
+
+def objective_values(model: HumanModel, traj: Trajectory, weights: np.ndarray) -> tuple[float, float]:
+    """Eq. (12) by the trapezoidal rule: effort ∫Σ w τ² dt (N²·m²·s) and normalised ∫Σ w (τ/τ_lim)² dt (s)."""
+    body = model.body_dofs
+    tau = traj.tau[:, body]
+    w = weights[body]
+    tl, tu = model.torque_limits()
+    lim = np.where(tau >= 0, tu[body], -tl[body])
+    effort = np.trapezoid((w * tau ** 2).sum(axis=1), traj.time)
+    normalized = np.trapezoid((w * (tau / lim) ** 2).sum(axis=1), traj.time)
+    return float(effort), float(normalized)
+
+
+@dataclass
+class Prediction:
+    """A solved (or failed) lift prediction."""
+
+    task: dict[str, Any]
+    dof_names: list[str]
+    trajectory: Trajectory
+    control_points: np.ndarray
+    knots: np.ndarray
+    effort_objective: float
+    normalized_objective: float
+    objective: str
+    status: str
+    success: bool
+    iterations: int
+    solve_time: float
+    build_time: float
+    max_violation: float
+    most_violated: list[tuple[str, float]]
+    n_variables: int
+    n_constraints: int
+    lam_g: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0))
+    lam_x: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0))
+
+    @property
+    def duration(self) -> float:
+        return float(self.knots[-1])
+
+    def summary(self) -> str:
+        t = self.trajectory
+        body = [i for i, n in enumerate(self.dof_names) if not n.startswith("global_")]
+        peak = np.abs(t.tau[:, body]).max(axis=0)
+        top = sorted(zip(peak, [self.dof_names[i] for i in body]), reverse=True)[:3]
+        lines = [
+            f"status: {self.status} ({'success' if self.success else 'FAILED'}), {self.iterations} iterations, "
+            f"solve {self.solve_time:.2f} s (build {self.build_time:.2f} s)",
+            f"effort ∫Στ²dt = {self.effort_objective:.1f} N²·m²·s, normalised = {self.normalized_objective:.4f} s"
+            f" (optimised: {self.objective})",
+            f"max constraint violation {self.max_violation:.2e}; {self.n_variables} variables, "
+            f"{self.n_constraints} constraints",
+            "peak torques: " + ", ".join(f"{n} {v:.1f} N·m" for v, n in top),
+            f"peak assist: hip {np.abs(t.assist[:, :2]).max():.1f} N·m, knee {np.abs(t.assist[:, 2:]).max():.1f} N·m",
+            f"vertical GRF {(t.grf_right[:, 2] + t.grf_left[:, 2]).min():.0f}–"
+            f"{(t.grf_right[:, 2] + t.grf_left[:, 2]).max():.0f} N; ZMP x {t.zmp[:, 0].min():.3f}–{t.zmp[:, 0].max():.3f} m",
+        ]
+        if not self.success and self.most_violated:
+            lines.append("most violated: " + "; ".join(f"{n} ({v:.2e})" for n, v in self.most_violated))
+        return "\n".join(lines)
+
+    def to_dict(self) -> dict[str, Any]:
+        d = asdict(self)
+        d["trajectory"] = {k: np.asarray(v).tolist() for k, v in asdict(self.trajectory).items()}
+        d["assist_joints"] = list(ASSIST_JOINTS)
+        for k in ("control_points", "knots", "lam_g", "lam_x"):
+            d[k] = np.asarray(d[k]).tolist()
+        d["most_violated"] = [list(v) for v in self.most_violated]
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> "Prediction":
+        d = dict(d)
+        d.pop("assist_joints", None)
+        d["trajectory"] = Trajectory(**{k: np.asarray(v, float) for k, v in d["trajectory"].items()})
+        for k in ("control_points", "knots", "lam_g", "lam_x"):
+            d[k] = np.asarray(d[k], float)
+        d["most_violated"] = [tuple(v) for v in d["most_violated"]]
+        return cls(**d)
+
+    def save_json(self, path: str | Path) -> None:
+        Path(path).write_text(json.dumps(self.to_dict()), encoding="utf-8")
+
+    @classmethod
+    def load_json(cls, path: str | Path) -> "Prediction":
+        return cls.from_dict(json.loads(Path(path).read_text(encoding="utf-8")))
+
+    def save_csv(self, path: str | Path) -> None:
+        """One row per time: q, q̇, q̈, τ per DOF, assist, per-foot ground reaction, ZMP, COM, grips."""
+        t = self.trajectory
+        header = ["time"]
+        cols = [t.time[:, None]]
+        for prefix, arr in (("q", t.q), ("qd", t.qd), ("qdd", t.qdd), ("tau", t.tau)):
+            header += [f"{prefix}:{n}" for n in self.dof_names]
+            cols.append(arr)
+        header += [f"assist:{n}" for n in ASSIST_JOINTS]
+        cols.append(t.assist)
+        for name, arr, comps in (("grf_right", t.grf_right, "xyz"), ("grf_left", t.grf_left, "xyz"),
+                                 ("zmp", t.zmp, "xy"), ("com", t.com, "xyz"), ("right_grip", t.right_grip, "xyz"),
+                                 ("left_grip", t.left_grip, "xyz")):
+            header += [f"{name}:{c}" for c in comps]
+            cols.append(arr)
+        with open(path, "w", newline="", encoding="utf-8") as fh:
+            w = csv.writer(fh)
+            w.writerow(header)
+            w.writerows(np.hstack(cols).tolist())

@@ -1,0 +1,310 @@
+"""Solving the lift problem: initial guess, IPOPT (default) or SQP, warm start, progress and cancel.
+
+``predict_lift(task)`` validates the task, builds (once per subject and discretisation) or re-uses the
+NLP of problem.py, starts from a posture that already reaches the hand targets (a small inverse
+kinematics problem for the start and end postures) or from an earlier prediction, solves, and returns
+a results.Prediction. A failed solve returns a Prediction whose status says so and that lists the most
+violated constraints; invalid tasks raise ValueError naming the field before any solving.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from functools import lru_cache
+from typing import Callable
+
+import casadi as ca
+import numpy as np
+
+from .problem import N_HAND, N_PRM, OBJECTIVE_SCALE, LiftProblem, ProblemOptions, cached_problem
+from .results import Prediction, evaluate, objective_values
+from .tasks import LiftTask
+
+SOLVERS = ("ipopt", "sqp")
+
+
+@dataclass(frozen=True)
+class SolverOptions:
+    """NLP solver settings: ``solver`` "ipopt" (interior point, default) or "sqp" (CasADi sqpmethod with
+    qpOASES, as the chapter used SQP); tolerance on the scaled KKT conditions; iteration and wall-time caps."""
+
+    solver: str = "ipopt"
+    tol: float = 1e-6
+    constraint_tol: float = 1e-6
+    max_iter: int = 500
+    max_time: float = 120.0
+    verbose: bool = False
+
+    def validate(self) -> None:
+        if self.solver not in SOLVERS:
+            raise ValueError(f"solver must be one of {SOLVERS}, got {self.solver!r}")
+        for name in ("tol", "constraint_tol", "max_time"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and np.isfinite(v) and v > 0):
+                raise ValueError(f"{name} must be a positive number, got {v!r}")
+        if not isinstance(self.max_iter, int) or self.max_iter < 1:
+            raise ValueError(f"max_iter must be a positive integer, got {self.max_iter!r}")
+
+
+@dataclass(frozen=True)
+class Progress:
+    """Reported once per solver iteration: iteration, scaled objective, largest constraint violation, elapsed s."""
+
+    iteration: int
+    objective: float
+    constraint_violation: float
+    elapsed: float
+
+
+class _IterationHook(ca.Callback):
+    """CasADi iteration callback forwarding to a Python function; returning True from it stops the solve."""
+
+    def __init__(self, nx: int, ng: int, npar: int) -> None:
+        ca.Callback.__init__(self)
+        self.nx, self.ng, self.npar = nx, ng, npar
+        self.fn: Callable[[np.ndarray, float, np.ndarray], bool] | None = None
+        self.construct("iteration_hook", {})
+
+    def get_n_in(self) -> int:
+        return ca.nlpsol_n_out()
+
+    def get_n_out(self) -> int:
+        return 1
+
+    def get_name_in(self, i: int) -> str:
+        return ca.nlpsol_out(i)
+
+    def get_name_out(self, i: int) -> str:
+        return "ret"
+
+    def get_sparsity_in(self, i: int) -> ca.Sparsity:
+        n = ca.nlpsol_out(i)
+        if n == "f":
+            return ca.Sparsity.scalar()
+        if n in ("x", "lam_x"):
+            return ca.Sparsity.dense(self.nx)
+        if n in ("g", "lam_g"):
+            return ca.Sparsity.dense(self.ng)
+        if n == "lam_p":
+            return ca.Sparsity.dense(self.npar)
+        return ca.Sparsity(0, 0)
+
+    def eval(self, arg):  # noqa: D401 - CasADi API
+        stop = False
+        if self.fn is not None:
+            stop = bool(self.fn(np.asarray(arg[0]).ravel(), float(arg[1]), np.asarray(arg[2]).ravel()))
+        return [1 if stop else 0]
+
+
+class Solver:
+    """A built NLP solver for one problem (cold and warm-start variants share the problem's functions)."""
+
+    def __init__(self, problem: LiftProblem, options: SolverOptions) -> None:
+        t0 = time.perf_counter()
+        self.problem, self.options = problem, options
+        self.hook = _IterationHook(problem.lbx.size, problem.lbg.size, problem.npar)
+        self.cold = self._build(warm=False)
+        self.warm = self._build(warm=True)
+        self._ik = _ik_solvers(problem)
+        self._path = _path_solver(problem)
+        self.build_time = time.perf_counter() - t0
+
+    def _build(self, warm: bool) -> ca.Function:
+        o = self.options
+        common = {"jac_g": self.problem.jac_g, "hess_lag": self.problem.hess, "iteration_callback": self.hook,
+                  "print_time": False, "error_on_fail": False}
+        if o.solver == "ipopt":
+            ipopt = {"tol": o.tol, "constr_viol_tol": o.constraint_tol, "acceptable_tol": 1e-4,
+                     "acceptable_constr_viol_tol": 1e-5, "max_iter": o.max_iter, "max_wall_time": o.max_time,
+                     "print_level": 5 if o.verbose else 0, "sb": "yes", "mu_strategy": "adaptive",
+                     "linear_solver": "mumps", "nlp_scaling_method": "gradient-based", "constr_mult_init_max": 0.0}
+            if warm:
+                ipopt.update({"warm_start_init_point": "yes", "warm_start_bound_push": 1e-8,
+                              "warm_start_slack_bound_push": 1e-8, "warm_start_mult_bound_push": 1e-8,
+                              "mu_init": 1e-6})
+            return ca.nlpsol("lift", "ipopt", self.problem.nlp, {**common, "ipopt": ipopt})
+        sqp = {"qpsol": "qpoases", "qpsol_options": {"printLevel": "none", "error_on_fail": False},
+               "max_iter": o.max_iter, "tol_pr": o.constraint_tol, "tol_du": o.tol, "print_header": False,
+               "print_iteration": o.verbose, "convexify_strategy": "eigen-clip", "max_iter_ls": 20}
+        return ca.nlpsol("lift", "sqpmethod", self.problem.nlp, {**common, **sqp})
+
+
+@lru_cache(maxsize=8)
+def cached_solver(problem: LiftProblem, options: SolverOptions) -> Solver:
+    return Solver(problem, options)
+
+
+def _ik_solvers(problem: LiftProblem) -> tuple[ca.Function, ca.Function, int]:
+    """Two small NLPs for the initial guess, both over the start and end postures (q_s, q_e) at once, with the
+    hands on the load at its start and end, the feet fixed, the static ZMP in the support region and the leg
+    posture shared (pelvic pitch and hip flexion moving together): first the postures nearest the zero posture
+    (a feasible point), then the postures of least static effort Σ w τ² (near the optimal lift's end postures)."""
+    n, nb = problem.n, len(problem.body)
+    qs, qe = ca.SX.sym("qs", n), ca.SX.sym("qe", n)
+    prm_s, prm_e = ca.SX.sym("prm_s", N_PRM), ca.SX.sym("prm_e", N_PRM)
+    w = ca.SX.sym("w", nb)
+    idx = problem.idx
+    ties = [qe[i] - qs[i] for i in problem.static_dofs()]
+    ties += [(qe[idx[s + "hip_flexion"]] - qs[idx[s + "hip_flexion"]]) - (qe[idx["global_pitch"]] - qs[idx["global_pitch"]])
+             for s in ("right_", "left_")]
+    out_s, out_e = problem.F_static(qs, prm_s), problem.F_static(qe, prm_e)
+    hand = slice(problem.n_out - N_HAND, problem.n_out)
+    g = ca.vertcat(problem.K_feet(qs), *ties, out_s[hand], out_e[hand], out_s[nb + 1:nb + 3], out_e[nb + 1:nb + 3])
+    x = ca.vertcat(qs, qe)
+    p = ca.vertcat(prm_s, prm_e, w)
+    effort = (ca.sum1(w * out_s[:nb] ** 2) + ca.sum1(w * out_e[:nb] ** 2)) / OBJECTIVE_SCALE
+    opts = {"ipopt": {"print_level": 0, "sb": "yes", "tol": 1e-8, "max_iter": 500}, "print_time": False,
+            "error_on_fail": False}
+    nearest = ca.nlpsol("ik_nearest", "ipopt", {"x": x, "p": p, "f": ca.sumsqr(x), "g": g}, opts)
+    least = ca.nlpsol("ik_least_effort", "ipopt", {"x": x, "p": p, "f": effort + 1e-4 * ca.sumsqr(qe - qs), "g": g},
+                      opts)
+    return nearest, least, len(ties)
+
+
+def _initial_guess(solver: Solver, task: LiftTask, prm: np.ndarray) -> np.ndarray:
+    """Control points moving smoothly from the least-static-effort start posture to the end posture."""
+    p = solver.problem
+    n, nb = p.n, len(p.body)
+    nearest, least, n_ties = solver._ik
+    x_lo, x_hi, y_r, y_l = p.support
+    zmp_lo, zmp_hi = [x_lo + 0.01, y_r + 0.01], [x_hi - 0.01, y_l - 0.01]
+    hands_s = np.zeros(N_HAND)
+    hands_e = np.concatenate([np.zeros(N_HAND - 1), [1.0]])
+    lbg = np.concatenate([np.zeros(12 + n_ties), hands_s, hands_e, zmp_lo, zmp_lo])
+    ubg = np.concatenate([np.zeros(12 + n_ties), hands_s, hands_e, zmp_hi, zmp_hi])
+    lo = np.concatenate([p.lbx[:n], p.lbx[:n]])
+    hi = np.concatenate([p.ubx[:n], p.ubx[:n]])
+    par = np.concatenate([prm[:, 0], prm[:, -1], task.weights(p.model)[p.body]])
+    res = nearest(x0=np.zeros(2 * n), p=par, lbx=lo, ubx=hi, lbg=lbg, ubg=ubg)
+    if not nearest.stats()["success"]:
+        raise ValueError("load_start/load_end: no standing posture with both feet fixed and balanced puts the "
+                         f"hands on the load (inverse kinematics: {nearest.stats()['return_status']})")
+    x0 = np.asarray(res["x"]).ravel()
+    res = least(x0=x0, p=par, lbx=lo, ubx=hi, lbg=lbg, ubg=ubg)
+    x = np.asarray(res["x"]).ravel() if least.stats()["success"] else x0
+    q_s, q_e = x[:n], x[n:]
+    frac = np.clip((np.arange(p.nc) - 1) / max(p.nc - 3, 1), 0.0, 1.0)
+    ctrl = (q_s[:, None] * (1 - frac)[None, :] + q_e[:, None] * frac[None, :]).ravel(order="F")
+    # nearest control points that keep the hands on the load path at every grid point
+    path = solver._path
+    res = path(x0=ctrl, p=np.concatenate([ctrl, prm.ravel(order="F")]), lbx=p.lbx, ubx=p.ubx,
+               lbg=path_bounds(p)[0], ubg=path_bounds(p)[1])
+    return np.asarray(res["x"]).ravel() if path.stats()["success"] else ctrl
+
+
+def _path_solver(problem: LiftProblem) -> ca.Function:
+    """Least-squares projection of control points onto the kinematic constraints: hands on the load path at
+    every grid point, feet fixed, static ends (a cheap NLP: kinematics only)."""
+    n, nc, nt = problem.n, problem.nc, problem.nt
+    P = ca.MX.sym("P", n * nc)
+    P0 = ca.MX.sym("P0", n * nc)
+    PRM = ca.MX.sym("prm", N_PRM * nt)
+    Q = ca.reshape(P, n, nc)
+    hands = problem.F_hands.map(nt)(ca.mtimes(Q, ca.DM(problem.basis.N.T)), ca.reshape(PRM, N_PRM, nt))
+    g = ca.vertcat(ca.vec(hands), problem.K_feet(Q[:, 0]), ca.mtimes(ca.sparsify(ca.DM(problem.A)), P))
+    opts = {"ipopt": {"print_level": 0, "sb": "yes", "tol": 1e-8, "max_iter": 200}, "print_time": False,
+            "error_on_fail": False}
+    return ca.nlpsol("path", "ipopt", {"x": P, "p": ca.vertcat(P0, PRM), "f": ca.sumsqr(P - P0), "g": g}, opts)
+
+
+def path_bounds(problem: LiftProblem) -> tuple[np.ndarray, np.ndarray]:
+    """Bounds of the path NLP's constraints: the hand rows of every grid point, then feet and linear rows."""
+    no, nt = problem.n_out, problem.nt
+    rows = np.concatenate([np.arange(k * no + no - N_HAND, (k + 1) * no) for k in range(nt)])
+    rest = np.arange(no * nt, problem.lbg.size)
+    return (np.concatenate([problem.lbg[rows], problem.lbg[rest]]),
+            np.concatenate([problem.ubg[rows], problem.ubg[rest]]))
+
+
+def _assist_parameters(problem: LiftProblem, task: LiftTask) -> np.ndarray:
+    """Rows 1-6 of the per-point parameters: hip and knee constant moments, stiffnesses, neutral angles."""
+    hip, knee, k_hip, k_knee = task.assist.moments(problem.s * task.duration)
+    rows = np.zeros((6, problem.nt))
+    rows[0], rows[1], rows[2], rows[3] = hip, knee, k_hip, k_knee
+    rows[4], rows[5] = task.assist.waist_neutral, task.assist.knee_neutral
+    return rows
+
+
+def assist_function(problem: LiftProblem, task: LiftTask, times: np.ndarray) -> Callable[[np.ndarray, int], np.ndarray]:
+    """assist(q, k) -> the four extension moments (N·m) at posture q and time index k of `times`."""
+    hip, knee, k_hip, k_knee = task.assist.moments(np.asarray(times))
+    idx = problem.idx
+    a = task.assist
+
+    def fn(q: np.ndarray, k: int) -> np.ndarray:
+        return np.array([hip[k] + k_hip * (q[idx["right_hip_flexion"]] - a.waist_neutral),
+                         hip[k] + k_hip * (q[idx["left_hip_flexion"]] - a.waist_neutral),
+                         knee[k] + k_knee * (q[idx["right_knee_flexion"]] - a.knee_neutral),
+                         knee[k] + k_knee * (q[idx["left_knee_flexion"]] - a.knee_neutral)])
+    return fn
+
+
+def predict_lift(task: LiftTask, problem_options: ProblemOptions = ProblemOptions(),
+                 solver_options: SolverOptions = SolverOptions(), warm_start: Prediction | None = None,
+                 progress: Callable[[Progress], bool | None] | None = None) -> Prediction:
+    """Predict the lift for `task` (section 4-5 of the chapter). `progress` is called every iteration; returning
+    True cancels the solve (the Prediction then has status "canceled"). Raises ValueError for an invalid task."""
+    task.validate()
+    problem_options.validate()
+    solver_options.validate()
+    model = task.model()
+    task.check_path(model)
+    task.check_reach(model)
+    t_build = time.perf_counter()
+    problem = cached_problem(model, problem_options, task.objective)
+    solver = cached_solver(problem, solver_options)
+    build_time = time.perf_counter() - t_build
+    start, end = task.load_positions(model)
+    prm = problem.point_parameters(task.load_mass, _assist_parameters(problem, task), start, end, task.grip_width)
+    weights = task.weights(model)
+    par = problem.parameters(task.duration, prm, weights)
+    t0 = time.perf_counter()
+    if warm_start is not None and warm_start.control_points.shape == (problem.n, problem.nc) \
+            and warm_start.lam_g.size == problem.lbg.size:
+        x0 = warm_start.control_points.ravel(order="F")
+        args = {"lam_g0": warm_start.lam_g, "lam_x0": warm_start.lam_x}
+        fn = solver.warm
+    else:
+        x0 = _initial_guess(solver, task, prm)
+        args = {}
+        fn = solver.cold
+    canceled = {"flag": False}
+    count = {"n": 0}
+
+    def hook(x: np.ndarray, f: float, g: np.ndarray) -> bool:
+        count["n"] += 1
+        if progress is None:
+            return False
+        viol = float(max(np.max(problem.lbg - g, initial=0.0), np.max(g - problem.ubg, initial=0.0)))
+        stop = bool(progress(Progress(count["n"], f, viol, time.perf_counter() - t0)))
+        canceled["flag"] = canceled["flag"] or stop
+        return stop
+
+    solver.hook.fn = hook
+    try:
+        res = fn(x0=x0, p=par, lbx=problem.lbx, ubx=problem.ubx, lbg=problem.lbg, ubg=problem.ubg, **args)
+    finally:
+        solver.hook.fn = None
+    solve_time = time.perf_counter() - t0
+    stats = fn.stats()
+    x = np.asarray(res["x"]).ravel()
+    g = np.asarray(res["g"]).ravel()
+    viol_g = np.maximum(problem.lbg - g, g - problem.ubg).clip(min=0.0)
+    viol_x = np.maximum(problem.lbx - x, x - problem.ubx).clip(min=0.0)
+    order = np.argsort(viol_g)[::-1][:5]
+    most = [(problem.g_names[i], float(viol_g[i])) for i in order if viol_g[i] > solver_options.constraint_tol]
+    max_viol = float(max(viol_g.max(initial=0.0), viol_x.max(initial=0.0)))
+    status = "canceled" if canceled["flag"] else str(stats.get("return_status", "unknown"))
+    success = bool(stats.get("success", False)) and not canceled["flag"]
+    ctrl = x.reshape(problem.n, problem.nc, order="F")
+    times = problem.s * task.duration
+    traj = evaluate(model, ctrl, task.duration, times, task.load_mass, assist_function(problem, task, times))
+    effort, normalized = objective_values(model, traj, weights)
+    return Prediction(
+        task=task.to_dict(), dof_names=model.dof_names, trajectory=traj, control_points=ctrl,
+        knots=problem.basis.knots * task.duration, effort_objective=effort, normalized_objective=normalized,
+        objective=task.objective, status=status, success=success, iterations=int(stats.get("iter_count", count["n"])),
+        solve_time=solve_time, build_time=build_time,
+        max_violation=max_viol, most_violated=most, n_variables=int(x.size), n_constraints=int(g.size),
+        lam_g=np.asarray(res["lam_g"]).ravel(), lam_x=np.asarray(res["lam_x"]).ravel())

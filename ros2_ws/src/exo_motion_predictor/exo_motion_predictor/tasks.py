@@ -1,0 +1,231 @@
+"""Lift tasks: the load, its start and end positions, the lift duration, the subject and the exo assist.
+
+Units SI; positions in the inertial frame (origin on the ground midway between the ankle joint centres,
+x forward, y left, z up). Defaults and limits come from data/task_defaults.csv.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+from typing import Any, Sequence
+
+import numpy as np
+
+from .body_model import HumanModel, _table, subject_model
+
+DEFAULTS = _table("task_defaults.csv")
+
+ASSIST_MODES = ("constant", "spring", "profile")
+OBJECTIVES = ("effort", "normalized")
+
+
+def _finite(name: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ValueError(f"{name} must be a finite number, got {value!r}")
+    return float(value)
+
+
+def _vector(name: str, value: Any, n: int = 3) -> tuple[float, ...]:
+    try:
+        arr = [float(v) for v in value]
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a sequence of {n} numbers, got {value!r}") from None
+    if len(arr) != n:
+        raise ValueError(f"{name} must have {n} values, got {len(arr)}")
+    if not all(math.isfinite(v) for v in arr):
+        raise ValueError(f"{name} must be finite (no NaN or inf), got {value!r}")
+    return tuple(arr)
+
+
+@dataclass(frozen=True)
+class Assist:
+    """Exoskeleton assist at each hip (waist module) and each knee, extending the joint (helping the lift).
+
+    mode "constant": ``waist``/``knee`` are moments in N·m for the whole lift (the chapter's case).
+    mode "spring": ``waist``/``knee`` are stiffnesses in N·m/rad; moment = stiffness·(flexion − neutral),
+    with the neutral hip/knee flexion angles ``waist_neutral``/``knee_neutral`` in rad.
+    mode "profile": moments in N·m given at ``profile_times`` (s, from 0 to the duration) by
+    ``waist_profile``/``knee_profile``, linearly interpolated.
+    The moment acts about an axis parallel to the inertial y-axis (section 5.1).
+    """
+
+    waist: float = 0.0
+    knee: float = 0.0
+    mode: str = "constant"
+    waist_neutral: float = 0.0
+    knee_neutral: float = 0.0
+    profile_times: tuple[float, ...] = ()
+    waist_profile: tuple[float, ...] = ()
+    knee_profile: tuple[float, ...] = ()
+
+    def validate(self, duration: float) -> None:
+        if self.mode not in ASSIST_MODES:
+            raise ValueError(f"assist.mode must be one of {ASSIST_MODES}, got {self.mode!r}")
+        for name in ("waist", "knee", "waist_neutral", "knee_neutral"):
+            _finite(f"assist.{name}", getattr(self, name))
+        limit = DEFAULTS["max_spring_stiffness"] if self.mode == "spring" else DEFAULTS["max_constant_assist"]
+        unit = "N·m/rad" if self.mode == "spring" else "N·m"
+        for name in ("waist", "knee"):
+            if not -limit <= getattr(self, name) <= limit:
+                raise ValueError(f"assist.{name} must be within ±{limit:g} {unit} (device limit), "
+                                 f"got {getattr(self, name)}")
+        if self.mode == "profile":
+            times = [_finite("assist.profile_times", t) for t in self.profile_times]
+            if len(times) < 2 or any(b <= a for a, b in zip(times, times[1:])):
+                raise ValueError("assist.profile_times must hold at least 2 strictly increasing times (s)")
+            if times[0] > 0 or times[-1] < duration:
+                raise ValueError(f"assist.profile_times must span the lift [0, {duration}] s")
+            for name in ("waist_profile", "knee_profile"):
+                values = [_finite(f"assist.{name}", v) for v in getattr(self, name)]
+                if len(values) != len(times):
+                    raise ValueError(f"assist.{name} must have one value per profile time ({len(times)})")
+                if any(abs(v) > DEFAULTS["max_constant_assist"] for v in values):
+                    raise ValueError(f"assist.{name} must be within ±{DEFAULTS['max_constant_assist']:g} N·m")
+
+    def moments(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray, float, float]:
+        """Per time: constant part of the hip and knee moments (N·m), plus the spring stiffnesses (N·m/rad)."""
+        n = len(times)
+        if self.mode == "constant":
+            return np.full(n, self.waist), np.full(n, self.knee), 0.0, 0.0
+        if self.mode == "spring":
+            return np.zeros(n), np.zeros(n), self.waist, self.knee
+        t = np.asarray(self.profile_times)
+        return np.interp(times, t, self.waist_profile), np.interp(times, t, self.knee_profile), 0.0, 0.0
+
+
+@dataclass(frozen=True)
+class LiftTask:
+    """A lift to predict. ``load_start``/``load_end``: load centre (m); ``None`` gives the chapter's task
+    (0.5 m above the ground, 0.25 m in front of the heels, raised 0.15 m). The hands hold the load
+    ``grip_width`` apart along y. ``stature``/``mass`` of the subject (None: default 50th-percentile male).
+    ``joint_weights``: weights w_i of Eq. (12) by DOF name (others 1). ``objective``: "effort" (Σ w τ²)
+    or "normalized" (Σ w (τ/τ_limit)²)."""
+
+    load_mass: float = DEFAULTS["load_mass"]
+    load_start: tuple[float, float, float] | None = None
+    load_end: tuple[float, float, float] | None = None
+    grip_width: float = DEFAULTS["grip_width"]
+    duration: float = DEFAULTS["duration"]
+    assist: Assist = field(default_factory=Assist)
+    stature: float | None = None
+    mass: float | None = None
+    joint_weights: dict[str, float] | None = None
+    objective: str = "effort"
+
+    def validate(self) -> None:
+        """Raise ValueError naming the first invalid field."""
+        load = _finite("load_mass", self.load_mass)
+        if load < 0:
+            raise ValueError(f"load_mass must be >= 0 kg, got {load}")
+        if load > DEFAULTS["max_load_mass"]:
+            raise ValueError(f"load_mass must be <= {DEFAULTS['max_load_mass']:g} kg, got {load}")
+        duration = _finite("duration", self.duration)
+        if duration <= 0:
+            raise ValueError(f"duration must be > 0 s, got {duration}")
+        if not DEFAULTS["min_duration"] <= duration <= DEFAULTS["max_duration"]:
+            raise ValueError(f"duration must be within [{DEFAULTS['min_duration']:g}, "
+                             f"{DEFAULTS['max_duration']:g}] s, got {duration}")
+        for name in ("load_start", "load_end"):
+            if getattr(self, name) is not None:
+                _vector(name, getattr(self, name))
+        width = _finite("grip_width", self.grip_width)
+        if not 0.1 <= width <= 0.6:
+            raise ValueError(f"grip_width must be within [0.1, 0.6] m, got {width}")
+        if not isinstance(self.assist, Assist):
+            raise ValueError("assist must be an Assist")
+        self.assist.validate(duration)
+        for name in ("stature", "mass"):
+            if getattr(self, name) is not None:
+                _finite(name, getattr(self, name))
+        if self.objective not in OBJECTIVES:
+            raise ValueError(f"objective must be one of {OBJECTIVES}, got {self.objective!r}")
+        if self.joint_weights is not None:
+            if not isinstance(self.joint_weights, dict):
+                raise ValueError("joint_weights must map DOF names to weights")
+            for k, v in self.joint_weights.items():
+                if not _finite(f"joint_weights[{k}]", v) >= 0:
+                    raise ValueError(f"joint_weights[{k}] must be >= 0, got {v}")
+
+    def model(self) -> HumanModel:
+        return subject_model(self.stature, self.mass)
+
+    def load_positions(self, model: HumanModel) -> tuple[np.ndarray, np.ndarray]:
+        """Start and end of the load centre (m)."""
+        start = (np.array(self.load_start, float) if self.load_start is not None else np.array(
+            [model.landmarks["HEEL"][0] + DEFAULTS["load_forward_of_heels"], 0.0, DEFAULTS["load_height_start"]]))
+        end = (np.array(self.load_end, float) if self.load_end is not None
+               else start + [0.0, 0.0, DEFAULTS["lift_height"]])
+        return start, end
+
+    def check_path(self, model: HumanModel) -> None:
+        start, end = self.load_positions(model)
+        if np.linalg.norm(end - start) < 0.01:
+            raise ValueError("load_end must be at least 0.01 m from load_start (the load has to move)")
+
+    def hand_targets(self, model: HumanModel) -> dict[str, np.ndarray]:
+        """Grip targets r̃ of Eq. (15): right/left hand at the start and end of the lift (m)."""
+        start, end = self.load_positions(model)
+        half = np.array([0.0, self.grip_width / 2, 0.0])
+        return {"right_start": start - half, "left_start": start + half, "right_end": end - half, "left_end": end + half}
+
+    def check_reach(self, model: HumanModel) -> None:
+        """Reject hand targets no posture with the feet on the ground can reach (a conservative envelope)."""
+        ln = model.lengths
+        arm = ln["upper_arm_length"] + ln["forearm_length"] + ln["hand_length"]
+        shoulder = model.landmarks["SJC"]
+        for name, p in self.hand_targets(model).items():
+            field_name = "load_start" if name.endswith("start") else "load_end"
+            if p[2] < 0.05:
+                raise ValueError(f"{field_name}: hand target {name} is {p[2]:.3f} m high, below the 0.05 m the hands can reach")
+            if p[2] > shoulder[2] + arm:
+                raise ValueError(f"{field_name}: hand target {name} is {p[2]:.3f} m high, above the overhead reach "
+                                 f"{shoulder[2] + arm:.3f} m")
+            reach = arm + 0.8 * (shoulder[2] - model.landmarks["MIDH"][2])
+            if math.hypot(p[0], p[1] - shoulder[1] * np.sign(p[1] or 1)) > reach:
+                raise ValueError(f"{field_name}: hand target {name} lies {math.hypot(p[0], p[1]):.3f} m from the feet, "
+                                 f"beyond the reach {reach:.3f} m")
+
+    def weights(self, model: HumanModel) -> np.ndarray:
+        """w_i of Eq. (12) for every DOF (0 for the global DOF, which carry reactions)."""
+        w = np.array([0.0 if d.is_global else 1.0 for d in model.dofs])
+        for name, v in (self.joint_weights or {}).items():
+            w[model.dof_index(name)] = v
+        return w
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> "LiftTask":
+        """Build from a plain dict (JSON); unknown keys are an error naming the key."""
+        known = set(cls.__dataclass_fields__)
+        for key in data:
+            if key not in known:
+                raise ValueError(f"unknown task field {key!r}; known: {', '.join(sorted(known))}")
+        kwargs = dict(data)
+        if isinstance(kwargs.get("assist"), dict):
+            a = kwargs["assist"]
+            bad = set(a) - set(Assist.__dataclass_fields__)
+            if bad:
+                raise ValueError(f"unknown assist field {sorted(bad)[0]!r}")
+            kwargs["assist"] = Assist(**{k: tuple(v) if isinstance(v, list) else v for k, v in a.items()})
+        for key in ("load_start", "load_end"):
+            if kwargs.get(key) is not None:
+                kwargs[key] = _vector(key, kwargs[key])
+        task = cls(**kwargs)
+        task.validate()
+        return task
+
+
+def task_with(task: LiftTask, **changes: Any) -> LiftTask:
+    """A copy of task with fields changed (``assist_waist=…``/``assist_knee=…`` change the assist)."""
+    from dataclasses import replace
+
+    assist_changes = {k[len("assist_"):]: changes.pop(k) for k in list(changes) if k.startswith("assist_")}
+    if assist_changes:
+        changes["assist"] = replace(task.assist, **assist_changes)
+    return replace(task, **changes)
+
+
+__all__: Sequence[str] = ("Assist", "LiftTask", "task_with", "DEFAULTS")

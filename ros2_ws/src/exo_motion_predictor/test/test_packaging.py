@@ -1,0 +1,112 @@
+"""Packaging of exo_motion_predictor: package.xml (format 3) agrees with
+setup.py, a plain-pip wheel carries the modules, model data and the
+console script, and the colcon install has the ROS layout."""
+import configparser
+import os
+import shutil
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import pytest
+
+PKG_ROOT = Path(__file__).resolve().parents[1]
+REPO = PKG_ROOT.parents[2]
+NAME = 'exo_motion_predictor'
+ENTRY_POINT = 'exo-predict = exo_motion_predictor.cli:main'
+
+
+def _setup_kwargs():
+    """The keyword arguments that setup.py passes to setuptools.setup()."""
+    code = (
+        'import json, sys, setuptools\n'
+        'captured = {}\n'
+        'setuptools.setup = lambda **kw: captured.update(kw)\n'
+        'sys.argv = ["setup.py"]\n'
+        'exec(compile(open("setup.py").read(), "setup.py", "exec"), {"__name__": "__main__"})\n'
+        'print(json.dumps(captured, default=str))\n')
+    r = subprocess.run([sys.executable, '-c', code], cwd=PKG_ROOT, capture_output=True,
+                       text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    import json
+    return json.loads(r.stdout.strip().splitlines()[-1])
+
+
+def test_package_xml_format3_matches_setup_py():
+    from catkin_pkg.package import parse_package
+    pkg = parse_package(str(PKG_ROOT / 'package.xml'))  # validates, as colcon does
+    kw = _setup_kwargs()
+    assert pkg.package_format == 3
+    assert pkg.name == NAME == kw['name']
+    assert pkg.version == kw['version']
+    assert pkg.get_build_type() == 'ament_python'
+    assert 'exo_msgs' in [d.name for d in pkg.exec_depends]
+    assert (PKG_ROOT / 'resource' / NAME).is_file()
+
+
+def test_setup_py_contract():
+    kw = _setup_kwargs()
+    assert kw['entry_points']['console_scripts'] == [ENTRY_POINT]
+    assert sorted(kw['install_requires']) == ['casadi', 'numpy', 'scipy']  # no ROS
+    assert set(kw['package_data'][NAME]) >= {'data/*.csv', 'data/*.yaml'}
+    assert NAME in kw['packages'] and not any(p.startswith('test') for p in kw['packages'])
+    data_dirs = {d for d, _ in kw['data_files']}
+    assert {'share/ament_index/resource_index/packages', 'share/' + NAME,
+            'share/' + NAME + '/config', 'share/' + NAME + '/launch'} <= data_dirs
+    cfg = configparser.ConfigParser()
+    cfg.read(PKG_ROOT / 'setup.cfg')
+    assert cfg['install']['install_scripts'] == '$base/lib/' + NAME  # where `ros2 run` looks
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(300)
+def test_plain_pip_wheel_has_modules_data_and_entry_point(tmp_path):
+    src = tmp_path / 'src'
+    shutil.copytree(PKG_ROOT, src, ignore=shutil.ignore_patterns(
+        '*.egg-info', '__pycache__', 'build', '*.pyc'))
+    r = subprocess.run(
+        [sys.executable, '-m', 'pip', 'wheel', '--no-deps', '--no-build-isolation',
+         '--disable-pip-version-check', '-q', '-w', str(tmp_path / 'dist'), str(src)],
+        capture_output=True, text=True, timeout=240)
+    assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
+    (wheel,) = (tmp_path / 'dist').glob('exo_motion_predictor-*.whl')
+    names = zipfile.ZipFile(wheel).namelist()
+    expected = [p.relative_to(src).as_posix() for p in (src / NAME).rglob('*')
+                if p.is_file() and (p.suffix == '.py' or (p.parent.name == 'data' and p.suffix in ('.csv', '.yaml')))]
+    assert f'{NAME}/__init__.py' in expected
+    missing = sorted(set(expected) - set(names))
+    assert not missing, f'not in the wheel: {missing}'
+    assert not any(n.startswith('test/') for n in names)
+    (ep,) = [n for n in names if n.endswith('.dist-info/entry_points.txt')]
+    eps = zipfile.ZipFile(wheel).read(ep).decode()
+    assert '[console_scripts]' in eps and ENTRY_POINT in eps
+    (meta,) = [n for n in names if n.endswith('.dist-info/METADATA')]
+    requires = [line.split(':', 1)[1].strip() for line in
+                zipfile.ZipFile(wheel).read(meta).decode().splitlines()
+                if line.startswith('Requires-Dist:')]
+    assert sorted(requires) == ['casadi', 'numpy', 'scipy']
+
+
+def test_colcon_install_has_ros_layout():
+    install = REPO / 'ros2_ws' / 'install' / NAME
+    assert (install / 'share' / 'ament_index' / 'resource_index' / 'packages' / NAME).exists()
+    assert (install / 'share' / NAME / 'package.xml').exists()
+    assert (install / 'share' / NAME / 'config' / 'predictor.yaml').exists()
+    assert (install / 'share' / NAME / 'launch' / 'predictor.launch.py').exists()
+    script = install / 'lib' / NAME / 'exo-predict'
+    assert script.exists() and os.access(script, os.X_OK)
+
+
+def test_launch_file_is_valid_python():
+    for f in (PKG_ROOT / 'launch').glob('*.launch.py'):
+        compile(f.read_text(), str(f), 'exec')
+
+
+def test_console_script_runs():
+    if not (PKG_ROOT / NAME / 'cli.py').exists():
+        pytest.skip('exo_motion_predictor/cli.py does not exist yet')
+    exe = shutil.which('exo-predict')
+    assert exe, 'exo-predict is not on PATH (pip install -e of the package missing?)'
+    r = subprocess.run([exe, '--help'], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr[-3000:]

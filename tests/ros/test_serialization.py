@@ -1,0 +1,69 @@
+"""exo_msgs types round-trip through rclpy.serialization (CDR, as on the wire)."""
+import pytest
+from rclpy.serialization import deserialize_message, serialize_message
+
+from exo_msgs.action import PlanLift
+from exo_msgs.msg import LiftTask, Prediction
+from exo_msgs.srv import PredictLift
+from exo_test_messages import lift_task_to_dict, make_lift_task, make_prediction
+
+pytestmark = pytest.mark.ros
+
+CDR_LE_HEADER = b'\x00\x01\x00\x00'
+
+
+def _round_trip(msg):
+    data = serialize_message(msg)
+    assert data[:4] == CDR_LE_HEADER
+    back = deserialize_message(data, type(msg))
+    assert back == msg
+    # Serializing again gives the same message (not always the same bytes:
+    # CDR alignment padding is not guaranteed to be zeroed).
+    assert deserialize_message(serialize_message(back), type(msg)) == msg
+    return back, data
+
+
+def test_lift_task_round_trip():
+    back, data = _round_trip(make_lift_task())
+    assert lift_task_to_dict(back) == lift_task_to_dict(make_lift_task())
+    assert list(back.joint_weights) == [1.0, 0.5, 2.0]  # arrays come back as array.array
+    assert back.assist_mode == LiftTask.PROFILE
+
+
+def test_empty_optional_joint_weights_round_trip():
+    t = make_lift_task()
+    t.joint_weights = []
+    back, _ = _round_trip(t)
+    assert list(back.joint_weights) == []
+
+
+def test_prediction_round_trip():
+    p = make_prediction(n=5)
+    back, data = _round_trip(p)
+    assert len(data) > 500
+    assert back.header.frame_id == 'world'
+    assert [list(pt.effort) for pt in back.trajectory.points] == \
+        [list(pt.effort) for pt in p.trajectory.points]
+    assert [v.z for v in back.grf_left] == [v.z for v in p.grf_left]
+    assert list(back.time) == pytest.approx([0.0, 0.4, 0.8, 1.2, 1.6])
+    assert back.solver_status == 'Solve_Succeeded' and back.iterations == 57
+
+
+def test_service_and_action_types_round_trip():
+    _round_trip(PredictLift.Request(task=make_lift_task()))
+    _round_trip(PredictLift.Response(prediction=make_prediction(2),
+                                     error_code=PredictLift.Response.SOLVER_FAILED,
+                                     error_string='Infeasible_Problem_Detected'))
+    _round_trip(PlanLift.Goal(task=make_lift_task()))
+    _round_trip(PlanLift.Result(prediction=make_prediction(3),
+                                error_code=PlanLift.Result.CANCELED))
+    _round_trip(PlanLift.Feedback(iteration=12, objective=3.5e4,
+                                  constraint_violation=1e-3, elapsed=0.75))
+
+
+def test_values_survive_exactly():
+    t = LiftTask(load_mass=0.1 + 0.2, lift_duration=1e-300, subject_stature=1.7976931348623157e308)
+    back, _ = _round_trip(t)
+    assert back.load_mass == 0.1 + 0.2
+    assert back.lift_duration == 1e-300
+    assert back.subject_stature == 1.7976931348623157e308
