@@ -11,10 +11,12 @@ At one random state of the default model this measures, per call from Python (me
   (CasADi code generation, ``gcc -shared -fPIC``, loaded with ``casadi.external``);
 * Pinocchio on the model's URDF: ``pin.rnea`` and ``pin.computeRNEADerivatives``.
 
-Compilation runs in the background while the rest is measured; a compile that does not finish within
-``--compile-timeout`` seconds (default 300) is skipped with a note. Usage::
+The tau + Jacobian Function has ~640k SX instructions in one C function (~17 MB of C); gcc -O2 needs
+several minutes for it (register allocation), so it compiles in the background while the rest is
+measured, and is skipped with a note if it does not finish within ``--compile-timeout`` seconds (default
+300). An unoptimised -O0 build (about a minute) is measured as well unless ``--no-fallback``. Usage::
 
-    python benchmarks/bench_dynamics.py [--compile-timeout 300] [--cflags "-O2"] [--seconds 0.5]
+    python benchmarks/bench_dynamics.py [--compile-timeout 300] [--cflags "-O2"] [--seconds 0.5] [--keep]
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ from __future__ import annotations
 import argparse
 import os
 import shutil
+import signal
 import statistics
 import subprocess
 import sys
@@ -60,6 +63,8 @@ def per_call(fn, seconds: float, samples: int = 15) -> float:
 class Compile:
     """CasADi codegen of `fn` to C, then gcc into a shared library in the background."""
 
+    running: list["Compile"] = []
+
     def __init__(self, fn: ca.Function, workdir: Path, cflags: list[str], codegen_opts: dict) -> None:
         self.name = fn.name()
         t0 = time.perf_counter()
@@ -74,7 +79,10 @@ class Compile:
         self.so_file = workdir / f"{self.name}.so"
         self.cmd = ["gcc", *cflags, "-shared", "-fPIC", str(self.c_file), "-o", str(self.so_file)]
         self.t_start = time.perf_counter()
-        self.proc = subprocess.Popen(self.cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+        # own process group, so that a timeout kills gcc's cc1 as well
+        self.proc = subprocess.Popen(self.cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                     start_new_session=True)
+        Compile.running.append(self)
         self.compile_s: float | None = None
         self.note = ""
 
@@ -83,24 +91,31 @@ class Compile:
         try:
             out, _ = self.proc.communicate(timeout=max(remaining, 0.0))
         except subprocess.TimeoutExpired:
-            self.proc.kill()
-            self.proc.communicate()
+            self.kill()
             self.note = f"skipped: `{' '.join(self.cmd[:-3])} ...` did not finish within {deadline_s:.0f} s"
             return None
         self.compile_s = time.perf_counter() - self.t_start
+        Compile.running.remove(self)
         if self.proc.returncode != 0:
             self.note = f"skipped: gcc failed ({self.proc.returncode}): {out.decode(errors='replace')[:300]}"
             return None
         return ca.external(self.name, str(self.so_file))
 
+    def kill(self) -> None:
+        if self.proc.poll() is None:
+            os.killpg(self.proc.pid, signal.SIGKILL)
+        self.proc.communicate()
+        if self in Compile.running:
+            Compile.running.remove(self)
+
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--compile-timeout", type=float, default=300.0, help="s per compile (default 300)")
+    parser.add_argument("--compile-timeout", type=float, default=300.0,
+                        help="s allowed for the optimised tau + Jacobian compile (default 300)")
     parser.add_argument("--cflags", default="-O2", help="gcc optimisation flags (default -O2)")
-    parser.add_argument("--avoid-stack", action=argparse.BooleanOptionalAction, default=True,
-                        help="CasADi codegen option avoid_stack: work vector in memory instead of ~60k C "
-                             "locals (default on; gcc's register allocator takes > 5 min on the locals)")
+    parser.add_argument("--no-fallback", action="store_true",
+                        help="do not also compile tau + Jacobian with -O0 (fast to compile, slow to run)")
     parser.add_argument("--seconds", type=float, default=0.5, help="measuring time per row (default 0.5 s)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--keep", action="store_true", help="keep the generated C and .so files")
@@ -127,10 +142,11 @@ def main(argv: list[str] | None = None) -> int:
     jac_fn = ca.Function("tau_jac", [qs, qds, qdds], [tau_sx, jac_sx], ["q", "qd", "qdd"], ["tau", "jac"])
     build_jac = time.perf_counter() - t0
 
+    # the long compile starts first and runs in the background while everything else is measured
     workdir = Path(tempfile.mkdtemp(prefix="bench_dynamics_"))
     cflags = args.cflags.split()
-    opts = {"avoid_stack": bool(args.avoid_stack)}
-    jobs = {"tau": Compile(tau_fn, workdir, cflags, opts), "tau_jac": Compile(jac_fn, workdir, cflags, opts)}
+    job_jac = Compile(jac_fn, workdir, cflags, {})
+    job_tau = Compile(tau_fn, workdir, cflags, {})
 
     # ---------------------------------------------------------------- Pinocchio
     pm = pin.buildModelFromXML(model.to_urdf())
@@ -145,7 +161,8 @@ def main(argv: list[str] | None = None) -> int:
     qp, vp, ap = to_pin(q), to_pin(qd), to_pin(qdd)
 
     # ---------------------------------------------------------------- correctness at this state
-    tau_ours = np.asarray(free(q, qd, qdd, np.zeros((3, 0)), np.zeros((3, 0)), np.zeros((3, 0)))).ravel()
+    e = np.zeros((3, 0))
+    tau_ours = np.asarray(free(q, qd, qdd, e, e, e)).ravel()
     tau_pin = pin.rnea(pm, pd, qp, vp, ap)[idx]
     tau_j, jac = (np.asarray(v) for v in jac_fn(q, qd, qdd))
     dq, dv, da = (np.asarray(m) for m in pin.computeRNEADerivatives(pm, pd, qp, vp, ap))
@@ -154,83 +171,96 @@ def main(argv: list[str] | None = None) -> int:
     err_tau = np.max(np.abs(tau_ours - tau_pin)) / np.max(np.abs(tau_pin))
     err_jac = np.max(np.abs(jac - jac_pin)) / np.max(np.abs(jac_pin))
 
+    def compiled_check(ext: ca.Function, reference: list[np.ndarray]) -> float:
+        outs = [np.asarray(v) for v in ext.call([q, qd, qdd])]
+        return max(float(np.max(np.abs(a.reshape(b.shape) - b)) / max(np.max(np.abs(b)), 1.0))
+                   for a, b in zip(outs, reference))
+
     # ---------------------------------------------------------------- timings
     sec = args.seconds
-    e = np.zeros((3, 0))
     forces = [ExternalForce("right_hand", model.local_point("right_hand", "GRIP"), (0, 0, -70.0)),
               ExternalForce("left_hand", model.local_point("left_hand", "L_GRIP"), (0, 0, -70.0))]
     moments = [ExternalMoment("pelvis", (0, 5.0, 0))]
     model.inverse_dynamics(q, qd, qdd, forces, moments)  # build its Function before timing
-    rows: list[tuple[str, str, float | None, str]] = []  # (group, label, seconds, note)
-    rows.append(("tau", "ours: inverse_dynamics Function (CasADi VM)", per_call(lambda: free(q, qd, qdd, e, e, e), sec), ""))
-    rows.append(("tau", "ours: standing_function (VM, ground reaction + load)",
-                 per_call(lambda: standing(q, qd, qdd, 15.0, np.zeros(4)), sec), ""))
-    rows.append(("tau", "ours: model.inverse_dynamics(...) Python API",
-                 per_call(lambda: model.inverse_dynamics(q, qd, qdd), sec), ""))
-    rows.append(("tau", "ours: model.inverse_dynamics, 2 forces + 1 moment",
-                 per_call(lambda: model.inverse_dynamics(q, qd, qdd, forces, moments), sec), ""))
-    rows.append(("tau", "ours: model.standing_inverse_dynamics(...) API",
-                 per_call(lambda: model.standing_inverse_dynamics(q, qd, qdd, 15.0), sec), ""))
+    tau_rows: list[tuple[str, float | None, str]] = []
+    jac_rows: list[tuple[str, float | None, str]] = []
+    checks: list[str] = []
+    tau_rows.append(("ours: inverse_dynamics Function (CasADi VM)", per_call(lambda: free(q, qd, qdd, e, e, e), sec), ""))
+    ext_tau = job_tau.wait(args.compile_timeout)
+    label = f"ours: torques compiled (gcc {args.cflags})"
+    if ext_tau is not None:
+        checks.append(f"compiled tau vs VM: {compiled_check(ext_tau, [tau_ours]):.1e}")
+        tau_rows.append((label, per_call(lambda: ext_tau(q, qd, qdd), sec), ""))
+    else:
+        tau_rows.append((label, None, job_tau.note))
+    tau_rows.append(("ours: standing_function (VM, ground reaction + load)",
+                     per_call(lambda: standing(q, qd, qdd, 15.0, np.zeros(4)), sec), ""))
+    tau_rows.append(("ours: model.inverse_dynamics(...) Python API",
+                     per_call(lambda: model.inverse_dynamics(q, qd, qdd), sec), ""))
+    tau_rows.append(("ours: model.inverse_dynamics, 2 forces + 1 moment",
+                     per_call(lambda: model.inverse_dynamics(q, qd, qdd, forces, moments), sec), ""))
+    tau_rows.append(("ours: model.standing_inverse_dynamics(...) API",
+                     per_call(lambda: model.standing_inverse_dynamics(q, qd, qdd, 15.0), sec), ""))
     t_pin_rnea = per_call(lambda: pin.rnea(pm, pd, qp, vp, ap), sec)
+    tau_rows.append(("Pinocchio: pin.rnea", t_pin_rnea, ""))
+    jac_rows.append(("ours: tau + Jacobian (CasADi VM)", per_call(lambda: jac_fn(q, qd, qdd), max(sec, 2.0), 7), ""))
+    jobs = [("tau", job_tau), ("tau_jac", job_jac)]
+    if not args.no_fallback:  # unoptimised build: compiles in about a minute
+        fb_dir = workdir / "O0"
+        fb_dir.mkdir()
+        job_fb = Compile(jac_fn, fb_dir, ["-O0"], {})
+        ext_fb = job_fb.wait(args.compile_timeout)
+        label = "ours: tau + Jacobian compiled (gcc -O0)"
+        if ext_fb is not None:
+            checks.append(f"compiled (-O0) tau + Jacobian vs VM: {compiled_check(ext_fb, [tau_j, jac]):.1e}")
+            jac_rows.append((label, per_call(lambda: ext_fb(q, qd, qdd), sec), ""))
+        else:
+            jac_rows.append((label, None, job_fb.note))
+        jobs.append(("tau_jac -O0", job_fb))
+    ext_jac = job_jac.wait(args.compile_timeout)
+    label = f"ours: tau + Jacobian compiled (gcc {args.cflags})"
+    if ext_jac is not None:
+        checks.append(f"compiled ({args.cflags}) tau + Jacobian vs VM: {compiled_check(ext_jac, [tau_j, jac]):.1e}")
+        jac_rows.append((label, per_call(lambda: ext_jac(q, qd, qdd), sec), ""))
+    else:
+        jac_rows.append((label, None, job_jac.note))
     t_pin_der = per_call(lambda: pin.computeRNEADerivatives(pm, pd, qp, vp, ap), sec)
-    rows.append(("jac", "ours: tau + Jacobian (CasADi VM)", per_call(lambda: jac_fn(q, qd, qdd), max(sec, 2.0), 7), ""))
-
-    # ---------------------------------------------------------------- compiled variants
-    compiled = {}
-    for key, job in jobs.items():
-        ext = job.wait(args.compile_timeout)
-        if ext is not None:
-            outs = [np.asarray(v) for v in ext(q, qd, qdd)]
-            ref = [np.asarray(v) for v in (tau_fn(q, qd, qdd),) ] if key == "tau" else [tau_j, jac]
-            same = max(float(np.max(np.abs(a - b)) / max(np.max(np.abs(b)), 1.0)) for a, b in zip(outs, ref))
-            compiled[key] = (ext, same)
-    if "tau" in compiled:
-        ext = compiled["tau"][0]
-        rows.insert(1, ("tau", f"ours: torques compiled (gcc {args.cflags})", per_call(lambda: ext(q, qd, qdd), sec), ""))
-    else:
-        rows.insert(1, ("tau", f"ours: torques compiled (gcc {args.cflags})", None, jobs["tau"].note))
-    if "tau_jac" in compiled:
-        ext = compiled["tau_jac"][0]
-        rows.append(("jac", f"ours: tau + Jacobian compiled (gcc {args.cflags})", per_call(lambda: ext(q, qd, qdd), sec), ""))
-    else:
-        rows.append(("jac", f"ours: tau + Jacobian compiled (gcc {args.cflags})", None, jobs["tau_jac"].note))
-    rows.insert(len([r for r in rows if r[0] == "tau"]), ("tau", "Pinocchio: pin.rnea", t_pin_rnea, ""))
-    rows.append(("jac", "Pinocchio: pin.computeRNEADerivatives", t_pin_der, ""))
+    jac_rows.append(("Pinocchio: pin.computeRNEADerivatives", t_pin_der, ""))
 
     # ---------------------------------------------------------------- report
     print(f"model: {model.summary()}")
-    print(f"state: random within the joint limits (seed {args.seed}); |qd| <= 2, |qdd| <= 10")
-    print(f"check: max |tau_ours - tau_pin| / max|tau_pin| = {err_tau:.2e};  "
-          f"Jacobian vs computeRNEADerivatives: {err_jac:.2e}")
-    for key, (_, same) in compiled.items():
-        print(f"check: compiled {key} vs VM, max scaled difference {same:.1e}")
+    print(f"state: random within the joint limits (seed {args.seed}); |qd| <= 2, |qdd| <= 10; "
+          f"{os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f}")
+    print(f"check: tau vs pin.rnea {err_tau:.1e}; Jacobian vs computeRNEADerivatives {err_jac:.1e} "
+          "(max abs difference / max abs value)")
+    for c in checks:
+        print(f"check: {c}")
     print()
-    print("SX instructions / build time (s):")
-    print(f"  inverse_dynamics (no loads)   {free.n_instructions():>9,d}   built {build_ours:.2f} (with standing)")
+    print("SX instructions:")
+    print(f"  inverse_dynamics (no loads)   {free.n_instructions():>9,d}   (built with standing in {build_ours:.2f} s)")
     print(f"  standing_function             {standing.n_instructions():>9,d}")
     print(f"  tau (script)                  {tau_fn.n_instructions():>9,d}")
-    print(f"  tau + Jacobian (55 x 165)     {jac_fn.n_instructions():>9,d}   built {build_jac:.2f}; "
-          f"Jacobian nonzeros {jac_sx.nnz()} of {55 * 165}")
+    print(f"  tau + Jacobian (55 x 165)     {jac_fn.n_instructions():>9,d}   (built in {build_jac:.2f} s; "
+          f"Jacobian nonzeros {jac_sx.nnz()} of {55 * 165})")
     print()
-    print(f"compile (CasADi codegen + gcc {args.cflags} -shared -fPIC, avoid_stack={opts['avoid_stack']}; "
-          "gcc ran in the background during the measurements):")
-    for key, job in jobs.items():
+    print("compile (CasADi codegen, then gcc FLAGS -shared -fPIC; the tau + Jacobian build runs in the "
+          "background during the measurements):")
+    for key, job in jobs:
         size = job.c_file.stat().st_size / 1e6
-        took = f"gcc {job.compile_s:.1f} s" if job.compile_s is not None else job.note
-        print(f"  {key:<8} codegen {job.codegen_s:5.1f} s, C file {size:6.1f} MB, {took}")
+        took = f"gcc {' '.join(job.cmd[1:-5])}: {job.compile_s:.1f} s" if job.compile_s is not None else job.note
+        print(f"  {key:<12} codegen {job.codegen_s:4.1f} s, C file {size:5.1f} MB, {took}")
     print()
-    header = f"{'':54s} {'µs/call':>10s} {'× Pinocchio':>12s}"
+    header = f"{'':56s} {'µs/call':>10s} {'ours/Pinocchio':>15s}"
     print(header)
     print("-" * len(header))
-    for group, title, ref_t in (("tau", "joint torques", t_pin_rnea), ("jac", "torques + ∂τ/∂(q, q̇, q̈)", t_pin_der)):
-        print(f"{title} (ratio to {'pin.rnea' if group == 'tau' else 'pin.computeRNEADerivatives'})")
-        for g, label, t, note in rows:
-            if g != group:
-                continue
+    for title, rows, ref_t in (("joint torques (ratio to pin.rnea)", tau_rows, t_pin_rnea),
+                               ("torques + ∂τ/∂(q, q̇, q̈) (ratio to pin.computeRNEADerivatives)", jac_rows, t_pin_der)):
+        print(title)
+        for label, t, note in rows:
             if t is None:
-                print(f"  {label:52s} {'—':>10s} {'':>12s}  {note}")
+                print(f"  {label:54s} {'—':>10s} {'':>15s}  {note}")
             else:
-                print(f"  {label:52s} {t * 1e6:10.1f} {t / ref_t:12.1f}")
+                print(f"  {label:54s} {t * 1e6:10.1f} {t / ref_t:15.1f}")
     print()
     print(f"total run time {time.perf_counter() - t_run:.0f} s")
     if args.keep:
@@ -240,5 +270,13 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
+def run(argv: list[str] | None = None) -> int:
+    try:
+        return main(argv)
+    finally:  # never leave a compiler behind (error, Ctrl-C)
+        for job in list(Compile.running):
+            job.kill()
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(run())

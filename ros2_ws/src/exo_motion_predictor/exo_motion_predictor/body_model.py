@@ -218,6 +218,7 @@ class HumanModel:
                                              "upper_trunk_length", "head_neck_length"))
         lengths = {k: v * self.stature / stack for k, v in per_stature.items()}
         lengths.update({k: v for k, v in g.items() if k.endswith("_frac")})
+        lengths["neck_radius"] = g["neck_radius"] * self.stature / g["ansur_reference_stature"]
         return lengths
 
     def _landmarks(self) -> dict[str, np.ndarray]:
@@ -374,7 +375,17 @@ class HumanModel:
         vertical("pelvis", lm["OMPH"], ln["lower_trunk_length"], True, "")
         halves("lumbar", "lower_thorax", lm["XYPH"], ln["middle_trunk_length"])
         halves("middle_thorax", "upper_thorax", lm["CERV"], ln["upper_trunk_length"])
-        vertical("head", lm["VERT"], ln["head_neck_length"], True, "")
+        r = rows["head"]
+        m_hn = float(r["mass_frac"]) * m_body
+        m_neck = ln["neck_mass_frac"] * m_hn
+        com_hn = lm["VERT"] - np.array([0, 0, float(r["com_frac"]) * ln["head_neck_length"]])
+        neck_len = lm["MIDG"][2] - lm["CERV"][2]
+        com_neck = (lm["CERV"] + lm["MIDG"]) / 2
+        rad = ln["neck_radius"]
+        i_t = m_neck * (3 * rad ** 2 + neck_len ** 2) / 12
+        out.append(("neck", "", m_neck, com_neck, np.diag([i_t, i_t, m_neck * rad ** 2 / 2])))
+        head = inertia(r, ln["head_neck_length"], m_hn, 2) * ((m_hn - m_neck) / m_hn)
+        out.append(("head", "", m_hn - m_neck, (m_hn * com_hn - m_neck * com_neck) / (m_hn - m_neck), head))
         for side, pre in (("right_", ""), ("left_", "L_")):
             vertical("upper_arm", lm[pre + "SJC"], ln["upper_arm_length"], True, side)
             vertical("forearm", lm[pre + "EJC"], ln["forearm_length"], True, side)

@@ -1,4 +1,5 @@
-"""Command line: ``exo-predict model`` (body model and URDF) and ``exo-predict lift`` (predict a lift)."""
+"""Command line: ``exo-predict model`` (body model and URDF), ``exo-predict lift`` (predict a lift),
+``exo-predict sweep`` (assist-design study on Dask) and ``exo-predict optimize-assist`` (optimal assist)."""
 
 from __future__ import annotations
 
@@ -45,6 +46,86 @@ def _lift(args: argparse.Namespace) -> int:
     return 0
 
 
+def _study_task_options(args: argparse.Namespace):
+    from .problem import ProblemOptions
+    from .solve import SolverOptions
+    from .tasks import LiftTask
+
+    task = LiftTask(duration=args.duration, stature=args.stature, mass=args.mass, objective=args.objective)
+    return (task, ProblemOptions(n_control=args.control_points, n_times=args.times, threads=1),
+            SolverOptions(solver=args.solver, max_time=args.max_time))
+
+
+def _sweep(args: argparse.Namespace) -> int:
+    from .figures import study_figures
+    from .studies import StudyGrid, run_sweep
+
+    grid = StudyGrid.parse(args.loads, args.waists, args.knees, baseline=not args.no_baseline)
+    task, po, so = _study_task_options(args)
+    result = run_sweep(grid, args.out, base_task=task, problem_options=po, solver_options=so,
+                       scheduler=args.scheduler, n_workers=args.workers, warm_start=args.warm_start,
+                       n_starts=args.starts, retry_failed=args.retry_failed, overwrite=args.overwrite,
+                       progress=not args.no_progress, dashboard=args.dashboard)
+    print(result.summary())
+    print(f"table: {result.out_dir / 'table.csv'} and {result.out_dir / 'table.parquet'}; "
+          f"cases: {result.out_dir / 'cases'}")
+    if not args.no_figures:
+        figs = study_figures(result.out_dir, args.figures, animation=not args.no_animation)
+        folder = Path(args.figures) if args.figures else result.out_dir / "figures"
+        print(f"figures in {folder}: {', '.join(sorted(p.name for p in figs.values()))}")
+    return 0
+
+
+def _pair(text: str, name: str) -> tuple[float, float]:
+    try:
+        lo, hi = (float(v) for v in text.split(","))
+    except ValueError:
+        raise ValueError(f"{name} must be two comma-separated numbers, e.g. 0,50; got {text!r}") from None
+    return lo, hi
+
+
+def _optimize_assist(args: argparse.Namespace) -> int:
+    import json
+
+    from .assist_optimization import AssistBounds, best_grid_case, optimize_assist
+    from .studies import study_settings
+    from .tasks import task_with
+
+    bounds = AssistBounds(_pair(args.waist_range, "--waist-range"), _pair(args.knee_range, "--knee-range"))
+    bounds.validate()
+    if args.study:
+        base, po, so = study_settings(args.study)
+        task, start = task_with(base, load_mass=args.load), best_grid_case(args.study, args.load)
+        print(f"start: the best grid case of {args.study} for {args.load:g} kg: waist "
+              f"{start.task['assist']['waist']:g}, knee {start.task['assist']['knee']:g} N·m, "
+              f"effort {start.effort_objective:.1f}")
+    else:
+        task, po, so = _study_task_options(args)
+        task = task_with(task, load_mass=args.load)
+        start = _pair(args.start, "--start") if args.start else None
+    result = optimize_assist(task, bounds, start, po, so, max_evals=args.max_evals, progress=lambda e: print(
+        f"  solve {e['kind']}: waist {e['waist']:.2f}, knee {e['knee']:.2f} N·m -> {e['objective']:.2f} "
+        f"({e['status']})", flush=True))
+    print(result.summary())
+    if args.out:
+        out = Path(args.out)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(json.dumps(result.to_dict()), encoding="utf-8")
+        print(f"wrote {out}")
+    return 0
+
+
+def _add_study_task_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--duration", type=float, default=1.0, help="lift duration in s (default 1.0)")
+    p.add_argument("--stature", type=float, default=None, help="subject stature in m")
+    p.add_argument("--mass", type=float, default=None, help="subject body mass in kg")
+    p.add_argument("--objective", choices=("effort", "normalized"), default="effort")
+    p.add_argument("--solver", choices=("ipopt", "sqp"), default="ipopt")
+    p.add_argument("--control-points", type=int, default=6, help="B-spline control points per DOF")
+    p.add_argument("--times", type=int, default=11, help="time-grid points")
+    p.add_argument("--max-time", type=float, default=120.0, help="solver wall-time limit per solve in s")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="exo-predict", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -70,6 +151,38 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", metavar="F.json", help="write the prediction as JSON")
     p.add_argument("--csv", metavar="F.csv", help="write the time series as CSV")
     p.set_defaults(func=_lift)
+    p = sub.add_parser("sweep", help="assist-design study: a grid of lifts (load x waist x knee) on Dask")
+    p.add_argument("--out", default="build/study", help="study folder (resumed if it exists; default build/study)")
+    p.add_argument("--loads", default="15,30", help="load masses in kg, comma-separated (default 15,30)")
+    p.add_argument("--waists", default="10,20,30,40,50", help="waist assist values in N·m (default 10,...,50)")
+    p.add_argument("--knees", default="10,20,30,40,50", help="knee assist values in N·m (default 10,...,50)")
+    p.add_argument("--no-baseline", action="store_true", help="leave out the no-assist case (0, 0)")
+    p.add_argument("--workers", type=int, default=None, help="local cluster worker processes (default: all cores)")
+    p.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
+                   help="use an existing Dask cluster ('synchronous': solve in this process)")
+    p.add_argument("--warm-start", choices=("auto", "check", "off"), default="auto",
+                   help="warm starts from neighbouring cases (default auto: cold too when the warm one is doubtful)")
+    p.add_argument("--starts", type=int, default=1, help="starts per case, the best is kept (default 1)")
+    p.add_argument("--retry-failed", action="store_true", help="solve the failed cases of the folder again")
+    p.add_argument("--overwrite", action="store_true", help="discard the study in the folder and start again")
+    p.add_argument("--figures", default=None, metavar="DIR", help="figure folder (default OUT/figures)")
+    p.add_argument("--no-figures", action="store_true", help="do not write the figures")
+    p.add_argument("--no-animation", action="store_true", help="figures without the GIF/MP4 animations")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--dashboard", action="store_true", help="start the Dask dashboard (local cluster, :8787)")
+    _add_study_task_arguments(p)
+    p.set_defaults(func=_sweep)
+    p = sub.add_parser("optimize-assist", help="the waist and knee assist that minimise the effort of a lift")
+    p.add_argument("--load", type=float, default=15.0, help="load mass in kg (default 15)")
+    p.add_argument("--study", metavar="DIR", help="start at the best grid case of this study (and use its task "
+                   "and options)")
+    p.add_argument("--waist-range", default="0,100", help="device limits of the waist assist, N·m (default 0,100)")
+    p.add_argument("--knee-range", default="0,100", help="device limits of the knee assist, N·m (default 0,100)")
+    p.add_argument("--start", default=None, metavar="W,K", help="start assist without --study (default: mid-range)")
+    p.add_argument("--max-evals", type=int, default=12, help="most solves after the start (default 12)")
+    p.add_argument("--out", metavar="F.json", help="write the optimum, every evaluation and its prediction")
+    _add_study_task_arguments(p)
+    p.set_defaults(func=_optimize_assist)
     return parser
 
 

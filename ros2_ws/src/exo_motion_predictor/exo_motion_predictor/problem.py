@@ -56,12 +56,17 @@ N_HAND = 6  # per-point hand rows: two across the path, three for the grip separ
 
 @dataclass(frozen=True)
 class ProblemOptions:
-    """Discretisation and derivative options: control points per DOF, time-grid points, threads, Hessian."""
+    """Discretisation and derivative options: control points per DOF, time-grid points, threads, Hessian, and
+    the weight ε (N²·m²·s²) of a velocity regularisation ε ∫ Σ q̇_i² dt over the body DOF. The regularisation
+    removes the flat directions of the effort (rotations about vertical axes, such as forearm pronation or neck
+    rotation, cost almost no torque and would otherwise wander); at ε = 1 it is ~10⁻⁴ of the effort. The
+    reported objective values exclude it."""
 
     n_control: int = 6
     n_times: int = 11
     threads: int = 2
     hessian: str = "quasi-static"
+    regularization: float = 1.0
 
     def validate(self) -> None:
         if not isinstance(self.n_control, int) or not 4 <= self.n_control <= 20:
@@ -70,6 +75,8 @@ class ProblemOptions:
             raise ValueError(f"n_times must be an integer within [3, 201], got {self.n_times!r}")
         if not isinstance(self.threads, int) or self.threads < 1:
             raise ValueError(f"threads must be a positive integer, got {self.threads!r}")
+        if not (isinstance(self.regularization, (int, float)) and 0 <= self.regularization < 1e6):
+            raise ValueError(f"regularization must be within [0, 1e6), got {self.regularization!r}")
         if self.hessian not in HESSIANS:
             raise ValueError(f"hessian must be one of {HESSIANS}, got {self.hessian!r}")
 
@@ -207,7 +214,9 @@ class LiftProblem:
         OUT = self.F.map(nt, self.mode, self.options.threads)(X, PRM)
         quad = ca.DM(self.quadrature).T * T / OBJECTIVE_SCALE
         tau = OUT[:nb, :]
-        f = ca.sum2(quad * ca.sum1(self._objective_weights(tau, wb) * tau ** 2))
+        qd_body = X[n:2 * n, :][self.body, :]
+        eps = self.options.regularization
+        f = ca.sum2(quad * (ca.sum1(self._objective_weights(tau, wb) * tau ** 2) + eps * ca.sum1(qd_body ** 2)))
         A, lin_names = self._linear()
         self.A = A
         A_dm = ca.sparsify(ca.DM(A))
@@ -248,6 +257,10 @@ class LiftProblem:
             else:
                 H = H + ca.mtimes([bq.T, HS[:, n * k:n * (k + 1)], bq])
         H = H + ca.mtimes([first.T, self.HK_feet(Q[:, 0], lam_g[no * nt:no * nt + 12]), first])
+        body_mask = np.zeros(n)
+        body_mask[self.body] = 1.0
+        reg = np.kron(sum(self.quadrature[k] * np.outer(b.dN[k], b.dN[k]) for k in range(nt)), np.diag(body_mask))
+        H = H + lam_f * (2 * eps / (OBJECTIVE_SCALE * T)) * ca.sparsify(ca.DM(reg))
         self.hess = ca.Function("nlp_hess_l", [P, par, lam_f, lam_g], [ca.triu(H)],
                                 ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"])
 

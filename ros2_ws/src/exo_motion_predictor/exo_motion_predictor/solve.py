@@ -17,6 +17,8 @@ from typing import Callable
 import casadi as ca
 import numpy as np
 
+from .body_model import HumanModel
+from .oracle import oracles
 from .problem import N_HAND, N_PRM, OBJECTIVE_SCALE, LiftProblem, ProblemOptions, cached_problem
 from .results import Prediction, evaluate, objective_values
 from .tasks import LiftTask
@@ -26,11 +28,11 @@ SOLVERS = ("ipopt", "sqp")
 
 @dataclass(frozen=True)
 class SolverOptions:
-    """NLP solver settings: ``solver`` "ipopt" (interior point, default) or "sqp" (CasADi sqpmethod with
-    qpOASES, as the chapter used SQP); tolerance on the scaled KKT conditions; iteration and wall-time caps."""
+    """NLP solver settings: ``solver`` "ipopt" (interior point, default) or "sqp" (CasADi sqpmethod with its
+    active-set QP solver qrqp, as the chapter used SQP); tolerance on the scaled KKT conditions; iteration and wall-time caps."""
 
     solver: str = "ipopt"
-    tol: float = 1e-6
+    tol: float = 1e-4
     constraint_tol: float = 1e-6
     max_iter: int = 500
     max_time: float = 120.0
@@ -104,6 +106,7 @@ class Solver:
         t0 = time.perf_counter()
         self.problem, self.options = problem, options
         self.hook = _IterationHook(problem.lbx.size, problem.lbg.size, problem.npar)
+        self.oracles = oracles(problem)
         self.cold = self._build(warm=False)
         self.warm = self._build(warm=True)
         self._ik = _ik_solvers(problem)
@@ -112,10 +115,9 @@ class Solver:
 
     def _build(self, warm: bool) -> ca.Function:
         o = self.options
-        common = {"jac_g": self.problem.jac_g, "hess_lag": self.problem.hess, "iteration_callback": self.hook,
-                  "print_time": False, "error_on_fail": False}
+        common = {"iteration_callback": self.hook, "print_time": False, "error_on_fail": False}
         if o.solver == "ipopt":
-            ipopt = {"tol": o.tol, "constr_viol_tol": o.constraint_tol, "acceptable_tol": 1e-4,
+            ipopt = {"tol": o.tol, "constr_viol_tol": o.constraint_tol, "acceptable_tol": 1e-3, "acceptable_iter": 5,
                      "acceptable_constr_viol_tol": 1e-5, "max_iter": o.max_iter, "max_wall_time": o.max_time,
                      "print_level": 5 if o.verbose else 0, "sb": "yes", "mu_strategy": "adaptive",
                      "linear_solver": "mumps", "nlp_scaling_method": "gradient-based", "constr_mult_init_max": 0.0}
@@ -123,11 +125,12 @@ class Solver:
                 ipopt.update({"warm_start_init_point": "yes", "warm_start_bound_push": 1e-8,
                               "warm_start_slack_bound_push": 1e-8, "warm_start_mult_bound_push": 1e-8,
                               "mu_init": 1e-6})
-            return ca.nlpsol("lift", "ipopt", self.problem.nlp, {**common, "ipopt": ipopt})
-        sqp = {"qpsol": "qpoases", "qpsol_options": {"printLevel": "none", "error_on_fail": False},
+            derivatives = {k: self.oracles[k] for k in ("grad_f", "jac_g", "hess_lag")}
+            return ca.nlpsol("lift", "ipopt", self.problem.nlp, {**common, **derivatives, "ipopt": ipopt})
+        sqp = {"qpsol": "qrqp", "qpsol_options": {"print_iter": False, "print_header": False, "error_on_fail": False},
                "max_iter": o.max_iter, "tol_pr": o.constraint_tol, "tol_du": o.tol, "print_header": False,
                "print_iteration": o.verbose, "convexify_strategy": "eigen-clip", "max_iter_ls": 20}
-        return ca.nlpsol("lift", "sqpmethod", self.problem.nlp, {**common, **sqp})
+        return ca.nlpsol("lift", "sqpmethod", self.problem.nlp, {**common, "hess_lag": self.oracles["hess_full"], **sqp})
 
 
 @lru_cache(maxsize=8)
@@ -226,10 +229,11 @@ def _assist_parameters(problem: LiftProblem, task: LiftTask) -> np.ndarray:
     return rows
 
 
-def assist_function(problem: LiftProblem, task: LiftTask, times: np.ndarray) -> Callable[[np.ndarray, int], np.ndarray]:
+def assist_function(model: HumanModel, task: LiftTask, times: np.ndarray) -> Callable[[np.ndarray, int], np.ndarray]:
     """assist(q, k) -> the four extension moments (N·m) at posture q and time index k of `times`."""
     hip, knee, k_hip, k_knee = task.assist.moments(np.asarray(times))
-    idx = problem.idx
+    idx = {name: model.dof_index(name) for name in ("right_hip_flexion", "left_hip_flexion",
+                                                    "right_knee_flexion", "left_knee_flexion")}
     a = task.assist
 
     def fn(q: np.ndarray, k: int) -> np.ndarray:
@@ -299,7 +303,7 @@ def predict_lift(task: LiftTask, problem_options: ProblemOptions = ProblemOption
     success = bool(stats.get("success", False)) and not canceled["flag"]
     ctrl = x.reshape(problem.n, problem.nc, order="F")
     times = problem.s * task.duration
-    traj = evaluate(model, ctrl, task.duration, times, task.load_mass, assist_function(problem, task, times))
+    traj = evaluate(model, ctrl, task.duration, times, task.load_mass, assist_function(model, task, times))
     effort, normalized = objective_values(model, traj, weights)
     return Prediction(
         task=task.to_dict(), dof_names=model.dof_names, trajectory=traj, control_points=ctrl,

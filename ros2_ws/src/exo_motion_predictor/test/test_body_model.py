@@ -250,7 +250,7 @@ def test_mass_matrix_spd_and_equal_to_crba(model: HumanModel, ref: PinRef) -> No
     mm = dynamics.mass_matrix_function(model)
     free = dynamics._free_function(model, (), ())
     empty = np.zeros((3, 0))
-    for n in range(30):
+    for n in range(N_STATES):
         q, qd, _ = random_motion(model, rng)
         m_ours, h = (np.asarray(v) for v in mm(q, qd))
         assert np.array_equal(m_ours, m_ours.T) or np.max(np.abs(m_ours - m_ours.T)) < 1e-12 * np.max(np.abs(m_ours))
@@ -267,11 +267,29 @@ def test_mass_matrix_spd_and_equal_to_crba(model: HumanModel, ref: PinRef) -> No
         assert np.allclose(tau, m_ours @ qdd + h.ravel(), rtol=1e-10, atol=1e-9)
 
 
-@pytest.mark.xfail(strict=True, reason="lower and upper neck rotation are coaxial at q = 0 with a massless neck "
-                   "link between them: M(0) has a null vector (known model singularity, reported)")
+def test_torque_jacobian_matches_rnea_derivatives(model: HumanModel, ref: PinRef) -> None:
+    """The exact derivatives the optimiser gets by AD of Eq. (10) equal Pinocchio's analytical RNEA derivatives."""
+    q, qd, qdd = (ca.SX.sym(n, model.ndof) for n in ("q", "qd", "qdd"))
+    fr = kinematics.recursion(model, q, qd, qdd)
+    tau = dynamics.lagrangian_torques(model, fr, dynamics.Loads([], [], []))
+    jac = ca.Function("dtau", [q, qd, qdd], [ca.jacobian(tau, ca.vertcat(q, qd, qdd))])
+    rng = np.random.default_rng(11)
+    for n in range(10):
+        x = random_motion(model, rng)
+        ours = np.asarray(jac(*x))
+        dq, dv, da = (np.asarray(d) for d in pin.computeRNEADerivatives(ref.pm, ref.pd, *(ref.to_pin(v) for v in x)))
+        da = np.triu(da) + np.triu(da, 1).T
+        theirs = np.hstack([d[np.ix_(ref.idx, ref.idx)] for d in (dq, dv, da)])
+        err = np.abs(ours - theirs) / np.maximum(np.abs(theirs), 1.0)
+        assert np.max(err) < 1e-8, f"state {n}: ∂τ differs by {np.max(err):.3g}"
+
+
 def test_mass_matrix_positive_definite_at_zero_posture(model: HumanModel) -> None:
+    """Lower and upper neck rotation are coaxial at q = 0: M(0) is regular only because the neck link
+    between them has inertia about that axis (with a massless neck M(0) had a null vector)."""
     m0 = np.asarray(dynamics.mass_matrix_function(model)(np.zeros(model.ndof), np.zeros(model.ndof))[0])
     assert np.min(np.linalg.eigvalsh(m0)) > 1e-9 * np.max(np.abs(m0))
+    assert model.segment("neck").mass > 0
 
 
 def test_kinetic_and_potential_energy(model: HumanModel) -> None:
@@ -292,8 +310,8 @@ def test_energy_balance_of_a_simulated_motion(model: HumanModel) -> None:
     """Forward dynamics q̈ = M⁻¹(τ − h): Δ(K + V) = ∫ q̇·τ dt, K and V from Eq. (8)-(9), M and h from Eq. (10).
 
     The applied torque is a smooth tracking torque τ = h + M(q̈_ref + Kp(q_ref − q) + Kd(q̇_ref − q̇)) about a
-    sinusoidal reference: the open-loop body is a chain of light passive pendula (hands, toes, and the
-    neck, whose two rotation axes are nearly coaxial) whose M is badly conditioned, so any open-loop
+    sinusoidal reference: the open-loop body is a chain of light passive pendula (hands, toes, neck; the
+    shoulder near gimbal lock) whose M is badly conditioned (condition number ~1e7), so an open-loop
     torque profile that moves the big joints spins the light links. The identity holds for any τ.
     """
     rng = np.random.default_rng(6)
@@ -352,8 +370,12 @@ def test_total_mass_from_segment_data(model: HumanModel) -> None:
         assert math.isclose(model.segment(side + "thigh").mass, frac["thigh"] * 78.0, rel_tol=1e-12)
         foot = model.segment(side + "hindfoot").mass + model.segment(side + "toes").mass
         assert math.isclose(foot, frac["hindfoot"] * 78.0, rel_tol=1e-12)
-    assert {s.name for s in model.segments} | set(model.massless_segments) >= {"neck", "right_clavicle", "left_clavicle"}
-    assert len(model.segments) == 20
+    expected = set()
+    for r in rows:
+        names = {"right_" + r["segment"], "left_" + r["segment"]} if r["segment"] in bilateral else {r["segment"]}
+        expected |= names if r["part"] != "none" else set()
+    assert {s.name for s in model.segments} == expected
+    assert set(model.massless_segments) == {"right_clavicle", "left_clavicle"}
     for s in model.segments:
         assert s.mass > 0 and np.all(np.linalg.eigvalsh(s.inertia) > 0), s.name
         assert np.allclose(s.inertia, s.inertia.T)
@@ -657,7 +679,7 @@ def test_cli_model_writes_urdf(tmp_path, capsys) -> None:
     pm = pin.buildModelFromUrdf(str(path))
     assert pm.nq == 55
     assert "DOF: 55" in out
-    assert "segments: 20" in out
+    assert f"segments: {len(HumanModel().segments)}" in out
     assert "78.00 kg" in out
 
 

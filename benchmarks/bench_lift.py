@@ -1,0 +1,85 @@
+"""Lift-prediction benchmark (issue 4): cold solve, warm re-solve, memory, and a naive formulation side by side.
+
+Run: scripts/run.sh python benchmarks/bench_lift.py [--repeats 3] [--naive-cap 300] [--times 11]
+
+Prints, for the default 15 kg task without assist on the full 55-DOF model:
+* problem build time and the median cold solve time (build excluded) over --repeats solves;
+* a warm re-solve after a 10 N·m change of the waist assist;
+* peak resident memory of the process;
+* the same NLP solved the way a first CasADi user would write it (the MX graph with CasADi's own
+  derivatives, IPOPT with a limited-memory Hessian, no code generation), capped at --naive-cap seconds,
+  and the ratio of the two times;
+* the problem size next to the chapter's (330 variables, 1,766 constraints).
+"""
+
+from __future__ import annotations
+
+import argparse
+import resource
+import statistics
+import time
+
+import casadi as ca
+import numpy as np
+
+from exo_motion_predictor.problem import ProblemOptions, cached_problem
+from exo_motion_predictor.solve import SolverOptions, _assist_parameters, _initial_guess, cached_solver, predict_lift
+from exo_motion_predictor.tasks import Assist, LiftTask
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--naive-cap", type=float, default=300.0, help="wall-time cap of the naive solve, s")
+    ap.add_argument("--times", type=int, default=11, help="time-grid points")
+    args = ap.parse_args()
+    options = ProblemOptions(n_times=args.times)
+    task = LiftTask()
+    model = task.model()
+
+    t0 = time.perf_counter()
+    problem = cached_problem(model, options, task.objective)
+    solver = cached_solver(problem, SolverOptions())
+    build = time.perf_counter() - t0
+
+    cold = [predict_lift(task, options) for _ in range(args.repeats)]
+    times = [p.solve_time for p in cold]
+    ref = cold[0]
+    warm = predict_lift(LiftTask(assist=Assist(waist=10.0)), options, warm_start=ref)
+    cold_10 = predict_lift(LiftTask(assist=Assist(waist=10.0)), options)
+    peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+    # the naive formulation: same NLP, CasADi's automatic derivatives of the MX graph, L-BFGS Hessian
+    start, end = task.load_positions(model)
+    prm = problem.point_parameters(task.load_mass, _assist_parameters(problem, task), start, end, task.grip_width)
+    par = problem.parameters(task.duration, prm, task.weights(model))
+    x0 = _initial_guess(solver, task, prm)
+    naive = ca.nlpsol("naive", "ipopt", problem.nlp, {
+        "print_time": False, "error_on_fail": False,
+        "ipopt": {"hessian_approximation": "limited-memory", "print_level": 0, "sb": "yes",
+                  "max_wall_time": args.naive_cap, "tol": SolverOptions().tol}})
+    t0 = time.perf_counter()
+    res = naive(x0=x0, p=par, lbx=problem.lbx, ubx=problem.ubx, lbg=problem.lbg, ubg=problem.ubg)
+    naive_time = time.perf_counter() - t0
+    naive_stats = naive.stats()
+    naive_f = float(res["f"]) * 1e4
+
+    print(f"problem: {problem.lbx.size} variables, {problem.lbg.size} constraints "
+          f"(chapter: 330 variables, 1,766 constraints); {args.times} time points")
+    print(f"build (problem + solver, once per subject and grid): {build:.2f} s")
+    print(f"cold solve: median {statistics.median(times):.2f} s over {len(times)} "
+          f"({', '.join(f'{t:.2f}' for t in times)} s), {ref.iterations} iterations, status {ref.status}, "
+          f"effort {ref.effort_objective:.1f} N²·m²·s")
+    print(f"warm re-solve after +10 N·m waist assist: {warm.solve_time:.2f} s, {warm.iterations} iterations, "
+          f"effort {warm.effort_objective:.1f} (cold: {cold_10.solve_time:.2f} s, {cold_10.iterations} iterations, "
+          f"effort {cold_10.effort_objective:.1f})")
+    print(f"peak memory: {peak_mb:.0f} MB")
+    print(f"naive (MX graph, CasADi derivatives, limited-memory Hessian): {naive_time:.1f} s, "
+          f"{naive_stats.get('iter_count')} iterations, status {naive_stats.get('return_status')}, effort {naive_f:.1f}")
+    print(f"ratio naive / ours (cold): {naive_time / statistics.median(times):.1f}x"
+          + ("" if naive_stats.get("success") else f" (naive did not converge within its cap of {args.naive_cap:.0f} s)"))
+    print(f"effort difference ours vs naive: {np.abs(ref.effort_objective - naive_f) / ref.effort_objective:.2%}")
+
+
+if __name__ == "__main__":
+    main()

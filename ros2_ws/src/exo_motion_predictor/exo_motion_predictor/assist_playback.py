@@ -1,0 +1,240 @@
+"""Playback of an exoskeleton assist torque profile: interpolation, saturation, rate limit, watchdog.
+
+Plain Python (NumPy only, no rclpy): the exo_controller node calls ``AssistPlayback.step`` from its
+timer and publishes the command; everything that decides *what* is commanded lives here.
+
+Rules (all torques are extension moments in N·m, times in s):
+
+* ``start`` plays the current plan from its first point; it is refused (commands stay zero) when
+  there is no plan or the plan is stale.
+* While playing, the command is the plan linearly interpolated at the playback time, clipped to
+  the per-joint torque limit (saturation), then moved from the previous command by at most
+  ``rate_limit``·dt (rate limit). After the plan's last point the target is zero, reached through
+  the rate limit (state FINISHED).
+* Watchdog: a stale plan (older than ``max_plan_age``), an absent or invalid plan, or a command
+  that would not be finite trips a FAULT and commands zero at once (removing assist torque is the
+  safe state, so it bypasses the rate limit). ``stop`` also commands zero at once (state IDLE).
+  A FAULT lasts until the next successful ``start``.
+* A new plan while playing replaces the old one; playback continues at the same playback time.
+* Not playing (IDLE, FAULT) the command is zero.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+# Order of the assist actuators in results.Prediction.trajectory.assist (dynamics.ASSIST_JOINTS;
+# repeated here so that the controller does not import the optimiser).
+ASSIST_JOINTS = ("right_hip", "left_hip", "right_knee", "left_knee")
+
+IDLE, PLAYING, FINISHED, FAULT = 0, 1, 2, 3
+STATE_NAMES = {IDLE: "IDLE", PLAYING: "PLAYING", FINISHED: "FINISHED", FAULT: "FAULT"}
+
+
+@dataclass(frozen=True)
+class AssistPlan:
+    """An assist torque profile: ``torques[k, j]`` (N·m) of joint ``joint_names[j]`` at ``times[k]`` (s from
+    the start of the lift). ``age_at_receipt``: age of the plan (s) when it was handed over, inf if unknown."""
+
+    times: np.ndarray
+    torques: np.ndarray
+    joint_names: tuple[str, ...]
+    age_at_receipt: float = 0.0
+
+    @classmethod
+    def create(cls, times: Sequence[float], torques, joint_names: Sequence[str],
+               age_at_receipt: float = 0.0) -> "AssistPlan":
+        """A validated plan; ValueError naming the problem otherwise."""
+        t = np.asarray(times, dtype=float).ravel()
+        names = tuple(str(n) for n in joint_names)
+        if not names:
+            raise ValueError("plan has no joint names")
+        if len(set(names)) != len(names):
+            raise ValueError(f"plan joint names are not unique: {list(names)}")
+        if t.size == 0:
+            raise ValueError("plan has no points")
+        try:
+            tau = np.asarray(torques, dtype=float).reshape(t.size, len(names))
+        except ValueError:
+            raise ValueError(f"plan torques must have one value per joint ({len(names)}) at each of the "
+                             f"{t.size} points") from None
+        if not np.all(np.isfinite(t)):
+            raise ValueError("plan times must be finite")
+        if t[0] < 0 or np.any(np.diff(t) <= 0):
+            raise ValueError("plan times must start at >= 0 s and increase strictly")
+        if not np.all(np.isfinite(tau)):
+            raise ValueError("plan torques must be finite (NaN or inf in the profile)")
+        if math.isnan(age_at_receipt):
+            raise ValueError("plan age must not be NaN")
+        t.setflags(write=False)
+        tau.setflags(write=False)
+        return cls(t, tau, names, float(age_at_receipt))
+
+    @property
+    def duration(self) -> float:
+        return float(self.times[-1])
+
+    def sample(self, t: float, joints: Sequence[str]) -> np.ndarray:
+        """Torques (N·m) of ``joints`` at time t, linear in time, held at the first/last point outside."""
+        out = np.empty(len(joints))
+        for i, name in enumerate(joints):
+            out[i] = np.interp(t, self.times, self.torques[:, self.joint_names.index(name)])
+        return out
+
+
+@dataclass(frozen=True)
+class PlaybackLimits:
+    """Safety limits: per-joint torque limits (N·m, command order), torque rate limit (N·m/s; inf = none),
+    maximum plan age (s; inf = plans never go stale)."""
+
+    torque_limit: tuple[float, ...]
+    rate_limit: float = math.inf
+    max_plan_age: float = math.inf
+
+    def validate(self, n_joints: int) -> None:
+        if len(self.torque_limit) != n_joints:
+            raise ValueError(f"torque_limit must have one value per joint ({n_joints})")
+        if any(not (v >= 0) for v in self.torque_limit):
+            raise ValueError("torque_limit values must be >= 0 N·m")
+        if not self.rate_limit >= 0:
+            raise ValueError("rate_limit must be >= 0 N·m/s")
+        if not self.max_plan_age >= 0:
+            raise ValueError("max_plan_age must be >= 0 s")
+
+
+def limits_for(joints: Sequence[str], hip_limit: float, knee_limit: float, rate_limit: float,
+               max_plan_age: float) -> PlaybackLimits:
+    """Limits with the hip limit for joints named ``*hip*`` and the knee limit for ``*knee*``."""
+    lim = []
+    for name in joints:
+        if "hip" in name:
+            lim.append(float(hip_limit))
+        elif "knee" in name:
+            lim.append(float(knee_limit))
+        else:
+            raise ValueError(f"joint {name!r} is neither a hip nor a knee joint")
+    return PlaybackLimits(tuple(lim), float(rate_limit), float(max_plan_age))
+
+
+@dataclass(frozen=True)
+class Command:
+    """One output of the playback: the command (N·m, command order) and why it is what it is."""
+
+    values: np.ndarray
+    desired: np.ndarray
+    state: int
+    reason: str
+    playback_time: float
+    saturated: bool
+    rate_limited: bool
+
+
+class AssistPlayback:
+    """The controller's playback state machine. All times ``now`` are one monotonic clock (s)."""
+
+    def __init__(self, joints: Sequence[str], limits: PlaybackLimits) -> None:
+        self.joints = tuple(joints)
+        self.set_limits(limits)
+        self.plan: AssistPlan | None = None
+        self._plan_origin = 0.0   # monotonic time at which the plan's age was 0
+        self.state = IDLE
+        self.reason = "no plan"
+        self._t_start = 0.0
+        self._t_last: float | None = None
+        self._last = np.zeros(len(self.joints))
+        self._playback_time = 0.0
+
+    # ------------------------------------------------------------------ inputs
+    def set_limits(self, limits: PlaybackLimits) -> None:
+        limits.validate(len(self.joints))
+        self.limits = limits
+        self._limit = np.asarray(limits.torque_limit, float)
+
+    def set_plan(self, plan: AssistPlan | None, now: float, reason: str = "") -> None:
+        """Take a new plan (None: the plan became invalid; ``reason`` says why)."""
+        if plan is not None:
+            missing = [j for j in self.joints if j not in plan.joint_names]
+            if missing:
+                plan, reason = None, f"plan lacks the joints {missing}"
+        self.plan = plan
+        self._plan_origin = now - (plan.age_at_receipt if plan is not None else 0.0)
+        if plan is None:
+            self.reason = reason or "no plan"
+            if self.state in (PLAYING, FINISHED):
+                self._fault(f"plan invalid: {self.reason}")
+        elif self.state == IDLE:
+            self.reason = "plan received"
+
+    def plan_age(self, now: float) -> float:
+        return math.inf if self.plan is None else now - self._plan_origin
+
+    def stale(self, now: float) -> bool:
+        return self.plan_age(now) > self.limits.max_plan_age
+
+    def start(self, now: float) -> tuple[bool, str]:
+        """Play the current plan from its beginning; (False, why) when there is no fresh plan."""
+        if self.plan is None:
+            return False, f"no plan to play ({self.reason})"
+        if self.stale(now):
+            return False, (f"plan is stale: {self.plan_age(now):.1f} s old, max_plan_age "
+                           f"{self.limits.max_plan_age:g} s")
+        self.state, self.reason = PLAYING, "playing"
+        self._t_start = now
+        return True, f"playing a {self.plan.duration:.3f} s profile"
+
+    def stop(self, reason: str = "stop requested") -> None:
+        """Zero at once and go IDLE."""
+        self.state, self.reason = IDLE, reason
+        self._last = np.zeros(len(self.joints))
+
+    # ------------------------------------------------------------------ output
+    def _fault(self, reason: str) -> None:
+        self.state, self.reason = FAULT, reason
+        self._last = np.zeros(len(self.joints))
+
+    def _zero(self, t: float = 0.0) -> Command:
+        z = np.zeros(len(self.joints))
+        return Command(z, z.copy(), self.state, self.reason, t, False, False)
+
+    def step(self, now: float) -> Command:
+        """The command at time ``now``."""
+        dt = 0.0 if self._t_last is None else max(now - self._t_last, 0.0)
+        self._t_last = now
+        if self.state in (IDLE, FAULT):
+            self._last = np.zeros(len(self.joints))
+            return self._zero()
+        if self.plan is None:
+            self._fault("plan absent")
+            return self._zero()
+        if self.stale(now):
+            self._fault(f"plan stale: {self.plan_age(now):.1f} s old (max_plan_age {self.limits.max_plan_age:g} s)")
+            return self._zero()
+        t = now - self._t_start
+        if t > self.plan.duration:
+            if self.state == PLAYING:
+                self.state, self.reason = FINISHED, "profile finished"
+            desired = np.zeros(len(self.joints))
+        else:
+            desired = self.plan.sample(t, self.joints)
+        clipped = np.clip(desired, -self._limit, self._limit)
+        saturated = bool(np.any(clipped != desired))
+        if math.isinf(self.limits.rate_limit):
+            limited = clipped
+        else:
+            step = self.limits.rate_limit * dt
+            limited = self._last + np.clip(clipped - self._last, -step, step)
+        rate_limited = bool(np.any(limited != clipped))
+        if not np.all(np.isfinite(limited)):
+            self._fault("command not finite (NaN or inf)")
+            return self._zero(t)
+        self._last = limited
+        self._playback_time = t
+        return Command(limited.copy(), desired, self.state, self.reason, t, saturated, rate_limited)
+
+
+__all__ = ("ASSIST_JOINTS", "AssistPlan", "AssistPlayback", "Command", "PlaybackLimits", "limits_for",
+           "IDLE", "PLAYING", "FINISHED", "FAULT", "STATE_NAMES")

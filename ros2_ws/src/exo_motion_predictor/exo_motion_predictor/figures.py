@@ -1,0 +1,516 @@
+"""Figures of assist-design studies (matplotlib, Agg; no display needed).
+
+* ``table_markdown`` / ``table_figure``: the chapter's Table 1: effort per case, percent change against no
+  assist, the best case per load marked (italic, as in the chapter, and highlighted).
+* ``contour_figure``: Figure 6: effort over waist × knee assist, one panel per load.
+* ``snapshot_figure``: Figure 5: stick figures of the body (sagittal view) at several instants, with the load,
+  the exoskeleton joints (hips: waist module, knees: knee module) and the ZMP marked; one row per prediction.
+* ``animate``: a predicted lift as a GIF (Pillow), and as an MP4 when ffmpeg is on the PATH.
+* ``torque_figure``: joint torques with and without assist, and the assist moments.
+* ``study_figures``: all of them for a study folder (see studies.py).
+
+Motions are re-evaluated from the B-spline control points on a fine time grid with the core's own kinematics
+and inverse dynamics (results.evaluate), so curves and frames are smooth even on a coarse NLP grid; the NLP
+grid points are marked on the torque plots.
+"""
+
+from __future__ import annotations
+
+import math
+import shutil
+from functools import lru_cache
+from pathlib import Path
+from types import SimpleNamespace
+from typing import Any, Sequence
+
+import casadi as ca
+import numpy as np
+
+from .body_model import HumanModel, subject_model
+from .kinematics import point, recursion
+from .results import Prediction, Trajectory, evaluate
+from .solve import assist_function
+from .tasks import LiftTask
+
+# stick figure: polylines of (segment, landmark); "L_" landmarks are the left side's
+_SIDE_BONES = (
+    (("thigh", "HJC"), ("thigh", "KJC")),
+    (("shank", "KJC"), ("shank", "AJC")),
+    (("hindfoot", "AJC"), ("hindfoot", "HEEL"), ("hindfoot", "MTP"), ("hindfoot", "AJC")),
+    (("toes", "MTP"), ("toes", "TTIP")),
+    (("upper_thorax", "SUPR"), ("upper_arm", "SJC"), ("upper_arm", "EJC")),
+    (("forearm", "EJC"), ("forearm", "WJC")),
+    (("hand", "WJC"), ("hand", "GRIP")),
+)
+_CENTRAL_BONES = (
+    (("pelvis", "HJC"), ("pelvis", "MIDH"), ("pelvis", "L_HJC")),
+    (("pelvis", "MIDH"), ("pelvis", "OMPH")),
+    (("lumbar", "OMPH"), ("lumbar", "MIDMT")),
+    (("lower_thorax", "MIDMT"), ("lower_thorax", "XYPH")),
+    (("middle_thorax", "XYPH"), ("middle_thorax", "MIDUT")),
+    (("upper_thorax", "MIDUT"), ("upper_thorax", "CERV")),
+    (("upper_thorax", "CERV"), ("head", "MIDG")),
+)
+_CENTRAL_SEGMENTS = {"pelvis", "lumbar", "lower_thorax", "middle_thorax", "upper_thorax", "head"}
+RIGHT, LEFT, TRUNK, LOAD, EXO, ZMP = "#1f4e79", "#8fb3d9", "#264653", "#b5651d", "#e76f51", "#2a9d8f"
+
+
+def _resolve(side: str, seg: str, lm: str) -> tuple[str, str]:
+    if seg in _CENTRAL_SEGMENTS:
+        segment = seg
+    else:
+        segment = f"{side}_{seg}"
+    if side == "left" and not lm.startswith("L_") and lm not in ("SUPR", "MIDH", "OMPH", "CERV", "MIDG", "VERT",
+                                                                   "MIDMT", "XYPH", "MIDUT"):
+        lm = "L_" + lm
+    return segment, lm
+
+
+@lru_cache(maxsize=8)
+def _skeleton(model: HumanModel) -> tuple[ca.Function, list[tuple[str, list[int]]], dict[str, int]]:
+    """A CasADi function q -> 3 × M points of the stick figure; the polylines as (kind, point indices); and
+    named points (hips, knees, head top/bottom, grips)."""
+    q = ca.SX.sym("q", model.ndof)
+    fr = recursion(model, q)
+    pts: list[ca.SX] = []
+    index: dict[tuple[str, str], int] = {}
+
+    def pid(segment: str, lm: str) -> int:
+        key = (segment, lm)
+        if key not in index:
+            index[key] = len(pts)
+            pts.append(point(fr.A[model.segment_dof(segment)], model.local_point(segment, lm)))
+        return index[key]
+
+    lines: list[tuple[str, list[int]]] = []
+    for bone in _CENTRAL_BONES:
+        lines.append(("trunk", [pid(*_resolve("right", s, lm)) for s, lm in bone]))
+    for side in ("left", "right"):  # left first: drawn behind
+        for bone in _SIDE_BONES:
+            lines.append((side, [pid(*_resolve(side, s, lm)) for s, lm in bone]))
+    named = {"right_hip": pid("right_thigh", "HJC"), "left_hip": pid("left_thigh", "L_HJC"),
+             "right_knee": pid("right_shank", "KJC"), "left_knee": pid("left_shank", "L_KJC"),
+             "head_low": pid("head", "MIDG"), "head_top": pid("head", "VERT"),
+             "right_grip": pid("right_hand", "GRIP"), "left_grip": pid("left_hand", "L_GRIP")}
+    return ca.Function("skeleton", [q], [ca.horzcat(*pts)]), lines, named
+
+
+def _model(pred: Prediction) -> HumanModel:
+    return subject_model(pred.task.get("stature"), pred.task.get("mass"))
+
+
+def _task(pred: Prediction) -> LiftTask:
+    return LiftTask.from_dict(pred.task)
+
+
+def fine_trajectory(pred: Prediction, n: int = 61) -> Trajectory:
+    """The prediction's motion and inverse dynamics on n evenly spaced instants."""
+    model, task = _model(pred), _task(pred)
+    times = np.linspace(0.0, pred.duration, n)
+    shim = SimpleNamespace(idx={name: model.dof_index(name) for name in model.dof_names})
+    return evaluate(model, pred.control_points, pred.duration, times, task.load_mass,
+                    assist_function(shim, task, times))
+
+
+def _new_figure(w: float, h: float, dpi: int = 110):
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(w, h), dpi=dpi)
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def _save(fig, path: str | Path) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, bbox_inches="tight")
+    return path
+
+
+def _assist_text(pred: Prediction) -> str:
+    a = pred.task.get("assist", {})
+    unit = "N·m/rad" if a.get("mode") == "spring" else "N·m"
+    return f"waist {a.get('waist', 0):g}, knee {a.get('knee', 0):g} {unit}"
+
+
+# ---------------------------------------------------------------------------------------------- stick figures
+def draw_body(ax, pred: Prediction, q: np.ndarray, zmp: np.ndarray | None = None, assist: np.ndarray | None = None,
+              alpha: float = 1.0, labels: bool = False) -> list:
+    """Draw the body at posture q on a sagittal (x forward, z up) axis: bones, head, the load, the exo joints
+    (marker size grows with the assist moment) and the ZMP. Returns the artists."""
+    from matplotlib.patches import Circle, Rectangle
+
+    model = _model(pred)
+    fn, lines, named = _skeleton(model)
+    p = np.asarray(fn(q))  # 3 × M
+    out = []
+    styles = {"trunk": (TRUNK, 3.0), "left": (LEFT, 2.2), "right": (RIGHT, 2.6)}
+    for kind, idx in lines:
+        color, lw = styles[kind]
+        out += ax.plot(p[0, idx], p[2, idx], color=color, lw=lw, alpha=alpha, solid_capstyle="round", zorder=2)
+    lo, hi = p[:, named["head_low"]], p[:, named["head_top"]]
+    head = Circle(((lo[0] + hi[0]) / 2, (lo[2] + hi[2]) / 2), 0.5 * np.hypot(*(hi - lo)[[0, 2]]) * 0.9,
+                  fc="white", ec=TRUNK, lw=2, alpha=alpha, zorder=3)
+    ax.add_patch(head)
+    out.append(head)
+    grip = 0.5 * (p[:, named["right_grip"]] + p[:, named["left_grip"]])
+    load = float(pred.task.get("load_mass", 0.0))
+    if load > 0:
+        side = 0.16 + 0.12 * min(load / 30.0, 1.5) ** 0.5
+        box = Rectangle((grip[0] - side / 2, grip[2] - side / 2), side, side, fc=LOAD, ec="black", lw=1,
+                        alpha=0.85 * alpha, zorder=4, label=f"load {load:g} kg" if labels else None)
+        ax.add_patch(box)
+        out.append(box)
+    a = np.zeros(4) if assist is None else np.asarray(assist, float)
+    for k, name in enumerate(("right_hip", "left_hip", "right_knee", "left_knee")):
+        j = p[:, named[name]]
+        size = 40 + 4.0 * abs(a[k])
+        label = None
+        if labels and name == "right_hip":
+            label = "exo joints (waist, knee)"
+        out.append(ax.scatter([j[0]], [j[2]], s=size, marker="o", fc=EXO if abs(a[k]) > 0 else "white",
+                              ec=EXO, lw=1.5, alpha=alpha * (1.0 if name.startswith("right") else 0.6), zorder=5,
+                              label=label))
+    if zmp is not None:
+        out += ax.plot([zmp[0]], [0.0], marker="^", ms=8, color=ZMP, alpha=alpha, zorder=5, ls="none",
+                       label="ZMP" if labels else None)
+    return out
+
+
+def _ground(ax, model: HumanModel) -> None:
+    heel, toe = model.landmarks["HEEL"][0], model.landmarks["TTIP"][0]
+    ax.axhline(0.0, color="0.3", lw=1)
+    ax.fill_between([heel, toe], [-0.02, -0.02], [0.0, 0.0], color="0.75", lw=0, zorder=1)
+
+
+def _frame_limits(pred: Prediction, traj: Trajectory) -> tuple[tuple[float, float], tuple[float, float]]:
+    model = _model(pred)
+    fn, _, _ = _skeleton(model)
+    pts = np.hstack([np.asarray(fn(q)) for q in traj.q[:: max(1, len(traj.q) // 10)]] + [np.asarray(fn(traj.q[-1]))])
+    x0, x1 = pts[0].min() - 0.25, pts[0].max() + 0.3
+    z1 = pts[2].max() + 0.12
+    return (x0, x1), (-0.05, z1)
+
+
+def snapshot_figure(predictions: Prediction | Sequence[Prediction], path: str | Path, n: int = 5,
+                    titles: Sequence[str] | None = None) -> Path:
+    """Figure 5: the body at n instants (columns) of each prediction (rows), sagittal view."""
+    preds = [predictions] if isinstance(predictions, Prediction) else list(predictions)
+    if not preds:
+        raise ValueError("snapshot_figure needs at least one prediction")
+    if not isinstance(n, int) or n < 1:
+        raise ValueError(f"n must be a positive integer, got {n!r}")
+    fig = _new_figure(2.3 * n + 1.2, 3.4 * len(preds) + 0.6)
+    fig.set_layout_engine("constrained")
+    axes = fig.subplots(len(preds), n, squeeze=False, sharey=True)
+    for r, pred in enumerate(preds):
+        times = np.linspace(0.0, pred.duration, n)
+        model, task = _model(pred), _task(pred)
+        shim = SimpleNamespace(idx={name: model.dof_index(name) for name in model.dof_names})
+        traj = evaluate(model, pred.control_points, pred.duration, times, task.load_mass,
+                        assist_function(shim, task, times))
+        xlim, zlim = _frame_limits(pred, fine_trajectory(pred, 11))
+        for c in range(n):
+            ax = axes[r, c]
+            _ground(ax, model)
+            draw_body(ax, pred, traj.q[c], traj.zmp[c], traj.assist[c], labels=(r == 0 and c == 0))
+            ax.set_xlim(*xlim)
+            ax.set_ylim(*zlim)
+            ax.set_aspect("equal")
+            ax.set_title(f"t = {times[c]:.2f} s", fontsize=9)
+            if r == len(preds) - 1:
+                ax.set_xlabel("x (m)", fontsize=8)
+            ax.tick_params(labelsize=7)
+        axes[r, 0].set_ylabel((titles[r] + "\n" if titles else "") + "z (m)", fontsize=9)
+        status = "" if pred.success else f" [{pred.status}]"
+        axes[r, -1].text(1.02, 0.5, f"{pred.task.get('load_mass', 0):g} kg\n{_assist_text(pred)}\n"
+                                     f"effort {pred.effort_objective:.0f}{status}",
+                         transform=axes[r, -1].transAxes, fontsize=8, va="center")
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    if handles:
+        fig.legend(handles, labels, loc="outside lower center", ncol=len(handles), fontsize=8, frameon=False)
+    fig.suptitle("Predicted lift: snapshots (sagittal view, right side dark)", fontsize=11)
+    return _save(fig, path)
+
+
+def animate(pred: Prediction, path: str | Path, fps: int = 20, mp4: bool = True, dpi: int = 80) -> list[Path]:
+    """The lift as an animated GIF at `path` (and an MP4 next to it when ffmpeg is available and `mp4`)."""
+    from matplotlib.animation import FFMpegWriter, FuncAnimation, PillowWriter
+
+    if not isinstance(fps, int) or not 1 <= fps <= 60:
+        raise ValueError(f"fps must be an integer within [1, 60], got {fps!r}")
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    n = max(2, int(round(pred.duration * fps)) + 1)
+    traj = fine_trajectory(pred, n)
+    model = _model(pred)
+    fig = _new_figure(4.2, 5.0, dpi)
+    ax = fig.add_subplot()
+    xlim, zlim = _frame_limits(pred, traj)
+    state: dict[str, list] = {"artists": []}
+    text = ax.text(0.02, 0.02, "", transform=ax.transAxes, va="bottom", fontsize=8,
+                   bbox={"fc": "white", "ec": "none", "alpha": 0.8})
+    _ground(ax, model)
+    ax.set_xlim(*xlim)
+    ax.set_ylim(*zlim)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("z (m)")
+    ax.set_title(f"{pred.task.get('load_mass', 0):g} kg, {_assist_text(pred)}", fontsize=9)
+
+    def frame(k: int):
+        for a in state["artists"]:
+            a.remove()
+        state["artists"] = draw_body(ax, pred, traj.q[k], traj.zmp[k], traj.assist[k])
+        text.set_text(f"t = {traj.time[k]:.2f} s   assist: hip {traj.assist[k, 0]:.0f}, knee {traj.assist[k, 2]:.0f} N·m")
+        return state["artists"] + [text]
+
+    anim = FuncAnimation(fig, frame, frames=n, interval=1000 / fps, blit=False)
+    anim.save(str(path), writer=PillowWriter(fps=fps), dpi=dpi)
+    out = [path]
+    if mp4 and shutil.which("ffmpeg") and FFMpegWriter.isAvailable():
+        mp4_path = path.with_suffix(".mp4")
+        anim.save(str(mp4_path), writer=FFMpegWriter(fps=fps), dpi=dpi)
+        out.append(mp4_path)
+    return out
+
+
+# ---------------------------------------------------------------------------------------------- torques
+TORQUE_DOFS = ("right_hip_flexion", "right_knee_flexion", "lumbar_flexion", "right_ankle_dorsiflexion",
+               "right_shoulder_flexion", "right_elbow_flexion")
+
+
+def torque_figure(assisted: Prediction, baseline: Prediction | None, path: str | Path,
+                  dofs: Sequence[str] = TORQUE_DOFS) -> Path:
+    """Human joint torques of the assisted lift (and of the no-assist lift, dashed) and the assist moments."""
+    fa = fine_trajectory(assisted)
+    fb = fine_trajectory(baseline) if baseline is not None else None
+    names = assisted.dof_names
+    fig = _new_figure(13, 6.4)
+    axes = fig.subplots(2, 4).ravel()
+    for ax, dof in zip(axes, dofs):
+        i = names.index(dof)
+        ax.plot(fa.time, fa.tau[:, i], color=EXO, lw=2, label=f"with assist ({_assist_text(assisted)})")
+        ax.plot(assisted.trajectory.time, assisted.trajectory.tau[:, i], "o", color=EXO, ms=3)
+        if fb is not None:
+            ax.plot(fb.time, fb.tau[:, i], "--", color=RIGHT, lw=1.8, label="no assist")
+            ax.plot(baseline.trajectory.time, baseline.trajectory.tau[:, i], "o", color=RIGHT, ms=3)
+        ax.axhline(0, color="0.6", lw=0.8)
+        ax.set_title(dof.replace("_", " "), fontsize=9)
+        ax.set_xlabel("t (s)", fontsize=8)
+        ax.set_ylabel("torque (N·m)", fontsize=8)
+        ax.tick_params(labelsize=7)
+    ax = axes[len(dofs)]
+    for k, (name, style) in enumerate(zip(("right hip", "left hip", "right knee", "left knee"),
+                                          ("-", ":", "-", ":"))):
+        ax.plot(fa.time, fa.assist[:, k], style, lw=2, color=EXO if "hip" in name else ZMP, label=name)
+    ax.set_title("exo assist moments (extension +)", fontsize=9)
+    ax.set_xlabel("t (s)", fontsize=8)
+    ax.set_ylabel("moment (N·m)", fontsize=8)
+    ax.legend(fontsize=7)
+    ax.tick_params(labelsize=7)
+    ax = axes[len(dofs) + 1]
+    bars = [("with assist", assisted.effort_objective, EXO)]
+    if baseline is not None:
+        bars.insert(0, ("no assist", baseline.effort_objective, RIGHT))
+    ax.bar([b[0] for b in bars], [b[1] for b in bars], color=[b[2] for b in bars])
+    if baseline is not None and baseline.effort_objective:
+        change = 100 * (assisted.effort_objective - baseline.effort_objective) / baseline.effort_objective
+        ax.set_title(f"effort ∫Στ²dt: {change:+.1f} %", fontsize=9)
+    else:
+        ax.set_title("effort ∫Στ²dt", fontsize=9)
+    ax.set_ylabel("N²·m²·s", fontsize=8)
+    ax.tick_params(labelsize=7)
+    for extra in axes[len(dofs) + 2:]:
+        extra.set_visible(False)
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=2, fontsize=8, frameon=False, bbox_to_anchor=(0.5, -0.03))
+    fig.suptitle(f"Joint torques, {assisted.task.get('load_mass', 0):g} kg lift (+ flexion; dots: NLP grid)",
+                 fontsize=11)
+    fig.tight_layout(rect=(0, 0.03, 1, 0.96))
+    return _save(fig, path)
+
+
+# ---------------------------------------------------------------------------------------------- table, contour
+def _fmt_effort(row) -> str:
+    if not row["success"]:
+        status = str(row["status"])
+        return "failed" + (f" ({status[:24]})" if status else "")
+    return f"{row['objective_value']:.1f}"
+
+
+def table_markdown(table) -> str:
+    """The chapter's Table 1 as Markdown: a row per (waist, knee), per load the effort and the change against
+    no assist; the best case per load in italics and marked."""
+    loads = sorted(set(table["load"]))
+    pairs = sorted(set(zip(table["waist"], table["knee"])))
+    obj = next((o for o in table["objective"] if o), "effort")
+    head = "| waist (N·m) | knee (N·m) | " + " | ".join(f"{l:g} kg: {obj} | {l:g} kg: change" for l in loads) + " |"
+    lines = [f"Objective ({obj}{' ∫Σ τ² dt, N²·m²·s' if obj == 'effort' else ''}) per case; change against "
+             "no assist; the best case of each load in italics (*).", "", head,
+             "|" + "---|" * (2 + 2 * len(loads))]
+    for w, k in pairs:
+        cells = [f"{w:g}", f"{k:g}"]
+        for l in loads:
+            r = table[(table["load"] == l) & (table["waist"] == w) & (table["knee"] == k)]
+            if r.empty:
+                cells += ["", ""]
+                continue
+            r = r.iloc[0]
+            e = _fmt_effort(r)
+            pc = "" if (not r["success"] or math.isnan(r["percent_change"])) else f"{r['percent_change']:+.1f} %"
+            if r["best"]:
+                e, pc = f"*{e}* (best)", f"*{pc}*" if pc else pc
+            cells += [e, pc]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def table_figure(table, path: str | Path) -> Path:
+    """Table 1 rendered as an image (best case per load highlighted, failures in red)."""
+    loads = sorted(set(table["load"]))
+    pairs = sorted(set(zip(table["waist"], table["knee"])))
+    cols = ["waist", "knee"] + [x for l in loads for x in (f"{l:g} kg", "change")]
+    cells, colors = [], []
+    for w, k in pairs:
+        row, col = [f"{w:g}", f"{k:g}"], ["white", "white"]
+        for l in loads:
+            r = table[(table["load"] == l) & (table["waist"] == w) & (table["knee"] == k)]
+            if r.empty:
+                row += ["", ""]
+                col += ["white", "white"]
+                continue
+            r = r.iloc[0]
+            pc = "" if (not r["success"] or math.isnan(r["percent_change"])) else f"{r['percent_change']:+.1f} %"
+            row += [_fmt_effort(r) if r["success"] else "failed", pc]
+            c = "#ffd6a5" if r["best"] else ("#ffadad" if not r["success"] else "white")
+            col += [c, c]
+        cells.append(row)
+        colors.append(col)
+    fig = _new_figure(1.5 + 1.6 * len(cols), 0.6 + 0.26 * (len(pairs) + 1))
+    ax = fig.add_subplot()
+    ax.axis("off")
+    tab = ax.table(cellText=cells, colLabels=cols, cellColours=colors, loc="center", cellLoc="center")
+    tab.auto_set_font_size(False)
+    tab.set_fontsize(8)
+    tab.scale(1, 1.25)
+    failed = table[~table["success"]]
+    if len(failed):
+        notes = sorted(set(f"{s}" for s in failed["status"]))
+        ax.text(0.5, -0.02, "failed: " + "; ".join(notes), transform=ax.transAxes, ha="center", va="top",
+                fontsize=7, color="#9b2226")
+    for (r, c), cell in tab.get_celld().items():
+        if r > 0 and colors[r - 1][c] == "#ffd6a5":
+            cell.get_text().set_fontstyle("italic")
+            cell.get_text().set_fontweight("bold")
+    obj = next((o for o in table["objective"] if o), "effort")
+    ax.set_title(f"{obj} per case (best per load highlighted; change against no assist)", fontsize=10)
+    return _save(fig, path)
+
+
+def contour_figure(table, path: str | Path) -> Path:
+    """Figure 6: the objective over waist × knee assist, one panel per load; cases marked (best: star,
+    failed: cross), the no-assist value in the title."""
+    from matplotlib import patheffects
+    from matplotlib.tri import Triangulation
+
+    loads = sorted(set(table["load"]))
+    fig = _new_figure(5.0 * len(loads), 4.3)
+    axes = np.atleast_1d(fig.subplots(1, len(loads), squeeze=False).ravel())
+    obj = next((o for o in table["objective"] if o), "effort")
+    for ax, load in zip(axes, loads):
+        part = table[table["load"] == load]
+        ok = part[part["success"]]
+        base = ok[(ok["waist"] == 0) & (ok["knee"] == 0)]
+        grid = ok[~((ok["waist"] == 0) & (ok["knee"] == 0))] if len(base) and len(ok) > 4 else ok
+        ws, ks = sorted(set(grid["waist"])), sorted(set(grid["knee"]))
+        filled = None
+        if len(ws) >= 2 and len(ks) >= 2:
+            z = np.full((len(ks), len(ws)), np.nan)
+            for _, r in grid.iterrows():
+                z[ks.index(r["knee"]), ws.index(r["waist"])] = r["objective_value"]
+            if np.isfinite(z).all():
+                filled = ax.contourf(ws, ks, z, levels=12, cmap="viridis")
+                ax.contour(ws, ks, z, levels=12, colors="k", linewidths=0.4, alpha=0.5)
+            elif np.isfinite(z).sum() >= 3:
+                tri = Triangulation(grid["waist"].to_numpy(float), grid["knee"].to_numpy(float))
+                filled = ax.tricontourf(tri, grid["objective_value"].to_numpy(float), levels=12, cmap="viridis")
+        elif len(ok):
+            filled = ax.scatter(ok["waist"], ok["knee"], c=ok["objective_value"], cmap="viridis", s=160,
+                                marker="s")
+        if filled is not None:
+            fig.colorbar(filled, ax=ax, label=obj)
+        ax.scatter(ok["waist"], ok["knee"], s=12, color="white", ec="k", lw=0.5, zorder=3)
+        for _, r in ok.iterrows():
+            ax.annotate(f"{r['objective_value']:.0f}", (r["waist"], r["knee"]), textcoords="offset points",
+                        xytext=(3, 3), fontsize=6, color="k", zorder=6,
+                        path_effects=[patheffects.withStroke(linewidth=2, foreground="white")])
+        bad = part[~part["success"]]
+        if len(bad):
+            ax.scatter(bad["waist"], bad["knee"], marker="x", s=50, color="red", zorder=4, label="failed")
+        best = part[part["best"]]
+        if len(best):
+            ax.scatter(best["waist"], best["knee"], marker="*", s=260, color="#ffbe0b", ec="k", zorder=5,
+                       label=f"best ({best['waist'].iloc[0]:g}, {best['knee'].iloc[0]:g})")
+        title = f"{load:g} kg"
+        if len(base):
+            title += f"; no assist: {base['objective_value'].iloc[0]:.0f}"
+        ax.set_title(title, fontsize=10)
+        ax.set_xlabel("waist assist (N·m)")
+        ax.set_ylabel("knee assist (N·m)")
+        for lim, col in ((ax.set_xlim, "waist"), (ax.set_ylim, "knee")):
+            lo, hi = float(part[col].min()), float(part[col].max())
+            pad = 0.06 * (hi - lo) if hi > lo else 5.0
+            lim(lo - pad, hi + pad)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2, frameon=False)
+    fig.suptitle(f"{obj} over waist × knee assist", fontsize=11)
+    fig.tight_layout(rect=(0, 0, 1, 0.94))
+    return _save(fig, path)
+
+
+# ---------------------------------------------------------------------------------------------- a study
+def study_figures(out_dir: str | Path, fig_dir: str | Path | None = None, animation: bool = True,
+                  fps: int = 20) -> dict[str, Path]:
+    """Every figure of the study in `out_dir` into `fig_dir` (default out_dir/figures): table.md, table.png,
+    contour.png; per load, of its best case: snapshots (with the no-assist lift above it), torque profiles
+    (against no assist) and an animation. Returns name -> path."""
+    from .studies import StudyError, StudyStore, load_study
+
+    store = StudyStore(out_dir)
+    table = load_study(out_dir)
+    fig_dir = Path(fig_dir) if fig_dir is not None else store.path / "figures"
+    try:
+        fig_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise StudyError(f"figure folder {fig_dir} is not writable: {exc.strerror or exc}") from None
+    out: dict[str, Path] = {}
+    (fig_dir / "table.md").write_text(table_markdown(table), encoding="utf-8")
+    out["table.md"] = fig_dir / "table.md"
+    out["table.png"] = table_figure(table, fig_dir / "table.png")
+    if table["success"].any():
+        out["contour.png"] = contour_figure(table, fig_dir / "contour.png")
+    for load in sorted(set(table["load"])):
+        part = table[(table["load"] == load) & table["success"]]
+        if part.empty:
+            continue
+        tag = f"{load:g}kg".replace(".", "p")
+        best = store.prediction(part.loc[part["objective_value"].idxmin(), "case_id"])
+        base_rows = part[(part["waist"] == 0) & (part["knee"] == 0)]
+        base = store.prediction(base_rows["case_id"].iloc[0]) if len(base_rows) else None
+        if best is None:
+            continue
+        rows, titles = [best], ["best assist"]
+        if base is not None and base is not best and not (len(base_rows) and base_rows.index[0] == part["objective_value"].idxmin()):
+            rows, titles = [base, best], ["no assist", "best assist"]
+        out[f"snapshots_{tag}.png"] = snapshot_figure(rows, fig_dir / f"snapshots_{tag}.png", titles=titles)
+        out[f"torques_{tag}.png"] = torque_figure(best, base, fig_dir / f"torques_{tag}.png")
+        if animation:
+            for p in animate(best, fig_dir / f"lift_{tag}.gif", fps=fps):
+                out[p.name] = p
+    return out
+
+
+__all__ = ("animate", "contour_figure", "draw_body", "fine_trajectory", "snapshot_figure", "study_figures",
+           "table_figure", "table_markdown", "torque_figure")
