@@ -404,8 +404,10 @@ class HumanModel:
             com_hind = (m_foot * com - m_toes * com_toes) / m_hind
             whole = inertia(r, ln["foot_length"], m_foot, 0)
             out.append(("hindfoot", side, m_hind, com_hind, whole * (m_hind / m_foot)))
-            rod = m_toes * toe_len ** 2 / 12
-            out.append(("toes", side, m_toes, com_toes, np.diag([m_toes * 1e-4, rod, rod])))
+            # toes as a uniform box: toe length × foot breadth × half the COM height (assumed)
+            lx, ly, lz = toe_len, ln["foot_breadth"], 0.5 * ln["ankle_height"]
+            box = m_toes / 12 * np.array([ly ** 2 + lz ** 2, lx ** 2 + lz ** 2, lx ** 2 + ly ** 2])
+            out.append(("toes", side, m_toes, com_toes, np.diag(box)))
         return out
 
     def _build_segments(self, rows: list[dict[str, str]], frames: list[np.ndarray]) -> None:

@@ -409,9 +409,6 @@ def test_scaled_model(model: HumanModel, stature: float, mass: float) -> None:
     for a, b in zip(model.segments, scaled.segments):
         assert math.isclose(b.mass, mr * a.mass, rel_tol=1e-12)
         assert np.allclose(b.com, r * a.com, atol=1e-12)
-        if a.name.endswith("toes"):  # toes: the inertia about the long axis is m·1e-4 m², not scaled with length
-            assert np.allclose(np.trace(b.inertia), mr * np.trace(a.inertia) * r ** 2, rtol=0.2)
-            continue
         assert np.allclose(b.inertia, mr * r ** 2 * a.inertia, rtol=1e-10, atol=1e-15)
     lo, hi = model.torque_limits()
     lo2, hi2 = scaled.torque_limits()
