@@ -10,9 +10,12 @@ Constraints on the time grid t_k:
 * Eq. (13) joint limits: bounds on the control points (the convex-hull property of B-splines then keeps
   q(t) within the limits at every instant, not only on the grid).
 * Eq. (14) torque limits: τ_L ≤ τ(t_k) ≤ τ_U for the body DOF.
-* Eq. (15) hands: both grips hold the load (a fixed grip width along y) and the load moves on the straight
-  line from its start to its end position (the chapter's load "is moving up vertically"), at the start
-  at t = 0 and at the end at t = T.
+* Eq. (15) hands: at t = 0 and t = T both grips are exactly on the load at its start and end position; in
+  between the load moves along the straight line from start to end (the chapter's load "is moving up
+  vertically") and the grips keep their separation, both within a tube of hand_path_tolerance
+  (data/task_defaults.csv). Exact equalities at every grid point would close a kinematic chain through
+  both arms that B-spline profiles can follow only approximately (as for the feet below); the tube keeps
+  the problem well posed.
 * Eq. (15) feet flat and fixed: the hindfoot frames equal their target pose at t = 0, and the pelvis and
   legs keep a posture that holds them there at every instant: the leg joints and the pelvis translations,
   yaw and roll are constant; the pelvis may pitch about the hip axis, with hip flexion following it
@@ -273,11 +276,14 @@ class LiftProblem:
         y_r, y_l = (self.foot_targets[0][1, 3], self.foot_targets[1][1, 3])
         self.support = (x_lo, x_hi, y_r, y_l)
         lbs, ubs = [], []
+        tube = DEFAULTS["hand_path_tolerance"]
         for k in range(nt):
+            end = k in (0, nt - 1)
             progress = (0.0, 0.0) if k == 0 else (1.0, 1.0) if k == nt - 1 else (0.0, 1.0)
-            lbs.append(np.concatenate([tl[self.body], [DEFAULTS["min_vertical_grf"], x_lo, y_r, 0.0],
-                                       np.zeros(N_HAND - 1), [progress[0]]]))
-            ubs.append(np.concatenate([tu[self.body], [np.inf, x_hi, y_l, np.inf], np.zeros(N_HAND - 1), [progress[1]]]))
+            hand = np.zeros(N_HAND - 1) if end else np.full(N_HAND - 1, tube)
+            lbs.append(np.concatenate([tl[self.body], [DEFAULTS["min_vertical_grf"], x_lo, y_r, 0.0], -hand,
+                                       [progress[0]]]))
+            ubs.append(np.concatenate([tu[self.body], [np.inf, x_hi, y_l, np.inf], hand, [progress[1]]]))
         n_eq = 12 + self.A.shape[0]
         self.lbg = np.concatenate([*lbs, np.zeros(n_eq)])
         self.ubg = np.concatenate([*ubs, np.zeros(n_eq)])

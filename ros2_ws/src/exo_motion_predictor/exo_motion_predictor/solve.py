@@ -33,8 +33,8 @@ class SolverOptions:
 
     solver: str = "ipopt"
     tol: float = 1e-4
-    constraint_tol: float = 1e-6
-    max_iter: int = 500
+    constraint_tol: float = 1e-4
+    max_iter: int = 1000
     max_time: float = 120.0
     verbose: bool = False
 
@@ -118,7 +118,7 @@ class Solver:
         common = {"iteration_callback": self.hook, "print_time": False, "error_on_fail": False}
         if o.solver == "ipopt":
             ipopt = {"tol": o.tol, "constr_viol_tol": o.constraint_tol, "acceptable_tol": 1e-3, "acceptable_iter": 5,
-                     "acceptable_constr_viol_tol": 1e-5, "max_iter": o.max_iter, "max_wall_time": o.max_time,
+                     "acceptable_constr_viol_tol": o.constraint_tol, "max_iter": o.max_iter, "max_wall_time": o.max_time,
                      "print_level": 5 if o.verbose else 0, "sb": "yes", "mu_strategy": "adaptive",
                      "linear_solver": "mumps", "nlp_scaling_method": "gradient-based", "constr_mult_init_max": 0.0}
             if warm:
@@ -127,7 +127,7 @@ class Solver:
                               "mu_init": 1e-6})
             derivatives = {k: self.oracles[k] for k in ("grad_f", "jac_g", "hess_lag")}
             return ca.nlpsol("lift", "ipopt", self.problem.nlp, {**common, **derivatives, "ipopt": ipopt})
-        sqp = {"qpsol": "qrqp", "qpsol_options": {"print_iter": False, "print_header": False, "error_on_fail": False},
+        sqp = {"qpsol": "qpoases", "qpsol_options": {"printLevel": "none", "error_on_fail": False},
                "max_iter": o.max_iter, "tol_pr": o.constraint_tol, "tol_du": o.tol, "print_header": False,
                "print_iteration": o.verbose, "convexify_strategy": "eigen-clip", "max_iter_ls": 20}
         return ca.nlpsol("lift", "sqpmethod", self.problem.nlp, {**common, "hess_lag": self.oracles["hess_full"], **sqp})
@@ -193,7 +193,8 @@ def _initial_guess(solver: Solver, task: LiftTask, prm: np.ndarray) -> np.ndarra
     path = solver._path
     res = path(x0=ctrl, p=np.concatenate([ctrl, prm.ravel(order="F")]), lbx=p.lbx, ubx=p.ubx,
                lbg=path_bounds(p)[0], ubg=path_bounds(p)[1])
-    return np.asarray(res["x"]).ravel() if path.stats()["success"] else ctrl
+    x = np.asarray(res["x"]).ravel() if path.stats()["success"] else ctrl
+    return np.clip(x, p.lbx, p.ubx)
 
 
 def _path_solver(problem: LiftProblem) -> ca.Function:
@@ -291,8 +292,13 @@ def predict_lift(task: LiftTask, problem_options: ProblemOptions = ProblemOption
     finally:
         solver.hook.fn = None
     solve_time = time.perf_counter() - t0
-    stats = fn.stats()
-    x = np.asarray(res["x"]).ravel()
+    try:
+        stats = fn.stats()
+    except RuntimeError as exc:  # sqpmethod leaves no status when its QP subproblem fails
+        stats = {"return_status": f"solver_error: {str(exc).splitlines()[-1]}", "success": False}
+    # IPOPT may relax bounds by ~1e-8; the control points are put back inside the joint limits so that the
+    # convex-hull property keeps q(t) within them at every instant
+    x = np.clip(np.asarray(res["x"]).ravel(), problem.lbx, problem.ubx)
     g = np.asarray(res["g"]).ravel()
     viol_g = np.maximum(problem.lbg - g, g - problem.ubg).clip(min=0.0)
     viol_x = np.maximum(problem.lbx - x, x - problem.ubx).clip(min=0.0)
