@@ -19,6 +19,9 @@ from exo_motion_predictor.results import Prediction, evaluate
 from exo_motion_predictor.solve import SolverOptions, assist_function, predict_lift
 from exo_motion_predictor.tasks import Assist, LiftTask
 
+# solves take minutes on a busy 2-core machine; the module-scoped fixtures run inside the first test that uses them
+pytestmark = pytest.mark.timeout(3000)
+
 TEST_GRID = ProblemOptions(n_times=7)
 SOLVER = SolverOptions(max_time=300.0)
 
