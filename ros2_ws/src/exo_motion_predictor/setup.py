@@ -28,6 +28,7 @@ setup(
         'numpy',
         'casadi',
         'scipy',
+        'threadpoolctl',
     ],
     zip_safe=False,
     maintainer='Exo Motion Predictor maintainers',

@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from scipy.integrate import trapezoid
 
 from .body_model import HumanModel
 from .dynamics import ASSIST_JOINTS, standing_function
@@ -69,8 +70,8 @@ def objective_values(model: HumanModel, traj: Trajectory, weights: np.ndarray) -
     w = weights[body]
     tl, tu = model.torque_limits()
     lim = np.where(tau >= 0, tu[body], -tl[body])
-    effort = np.trapezoid((w * tau ** 2).sum(axis=1), traj.time)
-    normalized = np.trapezoid((w * (tau / lim) ** 2).sum(axis=1), traj.time)
+    effort = trapezoid((w * tau ** 2).sum(axis=1), traj.time)
+    normalized = trapezoid((w * (tau / lim) ** 2).sum(axis=1), traj.time)
     return float(effort), float(normalized)
 
 

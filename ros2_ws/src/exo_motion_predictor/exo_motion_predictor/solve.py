@@ -16,6 +16,7 @@ from typing import Callable
 
 import casadi as ca
 import numpy as np
+from threadpoolctl import OpenBLASController, register, threadpool_limits
 
 from .body_model import HumanModel
 from .oracle import oracles
@@ -26,14 +27,29 @@ from .tasks import LiftTask
 SOLVERS = ("ipopt", "sqp")
 
 
+class _CasadiOpenBLAS(OpenBLASController):
+    """The OpenBLAS that CasADi bundles for MUMPS, which threadpoolctl does not know by its file name."""
+
+    filename_prefixes = ("libcasadi-tp-openblas",)
+
+
+register(_CasadiOpenBLAS)
+
+
 @dataclass(frozen=True)
 class SolverOptions:
-    """NLP solver settings: ``solver`` "ipopt" (interior point, default) or "sqp" (CasADi sqpmethod with its
-    active-set QP solver qrqp, as the chapter used SQP); tolerance on the scaled KKT conditions; iteration and wall-time caps."""
+    """NLP solver settings: ``solver`` "ipopt" (interior point, default) or "sqp" (CasADi sqpmethod with the
+    active-set QP solver qpOASES, as the chapter used SQP); tolerance on the scaled KKT conditions; iteration and
+    wall-time caps. IPOPT also stops ("Solved_To_Acceptable_Level") once, for 5 iterations in a row, the scaled KKT
+    error is below ``acceptable_tol``, the constraints hold to ``constraint_tol`` and the objective changes by less
+    than ``objective_change_tol`` (relative): the effort is then settled while IPOPT would still drift along the
+    nearly flat redundant directions of the arms (forearm pronation, shoulder rotation) for ~100 iterations."""
 
     solver: str = "ipopt"
     tol: float = 1e-4
     constraint_tol: float = 1e-4
+    acceptable_tol: float = 1e-2
+    objective_change_tol: float = 1e-4
     max_iter: int = 1000
     max_time: float = 120.0
     verbose: bool = False
@@ -41,7 +57,7 @@ class SolverOptions:
     def validate(self) -> None:
         if self.solver not in SOLVERS:
             raise ValueError(f"solver must be one of {SOLVERS}, got {self.solver!r}")
-        for name in ("tol", "constraint_tol", "max_time"):
+        for name in ("tol", "constraint_tol", "acceptable_tol", "objective_change_tol", "max_time"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and np.isfinite(v) and v > 0):
                 raise ValueError(f"{name} must be a positive number, got {v!r}")
@@ -51,7 +67,8 @@ class SolverOptions:
 
 @dataclass(frozen=True)
 class Progress:
-    """Reported once per solver iteration: iteration, scaled objective, largest constraint violation, elapsed s."""
+    """Reported once per solver iteration: iteration, objective (N²·m²·s, the chosen objective with its
+    regularisation), largest constraint violation, elapsed s."""
 
     iteration: int
     objective: float
@@ -117,7 +134,8 @@ class Solver:
         o = self.options
         common = {"iteration_callback": self.hook, "print_time": False, "error_on_fail": False}
         if o.solver == "ipopt":
-            ipopt = {"tol": o.tol, "constr_viol_tol": o.constraint_tol, "acceptable_tol": 1e-3, "acceptable_iter": 5,
+            ipopt = {"tol": o.tol, "constr_viol_tol": o.constraint_tol, "acceptable_tol": o.acceptable_tol,
+                     "acceptable_obj_change_tol": o.objective_change_tol, "acceptable_iter": 5,
                      "acceptable_constr_viol_tol": o.constraint_tol, "max_iter": o.max_iter, "max_wall_time": o.max_time,
                      "print_level": 5 if o.verbose else 0, "sb": "yes", "mu_strategy": "adaptive",
                      "linear_solver": "mumps", "nlp_scaling_method": "gradient-based", "constr_mult_init_max": 0.0}
@@ -260,11 +278,34 @@ def predict_lift(task: LiftTask, problem_options: ProblemOptions = ProblemOption
     problem = cached_problem(model, problem_options, task.objective)
     solver = cached_solver(problem, solver_options)
     build_time = time.perf_counter() - t_build
+    # One BLAS thread (NumPy's and the OpenBLAS of CasADi's MUMPS, loaded with the solver): the oracle's small
+    # dense products and the factorisations run ~2× slower with OpenBLAS's thread pool on top of the time-point
+    # map, which already uses the cores; and the rounding, which the non-convex solve amplifies into a different
+    # local optimum, must not depend on the machine's or the process's thread settings.
+    with threadpool_limits(limits=1, user_api="blas"):
+        return _solve(task, model, problem, solver, build_time, warm_start, progress)
+
+
+def _solve(task: LiftTask, model: HumanModel, problem: LiftProblem, solver: Solver, build_time: float,
+           warm_start: Prediction | None, progress: Callable[[Progress], bool | None] | None) -> Prediction:
+    solver_options = solver.options
     start, end = task.load_positions(model)
     prm = problem.point_parameters(task.load_mass, _assist_parameters(problem, task), start, end, task.grip_width)
     weights = task.weights(model)
     par = problem.parameters(task.duration, prm, weights)
+    canceled = {"flag": False}
+    count = {"n": 0}
     t0 = time.perf_counter()
+
+    def hook(x: np.ndarray, f: float, g: np.ndarray) -> bool:
+        count["n"] += 1
+        if progress is None:
+            return False
+        viol = float(max(np.max(problem.lbg - g, initial=0.0), np.max(g - problem.ubg, initial=0.0)))
+        stop = bool(progress(Progress(count["n"], f * OBJECTIVE_SCALE, viol, time.perf_counter() - t0)))
+        canceled["flag"] = canceled["flag"] or stop
+        return stop
+
     if warm_start is not None and warm_start.control_points.shape == (problem.n, problem.nc) \
             and warm_start.lam_g.size == problem.lbg.size:
         x0 = warm_start.control_points.ravel(order="F")
@@ -274,18 +315,6 @@ def predict_lift(task: LiftTask, problem_options: ProblemOptions = ProblemOption
         x0 = _initial_guess(solver, task, prm)
         args = {}
         fn = solver.cold
-    canceled = {"flag": False}
-    count = {"n": 0}
-
-    def hook(x: np.ndarray, f: float, g: np.ndarray) -> bool:
-        count["n"] += 1
-        if progress is None:
-            return False
-        viol = float(max(np.max(problem.lbg - g, initial=0.0), np.max(g - problem.ubg, initial=0.0)))
-        stop = bool(progress(Progress(count["n"], f, viol, time.perf_counter() - t0)))
-        canceled["flag"] = canceled["flag"] or stop
-        return stop
-
     solver.hook.fn = hook
     try:
         res = fn(x0=x0, p=par, lbx=problem.lbx, ubx=problem.ubx, lbg=problem.lbg, ubg=problem.ubg, **args)

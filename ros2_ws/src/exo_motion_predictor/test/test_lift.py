@@ -1,8 +1,8 @@
 """Lift prediction (issue 4): solved results re-checked independently on a 4× finer time grid, physical
 sense of effort against load and assist, warm start, bad input and failed solves.
 
-Most solves use a reduced problem (TEST_GRID: 7 time points) to keep the suite short;
-one solve checks the default discretisation; benchmarks/bench_lift.py times the full-size problem.
+The solves use the default discretisation (6 control points per DOF, 11 time points): on coarser grids the
+torques between grid points stray beyond the limits that hold on the grid. benchmarks/bench_lift.py times them.
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ from exo_motion_predictor.tasks import Assist, LiftTask
 # solves take minutes on a busy 2-core machine; the module-scoped fixtures run inside the first test that uses them
 pytestmark = pytest.mark.timeout(3000)
 
-TEST_GRID = ProblemOptions(n_times=7)
+GRID = ProblemOptions()
 SOLVER = SolverOptions(max_time=300.0)
 
 
@@ -32,14 +32,8 @@ def solved() -> dict[str, Prediction]:
     out = {}
     for name, load, waist, knee in (("15", 15.0, 0.0, 0.0), ("30", 30.0, 0.0, 0.0),
                                     ("15_assist", 15.0, 40.0, 40.0), ("30_assist", 30.0, 40.0, 40.0)):
-        out[name] = predict_lift(LiftTask(load_mass=load, assist=Assist(waist=waist, knee=knee)), TEST_GRID, SOLVER)
+        out[name] = predict_lift(LiftTask(load_mass=load, assist=Assist(waist=waist, knee=knee)), GRID, SOLVER)
     return out
-
-
-@pytest.fixture(scope="module")
-def default_grid() -> Prediction:
-    """The default 15 kg lift on the default discretisation (6 control points per DOF, 11 time points)."""
-    return predict_lift(LiftTask(), ProblemOptions(), SOLVER)
 
 
 def _converged(*preds: Prediction) -> None:
@@ -58,9 +52,9 @@ def _fine(pred: Prediction) -> tuple[LiftTask, np.ndarray, object]:
     return task, times, traj
 
 
-@pytest.mark.parametrize("case", ["15", "30", "15_assist", "30_assist", "default"])
-def test_solution_rechecked_on_a_finer_grid(solved, default_grid, case):
-    pred = default_grid if case == "default" else solved[case]
+@pytest.mark.parametrize("case", ["15", "30", "15_assist", "30_assist"])
+def test_solution_rechecked_on_a_finer_grid(solved, case):
+    pred = solved[case]
     _converged(pred)
     task, times, traj = _fine(pred)
     model = subject_model(task.stature, task.mass)
@@ -87,12 +81,9 @@ def test_solution_rechecked_on_a_finer_grid(solved, default_grid, case):
     assert np.max(np.abs(traj.tau[:, :6])) < 1e-6
 
 
-@pytest.mark.xfail(strict=False, reason="known limitation: the ZMP is constrained on the time grid only; between "
-                   "grid points it has left the support region by more than the 1 cm margin (15 kg with 40/40 N·m "
-                   "assist on 7 points)")
-@pytest.mark.parametrize("case", ["15", "30", "15_assist", "30_assist", "default"])
-def test_zmp_inside_support_region_between_grid_points(solved, default_grid, case):
-    pred = default_grid if case == "default" else solved[case]
+@pytest.mark.parametrize("case", ["15", "30", "15_assist", "30_assist"])
+def test_zmp_inside_support_region_between_grid_points(solved, case):
+    pred = solved[case]
     task, times, traj = _fine(pred)
     model = subject_model(task.stature, task.mass)
     lm = model.landmarks
@@ -143,12 +134,12 @@ def test_both_objective_values_reported(solved):
 
 
 @pytest.mark.xfail(strict=False, reason="known limitation: the problem is non-convex and a warm start has reached a "
-                   "different local optimum than the cold start (14 % apart on 7 points)")
+                   "different local optimum than the cold start")
 def test_warm_start_reaches_the_cold_optimum(solved):
     neighbour = solved["15_assist"]
     task = LiftTask(load_mass=15.0, assist=Assist(waist=30.0, knee=40.0))
-    cold = predict_lift(task, TEST_GRID, SOLVER)
-    warm = predict_lift(task, TEST_GRID, SOLVER, warm_start=neighbour)
+    cold = predict_lift(task, GRID, SOLVER)
+    warm = predict_lift(task, GRID, SOLVER, warm_start=neighbour)
     assert cold.success and warm.success
     assert abs(warm.effort_objective - cold.effort_objective) <= 1e-3 * cold.effort_objective
     assert warm.iterations < cold.iterations
@@ -168,7 +159,7 @@ def test_results_round_trip_json_and_csv(solved, tmp_path):
 
 
 def test_failed_solve_returns_status_not_traceback():
-    pred = predict_lift(LiftTask(), TEST_GRID, SolverOptions(max_iter=2))
+    pred = predict_lift(LiftTask(), GRID, SolverOptions(max_iter=2))
     assert not pred.success
     assert "Maximum_Iterations" in pred.status
     assert isinstance(pred.most_violated, list)
@@ -189,7 +180,7 @@ def test_failed_solve_returns_status_not_traceback():
 ])
 def test_bad_tasks_are_rejected_before_solving(kwargs, field):
     with pytest.raises(ValueError, match=field.replace(".", r"\.")):
-        predict_lift(LiftTask(**kwargs), TEST_GRID, SOLVER)
+        predict_lift(LiftTask(**kwargs), GRID, SOLVER)
 
 
 def test_cli_rejects_an_invalid_task(capsys):

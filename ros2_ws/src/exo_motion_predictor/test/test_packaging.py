@@ -48,7 +48,7 @@ def test_package_xml_format3_matches_setup_py():
 def test_setup_py_contract():
     kw = _setup_kwargs()
     assert kw['entry_points']['console_scripts'] == [ENTRY_POINT]
-    assert sorted(kw['install_requires']) == ['casadi', 'numpy', 'scipy']  # no ROS
+    assert sorted(kw['install_requires']) == ['casadi', 'numpy', 'scipy', 'threadpoolctl']  # no ROS
     assert set(kw['package_data'][NAME]) >= {'data/*.csv', 'data/*.yaml'}
     assert NAME in kw['packages'] and not any(p.startswith('test') for p in kw['packages'])
     data_dirs = {d for d, _ in kw['data_files']}
@@ -85,7 +85,7 @@ def test_plain_pip_wheel_has_modules_data_and_entry_point(tmp_path):
     requires = [line.split(':', 1)[1].strip() for line in
                 zipfile.ZipFile(wheel).read(meta).decode().splitlines()
                 if line.startswith('Requires-Dist:')]
-    assert sorted(requires) == ['casadi', 'numpy', 'scipy']
+    assert sorted(requires) == ['casadi', 'numpy', 'scipy', 'threadpoolctl']
 
 
 def test_colcon_install_has_ros_layout():
