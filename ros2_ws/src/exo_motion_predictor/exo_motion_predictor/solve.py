@@ -147,7 +147,7 @@ class Solver:
             return ca.nlpsol("lift", "ipopt", self.problem.nlp, {**common, **derivatives, "ipopt": ipopt})
         sqp = {"qpsol": "qpoases", "qpsol_options": {"printLevel": "none", "error_on_fail": False},
                "max_iter": o.max_iter, "tol_pr": o.constraint_tol, "tol_du": o.tol, "print_header": False,
-               "print_iteration": o.verbose, "convexify_strategy": "eigen-clip", "max_iter_ls": 20}
+               "print_iteration": o.verbose, "convexify_strategy": "regularize", "convexify_margin": 1e-4, "max_iter_ls": 20}
         return ca.nlpsol("lift", "sqpmethod", self.problem.nlp, {**common, "hess_lag": self.oracles["hess_full"], **sqp})
 
 
@@ -186,7 +186,7 @@ def _ik_solvers(problem: LiftProblem) -> tuple[ca.Function, ca.Function, int]:
 def _initial_guess(solver: Solver, task: LiftTask, prm: np.ndarray) -> np.ndarray:
     """Control points moving smoothly from the least-static-effort start posture to the end posture."""
     p = solver.problem
-    n, nb = p.n, len(p.body)
+    n = p.n
     nearest, least, n_ties = solver._ik
     x_lo, x_hi, y_r, y_l = p.support
     zmp_lo, zmp_hi = [x_lo + 0.01, y_r + 0.01], [x_hi - 0.01, y_l - 0.01]
