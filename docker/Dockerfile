@@ -2,7 +2,9 @@
 # built against the system ROS in /opt/ros/jazzy instead of the PyPI ROS
 # wheels. Build from the repository root:
 #   docker build -f docker/Dockerfile -t exo-motion-predictor .
-#   docker run --rm exo-motion-predictor                       # exo-predict model
+#   docker run --rm exo-motion-predictor                       # the node suite (exo-suite)
+#   docker run --rm exo-motion-predictor exo-suite --demo      # plan + play a lift, then exit
+#   docker run --rm exo-motion-predictor ros2 launch exo_motion_predictor exo_suite.launch.py
 #   docker run --rm exo-motion-predictor scripts/test.sh -m "not slow"
 FROM ros:jazzy
 
@@ -32,4 +34,6 @@ RUN scripts/setup.sh
 # scripts/run.sh sources /opt/ros/jazzy, activates .venv and sources
 # ros2_ws/install/local_setup.bash, then runs the command.
 ENTRYPOINT ["/exo/scripts/run.sh"]
-CMD ["exo-predict", "model", "--urdf", "build/human.urdf"]
+# The image has the system ROS: `ros2 launch exo_motion_predictor exo_suite.launch.py` works too.
+STOPSIGNAL SIGINT
+CMD ["exo-suite"]

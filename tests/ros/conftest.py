@@ -11,17 +11,12 @@ WS = REPO / 'ros2_ws'
 NODES = Path(__file__).resolve().parent / 'nodes'
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from processes import check_ros_environment  # noqa: E402
 
 
 @pytest.fixture(scope='session', autouse=True)
 def _ros_environment_sourced():
-    """Fail early, with the fix, when pytest was started without the ROS environment."""
-    try:
-        import rclpy  # noqa: F401
-        import exo_msgs.msg  # noqa: F401
-    except ImportError as e:
-        pytest.fail(f'ROS environment not available ({e}): run the tests through '
-                    f'`make test` or `scripts/run.sh pytest ...`', pytrace=False)
+    check_ros_environment()
 
 
 @pytest.fixture(scope='session')

@@ -13,40 +13,65 @@ pytestmark = pytest.mark.ros
 
 REPO = Path(__file__).resolve().parents[2]
 EXO_MSGS_SRC = REPO / 'ros2_ws' / 'src' / 'exo_msgs'
-INTERFACE_FILES = ['msg/LiftTask.msg', 'msg/Prediction.msg', 'srv/PredictLift.srv',
-                   'action/PlanLift.action']
+INTERFACE_FILES = ['msg/AssistControllerState.msg', 'msg/LiftTask.msg', 'msg/Prediction.msg',
+                   'srv/PredictLift.srv', 'action/PlanLift.action']
 
 LIFT_TASK_FIELDS = {
     'load_mass': 'double',
-    'hand_start': 'geometry_msgs/Point',
-    'hand_end': 'geometry_msgs/Point',
+    'use_default_load_start': 'boolean',
+    'load_start': 'geometry_msgs/Point',
+    'use_default_load_end': 'boolean',
+    'load_end': 'geometry_msgs/Point',
+    'grip_width': 'double',
     'lift_duration': 'double',
     'assist_mode': 'uint8',
     'waist_assist': 'double',
     'knee_assist': 'double',
+    'waist_neutral': 'double',
+    'knee_neutral': 'double',
+    'assist_profile_times': 'sequence<double>',
+    'waist_assist_profile': 'sequence<double>',
+    'knee_assist_profile': 'sequence<double>',
     'subject_stature': 'double',
     'subject_mass': 'double',
+    'objective': 'uint8',
+    'joint_weight_names': 'sequence<string>',
     'joint_weights': 'sequence<double>',
 }
 PREDICTION_FIELDS = {
     'header': 'std_msgs/Header',
+    'task': 'exo_msgs/LiftTask',
     'trajectory': 'trajectory_msgs/JointTrajectory',
-    'time': 'sequence<double>',
-    'waist_assist_torque': 'sequence<double>',
-    'knee_assist_torque': 'sequence<double>',
-    'grf_left': 'sequence<geometry_msgs/Vector3>',
+    'assist_profile': 'trajectory_msgs/JointTrajectory',
     'grf_right': 'sequence<geometry_msgs/Vector3>',
+    'grf_left': 'sequence<geometry_msgs/Vector3>',
     'zmp': 'sequence<geometry_msgs/Point>',
+    'com': 'sequence<geometry_msgs/Point>',
+    'right_grip': 'sequence<geometry_msgs/Point>',
+    'left_grip': 'sequence<geometry_msgs/Point>',
+    'objective': 'uint8',
     'effort_objective': 'double',
     'normalized_objective': 'double',
-    'solver_status': 'string',
+    'status': 'string',
+    'success': 'boolean',
     'iterations': 'int32',
     'solve_time': 'double',
+    'build_time': 'double',
     'max_constraint_violation': 'double',
+    'most_violated_constraints': 'sequence<string>',
+    'most_violated_amounts': 'sequence<double>',
+    'n_variables': 'int32',
+    'n_constraints': 'int32',
+}
+CONTROLLER_STATE_FIELDS = {
+    'header': 'std_msgs/Header', 'state': 'uint8', 'reason': 'string', 'plan_available': 'boolean',
+    'plan_age': 'double', 'plan_duration': 'double', 'playback_time': 'double',
+    'joint_names': 'sequence<string>', 'desired': 'sequence<double>', 'command': 'sequence<double>',
+    'saturated': 'boolean', 'rate_limited': 'boolean', 'commands_sent': 'uint64',
 }
 RESULT_FIELDS = {'prediction': 'exo_msgs/Prediction', 'error_code': 'int8', 'error_string': 'string'}
 ERROR_CODES = {'SUCCESS': 0, 'INVALID_TASK': 1, 'SOLVER_FAILED': 2, 'BUSY': 3,
-               'CANCELED': 4, 'INTERNAL': 5}
+               'CANCELED': 4, 'INTERNAL': 5, 'TIMED_OUT': 6}
 
 
 def test_package_xml_is_an_interface_package():
@@ -73,20 +98,31 @@ def test_workspace_install_registers_the_interfaces():
 
 def test_types_import_with_agreed_fields_and_constants():
     from exo_msgs.action import PlanLift
-    from exo_msgs.msg import LiftTask, Prediction
+    from exo_msgs.msg import AssistControllerState, LiftTask, Prediction
     from exo_msgs.srv import PredictLift
     assert LiftTask.get_fields_and_field_types() == LIFT_TASK_FIELDS
     assert Prediction.get_fields_and_field_types() == PREDICTION_FIELDS
+    assert AssistControllerState.get_fields_and_field_types() == CONTROLLER_STATE_FIELDS
     assert (LiftTask.CONSTANT, LiftTask.SPRING, LiftTask.PROFILE) == (0, 1, 2)
+    assert (LiftTask.EFFORT, LiftTask.NORMALIZED) == (0, 1)
+    s = AssistControllerState
+    assert (s.IDLE, s.PLAYING, s.FINISHED, s.FAULT) == (0, 1, 2, 3)
     assert PredictLift.Request.get_fields_and_field_types() == {'task': 'exo_msgs/LiftTask'}
     assert PredictLift.Response.get_fields_and_field_types() == RESULT_FIELDS
     assert PlanLift.Goal.get_fields_and_field_types() == {'task': 'exo_msgs/LiftTask'}
     assert PlanLift.Result.get_fields_and_field_types() == RESULT_FIELDS
     assert PlanLift.Feedback.get_fields_and_field_types() == {
-        'iteration': 'int32', 'objective': 'double', 'constraint_violation': 'double',
+        'phase': 'uint8', 'iteration': 'int32', 'objective': 'double', 'constraint_violation': 'double',
         'elapsed': 'double'}
+    fb = PlanLift.Feedback
+    assert (fb.QUEUED, fb.BUILDING, fb.SOLVING) == (0, 1, 2)
     for cls in (PredictLift.Response, PlanLift.Result):
         assert {k: getattr(cls, k) for k in ERROR_CODES} == ERROR_CODES
+    # A default-constructed task is the core's default task (message defaults = task_defaults.csv).
+    from exo_motion_predictor.tasks import LiftTask as CoreTask
+    t, core = LiftTask(), CoreTask()
+    assert (t.load_mass, t.grip_width, t.lift_duration) == (core.load_mass, core.grip_width, core.duration)
+    assert t.use_default_load_start and t.use_default_load_end and t.assist_mode == LiftTask.CONSTANT
     # The action's generated service/message types exist too (as rclpy's ActionServer needs).
     assert PlanLift.Impl.SendGoalService and PlanLift.Impl.FeedbackMessage
 

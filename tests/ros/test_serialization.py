@@ -3,7 +3,7 @@ import pytest
 from rclpy.serialization import deserialize_message, serialize_message
 
 from exo_msgs.action import PlanLift
-from exo_msgs.msg import LiftTask, Prediction
+from exo_msgs.msg import AssistControllerState, LiftTask
 from exo_msgs.srv import PredictLift
 from exo_test_messages import lift_task_to_dict, make_lift_task, make_prediction
 
@@ -45,8 +45,12 @@ def test_prediction_round_trip():
     assert [list(pt.effort) for pt in back.trajectory.points] == \
         [list(pt.effort) for pt in p.trajectory.points]
     assert [v.z for v in back.grf_left] == [v.z for v in p.grf_left]
-    assert list(back.time) == pytest.approx([0.0, 0.4, 0.8, 1.2, 1.6])
-    assert back.solver_status == 'Solve_Succeeded' and back.iterations == 57
+    assert [pt.time_from_start.nanosec for pt in back.trajectory.points] == [int(k * 0.4e9) for k in range(5)]
+    assert [list(pt.effort) for pt in back.assist_profile.points] == \
+        [list(pt.effort) for pt in p.assist_profile.points]
+    assert back.status == 'Solve_Succeeded' and back.success and back.iterations == 57
+    assert lift_task_to_dict(back.task) == lift_task_to_dict(p.task)
+    assert list(back.most_violated_constraints) == ['grip separation y @ t/T=0.500']
 
 
 def test_service_and_action_types_round_trip():
@@ -57,8 +61,12 @@ def test_service_and_action_types_round_trip():
     _round_trip(PlanLift.Goal(task=make_lift_task()))
     _round_trip(PlanLift.Result(prediction=make_prediction(3),
                                 error_code=PlanLift.Result.CANCELED))
-    _round_trip(PlanLift.Feedback(iteration=12, objective=3.5e4,
+    _round_trip(PlanLift.Feedback(phase=PlanLift.Feedback.SOLVING, iteration=12, objective=3.5e4,
                                   constraint_violation=1e-3, elapsed=0.75))
+    _round_trip(AssistControllerState(state=AssistControllerState.PLAYING, reason='playing',
+                                      plan_available=True, plan_age=float('inf'),
+                                      joint_names=['right_hip', 'left_hip'], command=[1.5, -2.0],
+                                      desired=[1.5, -2.5], saturated=True, commands_sent=2**40))
 
 
 def test_values_survive_exactly():

@@ -10,6 +10,7 @@
   <!-- Core (also installable with plain pip, no ROS needed). -->
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-threadpoolctl</exec_depend>
   <!-- CasADi has no rosdep key in Jazzy; it is installed from PyPI (see requirements.txt). -->
 
   <!-- ROS side. -->
@@ -18,6 +19,13 @@
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>trajectory_msgs</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>std_srvs</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
+  <!-- launch/exo_suite.launch.py (not on the package index; exo-suite replaces it there). -->
+  <exec_depend>launch</exec_depend>
+  <exec_depend>launch_ros</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

@@ -21,6 +21,7 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/config', glob('config/*.yaml')),
+        ('share/' + package_name + '/config/zenoh_auth', glob('config/zenoh_auth/*')),
         ('share/' + package_name + '/launch', glob('launch/*.launch.py')),
     ],
     python_requires='>=3.10',
@@ -41,6 +42,12 @@ setup(
     entry_points={
         'console_scripts': [
             'exo-predict = exo_motion_predictor.cli:main',
+            'lift_planner = exo_motion_predictor.ros.lift_planner_node:main',
+            'exo_controller = exo_motion_predictor.ros.exo_controller_node:main',
+            'exo-suite = exo_motion_predictor.ros.suite:main',
+            'exo-demo = exo_motion_predictor.ros.demo:main',
+            'zenoh_bridge = exo_motion_predictor.ros.zenoh_bridge_node:main',
+            'exo-remote = exo_motion_predictor.remote.cli:main',
         ],
     },
 )

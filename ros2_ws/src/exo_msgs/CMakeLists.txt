@@ -9,6 +9,7 @@ find_package(std_msgs REQUIRED)
 find_package(trajectory_msgs REQUIRED)
 
 rosidl_generate_interfaces(${PROJECT_NAME}
+  "msg/AssistControllerState.msg"
   "msg/LiftTask.msg"
   "msg/Prediction.msg"
   "srv/PredictLift.srv"

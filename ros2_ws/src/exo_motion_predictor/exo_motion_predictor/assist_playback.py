@@ -100,8 +100,8 @@ class PlaybackLimits:
             raise ValueError(f"torque_limit must have one value per joint ({n_joints})")
         if any(not (v >= 0) for v in self.torque_limit):
             raise ValueError("torque_limit values must be >= 0 N·m")
-        if not self.rate_limit >= 0:
-            raise ValueError("rate_limit must be >= 0 N·m/s")
+        if not self.rate_limit > 0:
+            raise ValueError("rate_limit must be > 0 N·m/s (0 would hold a torque when the plan ends)")
         if not self.max_plan_age >= 0:
             raise ValueError("max_plan_age must be >= 0 s")
 
@@ -146,7 +146,6 @@ class AssistPlayback:
         self._t_start = 0.0
         self._t_last: float | None = None
         self._last = np.zeros(len(self.joints))
-        self._playback_time = 0.0
 
     # ------------------------------------------------------------------ inputs
     def set_limits(self, limits: PlaybackLimits) -> None:
@@ -226,13 +225,13 @@ class AssistPlayback:
             limited = clipped
         else:
             step = self.limits.rate_limit * dt
-            limited = self._last + np.clip(clipped - self._last, -step, step)
+            # clipped again: a saturation limit lowered while playing applies at once (towards zero is safe)
+            limited = np.clip(self._last + np.clip(clipped - self._last, -step, step), -self._limit, self._limit)
         rate_limited = bool(np.any(limited != clipped))
         if not np.all(np.isfinite(limited)):
             self._fault("command not finite (NaN or inf)")
             return self._zero(t)
         self._last = limited
-        self._playback_time = t
         return Command(limited.copy(), desired, self.state, self.reason, t, saturated, rate_limited)
 
 

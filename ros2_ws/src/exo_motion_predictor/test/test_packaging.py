@@ -15,6 +15,15 @@ PKG_ROOT = Path(__file__).resolve().parents[1]
 REPO = PKG_ROOT.parents[2]
 NAME = 'exo_motion_predictor'
 ENTRY_POINT = 'exo-predict = exo_motion_predictor.cli:main'
+ENTRY_POINTS = [
+    ENTRY_POINT,
+    'lift_planner = exo_motion_predictor.ros.lift_planner_node:main',
+    'exo_controller = exo_motion_predictor.ros.exo_controller_node:main',
+    'exo-suite = exo_motion_predictor.ros.suite:main',
+    'exo-demo = exo_motion_predictor.ros.demo:main',
+    'zenoh_bridge = exo_motion_predictor.ros.zenoh_bridge_node:main',
+    'exo-remote = exo_motion_predictor.remote.cli:main',
+]
 
 
 def _setup_kwargs():
@@ -47,7 +56,7 @@ def test_package_xml_format3_matches_setup_py():
 
 def test_setup_py_contract():
     kw = _setup_kwargs()
-    assert kw['entry_points']['console_scripts'] == [ENTRY_POINT]
+    assert kw['entry_points']['console_scripts'] == ENTRY_POINTS
     assert sorted(kw['install_requires']) == ['casadi', 'numpy', 'scipy', 'threadpoolctl']  # no ROS
     assert set(kw['package_data'][NAME]) >= {'data/*.csv', 'data/*.yaml'}
     assert NAME in kw['packages'] and not any(p.startswith('test') for p in kw['packages'])
@@ -80,7 +89,7 @@ def test_plain_pip_wheel_has_modules_data_and_entry_point(tmp_path):
     assert not any(n.startswith('test/') for n in names)
     (ep,) = [n for n in names if n.endswith('.dist-info/entry_points.txt')]
     eps = zipfile.ZipFile(wheel).read(ep).decode()
-    assert '[console_scripts]' in eps and ENTRY_POINT in eps
+    assert '[console_scripts]' in eps and all(e in eps for e in ENTRY_POINTS)
     (meta,) = [n for n in names if n.endswith('.dist-info/METADATA')]
     requires = [line.split(':', 1)[1].strip() for line in
                 zipfile.ZipFile(wheel).read(meta).decode().splitlines()
@@ -92,15 +101,58 @@ def test_colcon_install_has_ros_layout():
     install = REPO / 'ros2_ws' / 'install' / NAME
     assert (install / 'share' / 'ament_index' / 'resource_index' / 'packages' / NAME).exists()
     assert (install / 'share' / NAME / 'package.xml').exists()
-    assert (install / 'share' / NAME / 'config' / 'predictor.yaml').exists()
-    assert (install / 'share' / NAME / 'launch' / 'predictor.launch.py').exists()
-    script = install / 'lib' / NAME / 'exo-predict'
-    assert script.exists() and os.access(script, os.X_OK)
+    for f in ('config/lift_planner.yaml', 'config/exo_controller.yaml', 'launch/exo_suite.launch.py'):
+        assert (install / 'share' / NAME / f).exists(), f
+    for name in ('exo-predict', 'lift_planner', 'exo_controller', 'exo-suite', 'exo-demo'):
+        script = install / 'lib' / NAME / name  # where `ros2 run` looks
+        assert script.exists() and os.access(script, os.X_OK), name
 
 
 def test_launch_file_is_valid_python():
     for f in (PKG_ROOT / 'launch').glob('*.launch.py'):
         compile(f.read_text(), str(f), 'exec')
+
+
+def test_suite_launch_file_starts_the_nodes_with_their_parameter_files():
+    """launch/exo_suite.launch.py evaluated against stand-ins of launch/launch_ros (not on the package
+    index): it starts the two console scripts, each with its config file."""
+    import types
+
+    class Rec:
+        def __init__(self, *args, **kwargs):
+            self.args, self.kwargs = args, kwargs
+    fake = {}
+    for mod, names in (('launch', ['LaunchDescription']), ('launch.actions', ['DeclareLaunchArgument']),
+                       ('launch.substitutions', ['LaunchConfiguration', 'PathJoinSubstitution']),
+                       ('launch_ros', []), ('launch_ros.actions', ['Node']),
+                       ('launch_ros.substitutions', ['FindPackageShare'])):
+        m = types.ModuleType(mod)
+        for n in names:
+            setattr(m, n, type(n, (Rec,), {}))
+        fake[mod] = m
+    saved = {k: sys.modules.get(k) for k in fake}
+    sys.modules.update(fake)
+    try:
+        ns = {}
+        f = PKG_ROOT / 'launch' / 'exo_suite.launch.py'
+        exec(compile(f.read_text(), str(f), 'exec'), ns)
+        ld = ns['generate_launch_description']()
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                sys.modules.pop(k, None)
+            else:
+                sys.modules[k] = v
+    entities = ld.args[0]
+    nodes = {e.kwargs['name']: e for e in entities if type(e).__name__ == 'Node'}
+    assert {'lift_planner', 'exo_controller'} <= set(nodes)
+    scripts = {line.split(' = ')[0] for line in ENTRY_POINTS}
+    args = {e.args[0]: e.kwargs['default_value'] for e in entities if type(e).__name__ == 'DeclareLaunchArgument'}
+    for name, node in nodes.items():
+        assert node.kwargs['executable'] in scripts and node.kwargs['package'] == NAME
+        (param,) = node.kwargs['parameters']
+        default = args[param.args[0]]
+        assert default.args[0][-1] == f'{name}.yaml' and (PKG_ROOT / 'config' / f'{name}.yaml').is_file()
 
 
 def test_console_script_runs():

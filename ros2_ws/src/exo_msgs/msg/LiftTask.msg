@@ -1,24 +1,44 @@
-# A lifting task for the motion predictor: what is lifted, from where to where,
-# how fast, with which exoskeleton assistance, and by whom.
-# Units are SI. Positions are in the inertial (world) frame per REP 103:
-# x forward, y left, z up, origin on the floor between the feet at the start.
+# A lifting task for the motion predictor (exo_motion_predictor.tasks.LiftTask): what is
+# lifted, from where to where, how fast, with which exoskeleton assist, by whom, and what
+# the optimiser minimises.
+# Units SI. Positions are of the load centre in the inertial frame (REP 103): origin on the
+# ground midway between the ankle joint centres, x forward, y left, z up. The hands hold the
+# load grip_width apart along y.
+# A default-constructed message is the chapter's task: 15 kg from 0.5 m high, 0.25 m in front
+# of the heels, raised 0.15 m in 1 s, default subject, no assist, effort objective.
 
-# Assist modes of the waist and knee actuators.
-uint8 CONSTANT=0   # constant torque over the lift
-uint8 SPRING=1     # torque proportional to joint deflection (passive-spring-like)
-uint8 PROFILE=2    # time-varying torque profile chosen by the optimiser
+# Assist modes (assist_mode).
+uint8 CONSTANT=0     # waist_assist/knee_assist: constant extension moments over the lift [N·m]
+uint8 SPRING=1       # waist_assist/knee_assist: stiffnesses, moment = stiffness·(flexion − neutral) [N·m/rad]
+uint8 PROFILE=2      # moments at assist_profile_times from waist/knee_assist_profile, linear in time [N·m]
 
-float64 load_mass                 # mass of the lifted load [kg]
-geometry_msgs/Point hand_start    # hand (load grasp) target at the start of the lift, inertial frame [m]
-geometry_msgs/Point hand_end      # hand (load grasp) target at the end of the lift, inertial frame [m]
-float64 lift_duration             # duration of the lift [s]
+# Objective kinds (objective).
+uint8 EFFORT=0       # minimise ∫ Σ w·τ² dt over the body joints [N²·m²·s]
+uint8 NORMALIZED=1   # minimise ∫ Σ w·(τ/τ_limit)² dt [s]
 
-uint8 assist_mode                 # one of CONSTANT, SPRING, PROFILE [enum]
-float64 waist_assist              # waist assist torque magnitude (CONSTANT/PROFILE peak; SPRING: at full flexion) [N·m]
-float64 knee_assist               # knee assist torque magnitude (same convention as waist_assist) [N·m]
+float64 load_mass 15.0              # mass of the lifted load, 0 to 50 [kg]
+bool use_default_load_start true    # true: ignore load_start, use the chapter's start (0.5 m high, 0.25 m in front of the heels) [bool]
+geometry_msgs/Point load_start      # load centre at the start of the lift, inertial frame [m]
+bool use_default_load_end true      # true: ignore load_end, use the start raised 0.15 m [bool]
+geometry_msgs/Point load_end        # load centre at the end of the lift, inertial frame [m]
+float64 grip_width 0.30             # distance between the hands along y, 0.1 to 0.6 [m]
+float64 lift_duration 1.0           # duration of the lift, 0.3 to 10 [s]
 
-float64 subject_stature           # standing height of the subject [m]
-float64 subject_mass              # body mass of the subject [kg]
+uint8 assist_mode 0                 # one of CONSTANT, SPRING, PROFILE [enum]
+float64 waist_assist 0.0            # hip extension assist per side: moment (CONSTANT, |·| ≤ 100) [N·m] or stiffness (SPRING, |·| ≤ 200) [N·m/rad]
+float64 knee_assist 0.0             # knee extension assist per side, as waist_assist [N·m or N·m/rad]
+float64 waist_neutral 0.0           # SPRING: hip flexion angle at which the waist moment is zero [rad]
+float64 knee_neutral 0.0            # SPRING: knee flexion angle at which the knee moment is zero [rad]
+float64[] assist_profile_times      # PROFILE: ≥ 2 strictly increasing times spanning [0, lift_duration] [s]
+float64[] waist_assist_profile      # PROFILE: hip extension moment per side at each profile time [N·m]
+float64[] knee_assist_profile       # PROFILE: knee extension moment per side at each profile time [N·m]
 
-# Optional: one weight per actuated joint of the body model; empty = the predictor's defaults.
-float64[] joint_weights           # per-joint weights of the effort objective [1] (dimensionless), optional
+float64 subject_stature 0.0         # standing height of the subject; 0 = the planner's default subject [m]
+float64 subject_mass 0.0            # body mass of the subject; 0 = the planner's default subject [kg]
+
+uint8 objective 0                   # one of EFFORT, NORMALIZED [enum]
+# Optional joint weights w of the objective (others 1). With joint_weight_names empty,
+# joint_weights is empty (defaults) or has one weight per DOF in the order of
+# Prediction.trajectory.joint_names; otherwise both arrays have the same length.
+string[] joint_weight_names         # DOF names of the weights below, e.g. "lumbar_flexion" [name]
+float64[] joint_weights             # objective weights, ≥ 0 [1] (dimensionless)

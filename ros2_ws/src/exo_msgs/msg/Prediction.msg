@@ -1,25 +1,41 @@
-# A predicted lifting motion: joint trajectory with joint torques, the assist
-# torque profiles for the exoskeleton controller, ground reaction forces, ZMP
-# and solver statistics. Units are SI; frames per REP 103 (inertial frame:
-# x forward, y left, z up).
+# A predicted lift (exo_motion_predictor.results.Prediction): the joint trajectory with joint
+# torques, the exoskeleton assist torque profile, ground reaction forces, ZMP, objective values
+# and solver statistics, at the knots of the optimiser's time grid.
+# Units SI; frames per REP 103 (inertial frame: origin on the ground midway between the ankle
+# joint centres, x forward, y left, z up).
 
-std_msgs/Header header                     # stamp: when the prediction was made [s, ns]; frame_id: inertial frame
+std_msgs/Header header                         # stamp: when the prediction was made [s, ns]; frame_id: the inertial frame [name]
+LiftTask task                                  # the task this prediction answers, as requested [see LiftTask.msg]
 
-# Joint trajectory: positions [rad] ([m] for prismatic joints), velocities [rad/s] ([m/s]),
-# accelerations [rad/s²] ([m/s²]), effort = joint torque [N·m] ([N]), time_from_start [s].
-trajectory_msgs/JointTrajectory trajectory # joint motion and torques at each knot [rad, rad/s, N·m, s]
+# All 55 DOF of the body model (6 global + 49 body joints): positions [rad] ([m] for the
+# global translations), velocities [rad/s] ([m/s]), accelerations [rad/s²] ([m/s²]),
+# effort = joint torque [N·m] ([N] for translations; the global DOF carry ~0 reactions),
+# time_from_start [s]. header: as above.
+trajectory_msgs/JointTrajectory trajectory     # motion and torques of every DOF at each knot [rad, rad/s, rad/s², N·m, s]
 
-float64[] time                             # knot times from the start of the lift [s]
-float64[] waist_assist_torque              # exoskeleton waist assist torque at each knot [N·m]
-float64[] knee_assist_torque               # exoskeleton knee assist torque at each knot [N·m]
-geometry_msgs/Vector3[] grf_left           # ground reaction force on the left foot at each knot, inertial frame [N]
-geometry_msgs/Vector3[] grf_right          # ground reaction force on the right foot at each knot, inertial frame [N]
-geometry_msgs/Point[] zmp                  # zero-moment point at each knot, inertial frame [m]
+# Exoskeleton assist torque profile for the controller: joint_names = right_hip, left_hip,
+# right_knee, left_knee; points[k].effort = extension moment of each actuator, positions =
+# the joint's flexion angle; time_from_start [s]. header: as above.
+trajectory_msgs/JointTrajectory assist_profile # assist moments at each knot [N·m, rad, s]
 
-float64 effort_objective                   # integral of the weighted squared joint torques [N²·m²·s]
-float64 normalized_objective               # effort_objective divided by its reference torque scale squared [s]
+geometry_msgs/Vector3[] grf_right              # ground reaction force on the right foot at each knot, inertial frame [N]
+geometry_msgs/Vector3[] grf_left               # ground reaction force on the left foot at each knot, inertial frame [N]
+geometry_msgs/Point[] zmp                      # zero-moment point at each knot, on the ground (z = 0), inertial frame [m]
+geometry_msgs/Point[] com                      # whole-body centre of mass at each knot, inertial frame [m]
+geometry_msgs/Point[] right_grip               # right hand grip point at each knot, inertial frame [m]
+geometry_msgs/Point[] left_grip                # left hand grip point at each knot, inertial frame [m]
 
-string solver_status                       # solver return status, e.g. "Solve_Succeeded" [text]
-int32 iterations                           # solver iterations [1]
-float64 solve_time                         # wall-clock solve time [s]
-float64 max_constraint_violation           # largest constraint violation at the solution [unit of that constraint]
+uint8 objective                                # the objective that was minimised: LiftTask.EFFORT or NORMALIZED [enum]
+float64 effort_objective                       # ∫ Σ w·τ² dt over the body joints [N²·m²·s]
+float64 normalized_objective                   # ∫ Σ w·(τ/τ_limit)² dt [s]
+
+string status                                  # solver return status, e.g. "Solve_Succeeded", "canceled" [text]
+bool success                                   # true when the solver converged to a feasible motion [bool]
+int32 iterations                               # solver iterations [1]
+float64 solve_time                             # wall-clock time of the solve [s]
+float64 build_time                             # wall-clock time of building (or fetching) the problem [s]
+float64 max_constraint_violation               # largest constraint violation at the solution [unit of that constraint: m, rad, N, N·m]
+string[] most_violated_constraints             # names of the most violated constraints, worst first (empty on success) [name]
+float64[] most_violated_amounts                # their violations, same order [unit of that constraint]
+int32 n_variables                              # optimisation variables [1]
+int32 n_constraints                            # constraints [1]

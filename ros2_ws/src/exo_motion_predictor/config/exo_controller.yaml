@@ -1,0 +1,14 @@
+# Parameters of the exoskeleton controller node exo_controller
+# (exo_motion_predictor/ros/exo_controller_node.py, where each is declared with its description
+# and range). Loaded by launch/exo_suite.launch.py and by exo-suite (`make demo`). Units SI.
+# /**/ : in any namespace (exo-suite --namespace, launch namespaces).
+/**/exo_controller:
+  ros__parameters:
+    rate: 200.0               # command rate [Hz] [1, 1000]
+    state_rate: 10.0          # state publishing rate [Hz]
+    joint_names: [right_hip, left_hip, right_knee, left_knee]  # order of the command array
+    hip_torque_limit: 100.0   # saturation of the hip assist moment [N·m]
+    knee_torque_limit: 100.0  # saturation of the knee assist moment [N·m]
+    torque_rate_limit: 500.0  # largest change of a commanded moment [N·m/s]
+    max_plan_age: 60.0        # plans older than this are stale: zero command [s]
+    publish_when_idle: true   # stream zeros while not playing

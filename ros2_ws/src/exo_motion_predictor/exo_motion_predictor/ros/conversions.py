@@ -1,0 +1,294 @@
+"""Conversions between exo_msgs messages and the predictor core (tasks.LiftTask, results.Prediction)
+and the controller's assist plan. Pure functions over message objects: no rclpy node, no graph.
+
+Field names differ a little between the message and the core (``lift_duration`` vs ``duration``,
+``waist_assist`` vs ``assist.waist``); error strings name the message field first, then give the
+core's reason, e.g. ``LiftTask.lift_duration: duration must be within [0.3, 10] s, got 20.0``.
+"""
+
+from __future__ import annotations
+
+import array
+import math
+from typing import Any, Sequence
+
+import numpy as np
+from builtin_interfaces.msg import Duration, Time
+from geometry_msgs.msg import Point, Vector3
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+from exo_msgs.action import PlanLift
+from exo_msgs.msg import LiftTask as LiftTaskMsg
+from exo_msgs.msg import Prediction as PredictionMsg
+
+from ..assist_playback import ASSIST_JOINTS, AssistPlan
+from ..tasks import ASSIST_MODES, OBJECTIVES, Assist, LiftTask
+
+# Error codes: the same values in PlanLift.Result and PredictLift.Response.
+SUCCESS = PlanLift.Result.SUCCESS
+INVALID_TASK = PlanLift.Result.INVALID_TASK
+SOLVER_FAILED = PlanLift.Result.SOLVER_FAILED
+BUSY = PlanLift.Result.BUSY
+CANCELED = PlanLift.Result.CANCELED
+INTERNAL = PlanLift.Result.INTERNAL
+TIMED_OUT = PlanLift.Result.TIMED_OUT
+ERROR_NAMES = {SUCCESS: "SUCCESS", INVALID_TASK: "INVALID_TASK", SOLVER_FAILED: "SOLVER_FAILED", BUSY: "BUSY",
+               CANCELED: "CANCELED", INTERNAL: "INTERNAL", TIMED_OUT: "TIMED_OUT"}
+
+# The flexion DOF whose angle goes with each assist actuator (Prediction.assist_profile positions).
+ASSIST_ANGLE_DOF = {"right_hip": "right_hip_flexion", "left_hip": "left_hip_flexion",
+                    "right_knee": "right_knee_flexion", "left_knee": "left_knee_flexion"}
+
+# Core field name (as it opens the core's ValueError messages) -> LiftTask message field.
+_CORE_TO_MSG = (
+    ("assist.profile_times", "assist_profile_times"), ("assist.waist_profile", "waist_assist_profile"),
+    ("assist.knee_profile", "knee_assist_profile"), ("assist.waist_neutral", "waist_neutral"),
+    ("assist.knee_neutral", "knee_neutral"), ("assist.waist", "waist_assist"), ("assist.knee", "knee_assist"),
+    ("assist.mode", "assist_mode"), ("load_mass", "load_mass"), ("load_start", "load_start"),
+    ("load_end", "load_end"), ("grip_width", "grip_width"), ("duration", "lift_duration"),
+    ("stature", "subject_stature"), ("mass", "subject_mass"), ("objective", "objective"),
+    ("joint_weights", "joint_weights"), ("joint_weight_names", "joint_weight_names"),
+    ("unknown DOF name", "joint_weight_names"),
+)
+
+
+def task_error_string(exc: BaseException) -> str:
+    """``LiftTask.<field>: <reason>`` for a ValueError of the core or of these conversions."""
+    text = str(exc)
+    for core, msg_field in _CORE_TO_MSG:
+        if text.startswith(core) or text.startswith(msg_field):
+            return f"LiftTask.{msg_field}: {text}"
+    return f"LiftTask: {text}"
+
+
+def _finite(name: str, value: float) -> float:
+    value = float(value)
+    if not math.isfinite(value):
+        raise ValueError(f"{name} must be a finite number, got {value!r}")
+    return value
+
+
+def _xyz(p: Point) -> tuple[float, float, float]:
+    return (float(p.x), float(p.y), float(p.z))
+
+
+def task_from_msg(msg: LiftTaskMsg, *, dof_names: Sequence[str] | None = None,
+                  default_stature: float | None = None, default_mass: float | None = None) -> LiftTask:
+    """The core task of a LiftTask message, validated (ValueError naming the field otherwise; see
+    task_error_string). ``dof_names``: the model's DOF order, for weights given without names.
+    ``default_stature``/``default_mass``: the subject for a 0 stature/mass (None: the model's default)."""
+    try:
+        if msg.assist_mode >= len(ASSIST_MODES):
+            raise ValueError(f"assist_mode must be CONSTANT (0), SPRING (1) or PROFILE (2), got {msg.assist_mode}")
+        if msg.objective >= len(OBJECTIVES):
+            raise ValueError(f"objective must be EFFORT (0) or NORMALIZED (1), got {msg.objective}")
+        subject = {}
+        for name, key, default in (("subject_stature", "stature", default_stature),
+                                   ("subject_mass", "mass", default_mass)):
+            v = _finite(name, getattr(msg, name))
+            if v < 0:
+                raise ValueError(f"{name} must be > 0 (or 0 for the default subject), got {v}")
+            subject[key] = v if v > 0 else (default if default else None)
+        names = [str(n) for n in msg.joint_weight_names]
+        weights = [float(w) for w in msg.joint_weights]
+        joint_weights = None
+        if names:
+            if len(weights) != len(names):
+                raise ValueError(f"joint_weights must have one value per joint_weight_names entry "
+                                 f"({len(names)}), got {len(weights)}")
+            if len(set(names)) != len(names):
+                raise ValueError(f"joint_weight_names must be unique, got {names}")
+            if dof_names is not None:
+                unknown = [n for n in names if n not in dof_names]
+                if unknown:
+                    raise ValueError(f"joint_weight_names: unknown DOF names {unknown}")
+            joint_weights = dict(zip(names, weights))
+        elif weights:
+            if dof_names is None:
+                raise ValueError("joint_weights without joint_weight_names need the model's DOF order")
+            if len(weights) != len(dof_names):
+                raise ValueError(f"joint_weights without joint_weight_names must have one weight per DOF "
+                                 f"({len(dof_names)}), got {len(weights)}")
+            joint_weights = dict(zip(dof_names, weights))
+        assist = Assist(
+            waist=float(msg.waist_assist), knee=float(msg.knee_assist), mode=ASSIST_MODES[msg.assist_mode],
+            waist_neutral=float(msg.waist_neutral), knee_neutral=float(msg.knee_neutral),
+            profile_times=tuple(float(v) for v in msg.assist_profile_times),
+            waist_profile=tuple(float(v) for v in msg.waist_assist_profile),
+            knee_profile=tuple(float(v) for v in msg.knee_assist_profile))
+        task = LiftTask(
+            load_mass=float(msg.load_mass),
+            load_start=None if msg.use_default_load_start else _xyz(msg.load_start),
+            load_end=None if msg.use_default_load_end else _xyz(msg.load_end),
+            grip_width=float(msg.grip_width), duration=float(msg.lift_duration), assist=assist,
+            stature=subject["stature"], mass=subject["mass"], joint_weights=joint_weights,
+            objective=OBJECTIVES[msg.objective])
+        task.validate()
+    except ValueError as exc:
+        raise ValueError(task_error_string(exc)) from exc
+    return task
+
+
+def task_to_msg(task: LiftTask) -> LiftTaskMsg:
+    """The LiftTask message of a core task (weights by name)."""
+    a = task.assist
+    msg = LiftTaskMsg(
+        load_mass=float(task.load_mass), grip_width=float(task.grip_width), lift_duration=float(task.duration),
+        assist_mode=ASSIST_MODES.index(a.mode), waist_assist=float(a.waist), knee_assist=float(a.knee),
+        waist_neutral=float(a.waist_neutral), knee_neutral=float(a.knee_neutral),
+        assist_profile_times=[float(v) for v in a.profile_times],
+        waist_assist_profile=[float(v) for v in a.waist_profile],
+        knee_assist_profile=[float(v) for v in a.knee_profile],
+        subject_stature=float(task.stature or 0.0), subject_mass=float(task.mass or 0.0),
+        objective=OBJECTIVES.index(task.objective))
+    msg.use_default_load_start = task.load_start is None
+    if task.load_start is not None:
+        msg.load_start = Point(x=float(task.load_start[0]), y=float(task.load_start[1]), z=float(task.load_start[2]))
+    msg.use_default_load_end = task.load_end is None
+    if task.load_end is not None:
+        msg.load_end = Point(x=float(task.load_end[0]), y=float(task.load_end[1]), z=float(task.load_end[2]))
+    if task.joint_weights:
+        msg.joint_weight_names = list(task.joint_weights)
+        msg.joint_weights = [float(v) for v in task.joint_weights.values()]
+    return msg
+
+
+# ---------------------------------------------------------------------------- time
+def duration_msg(seconds: float) -> Duration:
+    ns = int(round(float(seconds) * 1e9))
+    return Duration(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def duration_seconds(d: Duration) -> float:
+    return d.sec + d.nanosec * 1e-9
+
+
+def time_seconds(t: Time) -> float:
+    return t.sec + t.nanosec * 1e-9
+
+
+def _d(values) -> array.array:
+    return array.array("d", np.asarray(values, dtype=float).ravel().tolist())
+
+
+# ---------------------------------------------------------------------------- prediction
+def prediction_to_msg(pred, *, task_msg: LiftTaskMsg | None = None, stamp: Time | None = None,
+                      frame_id: str = "world") -> PredictionMsg:
+    """The Prediction message of a core results.Prediction (``task_msg``: the request it answers;
+    by default the prediction's own task)."""
+    t = pred.trajectory
+    msg = PredictionMsg()
+    msg.header.frame_id = frame_id
+    if stamp is not None:
+        msg.header.stamp = stamp
+    msg.task = task_msg if task_msg is not None else task_to_msg(LiftTask.from_dict(pred.task))
+    traj = JointTrajectory(header=msg.header, joint_names=list(pred.dof_names))
+    for k in range(len(t.time)):
+        traj.points.append(JointTrajectoryPoint(
+            positions=_d(t.q[k]), velocities=_d(t.qd[k]), accelerations=_d(t.qdd[k]), effort=_d(t.tau[k]),
+            time_from_start=duration_msg(t.time[k])))
+    msg.trajectory = traj
+    angle_index = [pred.dof_names.index(ASSIST_ANGLE_DOF[j]) if ASSIST_ANGLE_DOF[j] in pred.dof_names else None
+                   for j in ASSIST_JOINTS]
+    assist = JointTrajectory(header=msg.header, joint_names=list(ASSIST_JOINTS))
+    for k in range(len(t.time)):
+        pt = JointTrajectoryPoint(effort=_d(t.assist[k]), time_from_start=duration_msg(t.time[k]))
+        if None not in angle_index:
+            pt.positions = _d(t.q[k][angle_index])
+        assist.points.append(pt)
+    msg.assist_profile = assist
+    msg.grf_right = [Vector3(x=float(x), y=float(y), z=float(z)) for x, y, z in t.grf_right]
+    msg.grf_left = [Vector3(x=float(x), y=float(y), z=float(z)) for x, y, z in t.grf_left]
+    msg.zmp = [Point(x=float(p[0]), y=float(p[1]), z=0.0) for p in t.zmp]
+    for name in ("com", "right_grip", "left_grip"):
+        setattr(msg, name, [Point(x=float(x), y=float(y), z=float(z)) for x, y, z in getattr(t, name)])
+    msg.objective = OBJECTIVES.index(pred.objective)
+    msg.effort_objective = float(pred.effort_objective)
+    msg.normalized_objective = float(pred.normalized_objective)
+    msg.status = str(pred.status)
+    msg.success = bool(pred.success)
+    msg.iterations = int(pred.iterations)
+    msg.solve_time = float(pred.solve_time)
+    msg.build_time = float(pred.build_time)
+    msg.max_constraint_violation = float(pred.max_violation)
+    msg.most_violated_constraints = [str(n) for n, _ in pred.most_violated]
+    msg.most_violated_amounts = [float(v) for _, v in pred.most_violated]
+    msg.n_variables = int(pred.n_variables)
+    msg.n_constraints = int(pred.n_constraints)
+    return msg
+
+
+def prediction_arrays(msg: PredictionMsg) -> dict[str, Any]:
+    """NumPy arrays of a Prediction message, named as results.Trajectory's fields (time-major)."""
+    pts = msg.trajectory.points
+
+    def rows(attr: str) -> np.ndarray:
+        return np.array([list(getattr(p, attr)) for p in pts], dtype=float)
+
+    return {
+        "dof_names": list(msg.trajectory.joint_names),
+        "time": np.array([duration_seconds(p.time_from_start) for p in pts]),
+        "q": rows("positions"), "qd": rows("velocities"), "qdd": rows("accelerations"), "tau": rows("effort"),
+        "assist_joints": list(msg.assist_profile.joint_names),
+        "assist": np.array([list(p.effort) for p in msg.assist_profile.points], dtype=float),
+        "grf_right": np.array([[v.x, v.y, v.z] for v in msg.grf_right]),
+        "grf_left": np.array([[v.x, v.y, v.z] for v in msg.grf_left]),
+        "zmp": np.array([[p.x, p.y] for p in msg.zmp]),
+        "com": np.array([[p.x, p.y, p.z] for p in msg.com]),
+    }
+
+
+def result_code(pred, timed_out: bool = False) -> tuple[int, str]:
+    """Error code and string of a finished prediction."""
+    if pred.success:
+        return SUCCESS, ""
+    worst = "; ".join(f"{n} ({v:.2e})" for n, v in pred.most_violated)
+    detail = f"solver status {pred.status} after {pred.iterations} iterations, max violation " \
+             f"{pred.max_violation:.2e}" + (f"; most violated: {worst}" if worst else "")
+    if timed_out or "time" in str(pred.status).lower():
+        return TIMED_OUT, "maximum solve time reached: " + detail
+    return SOLVER_FAILED, "did not converge: " + detail
+
+
+# ---------------------------------------------------------------------------- controller
+def plan_from_trajectory(msg: JointTrajectory, now: float) -> AssistPlan:
+    """The assist plan of an assist-profile JointTrajectory (efforts = moments, N·m). ``now``: the current
+    time in the clock of the header stamp (s); a zero stamp makes the plan infinitely old (stale)."""
+    names = list(msg.joint_names)
+    for k, p in enumerate(msg.points):
+        if len(p.effort) != len(names):
+            raise ValueError(f"point {k} has {len(p.effort)} efforts for {len(names)} joints")
+    stamp = time_seconds(msg.header.stamp)
+    age = math.inf if stamp == 0.0 else max(now - stamp, 0.0)
+    return AssistPlan.create([duration_seconds(p.time_from_start) for p in msg.points],
+                             [list(p.effort) for p in msg.points], names, age)
+
+
+# ---------------------------------------------------------------------------- text
+def format_prediction(msg: PredictionMsg) -> str:
+    """A short summary of a Prediction message (as results.Prediction.summary, from the message)."""
+    a = prediction_arrays(msg)
+    lines = [
+        f"status: {msg.status} ({'success' if msg.success else 'NOT CONVERGED'}), {msg.iterations} iterations, "
+        f"solve {msg.solve_time:.2f} s (build {msg.build_time:.2f} s)",
+        f"effort ∫Στ²dt = {msg.effort_objective:.1f} N²·m²·s, normalised = {msg.normalized_objective:.4f} s "
+        f"(optimised: {OBJECTIVES[msg.objective] if msg.objective < len(OBJECTIVES) else msg.objective})",
+        f"max constraint violation {msg.max_constraint_violation:.2e}; {msg.n_variables} variables, "
+        f"{msg.n_constraints} constraints",
+    ]
+    if a["tau"].size:
+        body = [i for i, n in enumerate(a["dof_names"]) if not n.startswith("global_")]
+        peak = np.abs(a["tau"][:, body]).max(axis=0)
+        top = sorted(zip(peak, [a["dof_names"][i] for i in body]), reverse=True)[:3]
+        lines.append("peak torques: " + ", ".join(f"{n} {v:.1f} N·m" for v, n in top))
+    if a["assist"].size:
+        peak = {j: np.abs(a["assist"][:, i]).max() for i, j in enumerate(a["assist_joints"])}
+        lines.append("peak assist: " + ", ".join(f"{j} {v:.1f} N·m" for j, v in peak.items()))
+    if a["grf_right"].size:
+        fz = a["grf_right"][:, 2] + a["grf_left"][:, 2]
+        lines.append(f"vertical GRF {fz.min():.0f}–{fz.max():.0f} N; ZMP x {a['zmp'][:, 0].min():.3f}–"
+                     f"{a['zmp'][:, 0].max():.3f} m")
+    if msg.most_violated_constraints:
+        lines.append("most violated: " + "; ".join(
+            f"{n} ({v:.2e})" for n, v in zip(msg.most_violated_constraints, msg.most_violated_amounts)))
+    return "\n".join(lines)

@@ -1,0 +1,178 @@
+"""The exoskeleton controller node ``exo_controller``: plays the planner's assist torque profile.
+
+It only wires timers and topics; what is commanded is decided by assist_playback.AssistPlayback
+(interpolation, saturation, rate limit, watchdog; see there).
+
+Interfaces (default node name ``exo_controller``):
+
+* subscribes ``lift_planner/assist_torque_profile`` (relative to its namespace: by default
+  ``/lift_planner/assist_torque_profile``; trajectory_msgs/JointTrajectory; latched QoS, so it
+  gets the last plan even when started later; remap it to listen elsewhere). The newest
+  message replaces the plan; an invalid one (NaN, wrong sizes, times not increasing, missing
+  joints) removes it.
+* publishes ``~/assist_command`` (std_msgs/Float64MultiArray) at ``rate`` Hz: one extension
+  moment [N·m] per joint of ``joint_names``, in that order, as a ros2_control
+  forward_command_controller (effort interface) takes it: remap to ``/<controller>/commands``.
+  Zero whenever not playing (``publish_when_idle`` false: only while playing or ramping down).
+* publishes ``~/state`` (exo_msgs/msg/AssistControllerState) at ``state_rate`` Hz and on every
+  change of state.
+* services ``~/start`` and ``~/stop`` (std_srvs/srv/Trigger): play the current plan from its
+  start (refused without a fresh plan) / command zero at once.
+
+Parameters: ``rate`` [Hz], ``state_rate`` [Hz], ``joint_names``, ``hip_torque_limit`` and
+``knee_torque_limit`` [N·m], ``torque_rate_limit`` [N·m/s], ``max_plan_age`` [s] (a plan whose
+header stamp is older is stale; a zero stamp is always stale), ``publish_when_idle``.
+Defaults in config/exo_controller.yaml.
+"""
+
+from __future__ import annotations
+
+import time
+
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.node import Node
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout
+from std_srvs.srv import Trigger
+from trajectory_msgs.msg import JointTrajectory
+
+from exo_msgs.msg import AssistControllerState
+
+from ..assist_playback import ASSIST_JOINTS, FAULT, IDLE, PLAYING, AssistPlayback, limits_for
+from . import conversions as conv
+from .node_common import LATCHED, descriptor, spin_node
+
+PARAMETERS = {
+    "rate": (200.0, "command rate [Hz]", (1.0, 1000.0), True),
+    "state_rate": (10.0, "state publishing rate [Hz]", (0.1, 100.0), True),
+    "joint_names": (list(ASSIST_JOINTS), "joints of the command array, in order (names of the assist profile)",
+                    None, True),
+    "hip_torque_limit": (100.0, "saturation of the hip (waist) assist moment [N·m]", (0.0, 300.0), False),
+    "knee_torque_limit": (100.0, "saturation of the knee assist moment [N·m]", (0.0, 300.0), False),
+    "torque_rate_limit": (500.0, "largest change of a commanded moment per second [N·m/s]", (1.0, 1e6),
+                          False),
+    "max_plan_age": (60.0, "a plan older than this (now − its header stamp) is stale: zero command [s]",
+                     (0.0, 1e9), False),
+    "publish_when_idle": (True, "stream zero commands while not playing", None, False),
+}
+
+
+class ExoControllerNode(Node):
+    def __init__(self, **kwargs) -> None:
+        super().__init__("exo_controller", **kwargs)
+        for name, (default, description, rng, read_only) in PARAMETERS.items():
+            self.declare_parameter(name, default, descriptor(name, default, description, rng, read_only))
+        self.joints = tuple(self.get_parameter("joint_names").value)
+        self.playback = AssistPlayback(self.joints, self._limits())
+        self.add_on_set_parameters_callback(self._on_parameters)
+        self._pub_command = self.create_publisher(Float64MultiArray, "~/assist_command", 10)
+        self._pub_state = self.create_publisher(AssistControllerState, "~/state", 10)
+        self.create_subscription(JointTrajectory, "lift_planner/assist_torque_profile", self._on_plan, LATCHED)
+        self.create_service(Trigger, "~/start", self._on_start)
+        self.create_service(Trigger, "~/stop", self._on_stop)
+        self._commands_sent = 0
+        self._prev_nonzero = False
+        self._publish_when_idle = bool(self.get_parameter("publish_when_idle").value)
+        self._last_cmd = None
+        self._last_state = None
+        self._layout = MultiArrayLayout(
+            dim=[MultiArrayDimension(label="joints", size=len(self.joints), stride=len(self.joints))], data_offset=0)
+        self.create_timer(1.0 / self.get_parameter("rate").value, self._tick)
+        self.create_timer(1.0 / self.get_parameter("state_rate").value, self._publish_state)
+        self.get_logger().info(f"ready: {self.get_parameter('rate').value:g} Hz on {self._pub_command.topic_name} "
+                               f"for {list(self.joints)}")
+
+    def _limits(self, overrides: dict | None = None):
+        p = {n: self.get_parameter(n).value for n in
+             ("hip_torque_limit", "knee_torque_limit", "torque_rate_limit", "max_plan_age")}
+        p.update(overrides or {})
+        return limits_for(self.joints, p["hip_torque_limit"], p["knee_torque_limit"], p["torque_rate_limit"],
+                          p["max_plan_age"])
+
+    def _on_parameters(self, params) -> SetParametersResult:
+        for p in params:
+            if p.name == "publish_when_idle":
+                self._publish_when_idle = bool(p.value)
+        changes = {p.name: p.value for p in params if p.name in
+                   ("hip_torque_limit", "knee_torque_limit", "torque_rate_limit", "max_plan_age")}
+        if changes:
+            try:
+                limits = self._limits(changes)
+                limits.validate(len(self.joints))
+            except ValueError as exc:
+                return SetParametersResult(successful=False, reason=str(exc))
+            self.playback.set_limits(limits)
+        return SetParametersResult(successful=True)
+
+    @staticmethod
+    def _now() -> float:
+        return time.monotonic()
+
+    def _on_plan(self, msg: JointTrajectory) -> None:
+        now_ros = self.get_clock().now().nanoseconds * 1e-9
+        try:
+            plan = conv.plan_from_trajectory(msg, now_ros)
+        except ValueError as exc:
+            self.get_logger().warn(f"assist profile rejected: {exc}")
+            self.playback.set_plan(None, self._now(), f"invalid plan: {exc}")
+        else:
+            self.playback.set_plan(plan, self._now())
+            self.get_logger().info(f"assist profile received: {len(plan.times)} points, {plan.duration:.3f} s, "
+                                   f"age {plan.age_at_receipt:.2f} s")
+        self._publish_state()
+
+    def _on_start(self, request, response):
+        response.success, response.message = self.playback.start(self._now())
+        self.get_logger().info(f"start: {response.message}")
+        self._publish_state()
+        return response
+
+    def _on_stop(self, request, response):
+        self.playback.stop("stop requested")
+        response.success, response.message = True, "stopped: commanding zero"
+        self.get_logger().info("stop requested")
+        self._tick()
+        return response
+
+    def _tick(self) -> None:
+        cmd = self.playback.step(self._now())
+        self._last_cmd = cmd
+        nonzero = bool(cmd.values.any())
+        if self._publish_when_idle or cmd.state == PLAYING or nonzero or self._prev_nonzero:
+            self._pub_command.publish(Float64MultiArray(layout=self._layout, data=cmd.values.tolist()))
+            self._commands_sent += 1
+        self._prev_nonzero = nonzero
+        if cmd.state != self._last_state:
+            if cmd.state == FAULT:
+                self.get_logger().warn(f"watchdog: {cmd.reason}; commanding zero")
+            self._publish_state()
+
+    def _publish_state(self) -> None:
+        now = self._now()
+        pb = self.playback
+        cmd = self._last_cmd
+        msg = AssistControllerState()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.state = pb.state
+        msg.reason = pb.reason
+        msg.plan_available = pb.plan is not None
+        msg.plan_age = pb.plan_age(now)
+        msg.plan_duration = pb.plan.duration if pb.plan is not None else 0.0
+        msg.joint_names = list(self.joints)
+        if cmd is not None:
+            msg.playback_time = float(cmd.playback_time) if pb.state not in (IDLE, FAULT) else 0.0
+            msg.desired = [float(v) for v in cmd.desired]
+            msg.command = [float(v) for v in cmd.values]
+            msg.saturated, msg.rate_limited = cmd.saturated, cmd.rate_limited
+        else:
+            msg.desired = msg.command = [0.0] * len(self.joints)
+        msg.commands_sent = self._commands_sent
+        self._last_state = pb.state
+        self._pub_state.publish(msg)
+
+
+def main(args=None) -> None:
+    spin_node(ExoControllerNode, args)
+
+
+if __name__ == "__main__":
+    main()

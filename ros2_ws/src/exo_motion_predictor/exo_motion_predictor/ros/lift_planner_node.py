@@ -1,0 +1,345 @@
+"""The planning node ``lift_planner``: predicts lifts with the core's ``predict_lift``.
+
+Interfaces (names relative to the node, default node name ``lift_planner``):
+
+* action ``~/plan_lift`` (exo_msgs/action/PlanLift): goal = a LiftTask; feedback while it waits
+  (phase QUEUED), builds (BUILDING) and at every solver iteration (SOLVING); result = the
+  Prediction with an error code. Goal policy: goals are solved one at a time in arrival order;
+  a goal is accepted while fewer than ``max_queued_goals`` goals wait (always when idle), and
+  rejected otherwise. Cancel: the result CANCELED is returned within the 20 ms polling period
+  of the execute loop; the solver stops at its next iteration (on the default grid one
+  iteration takes ~0.2 s; no iteration callbacks run while a subject's problem is first
+  built, ~4 s), and the next goal starts only after that.
+* service ``~/predict_lift`` (exo_msgs/srv/PredictLift): the same, blocking. Not queued: while a
+  solve runs or goals wait it answers BUSY at once. Invalid tasks are answered INVALID_TASK
+  even then.
+* latched topics (RELIABLE, TRANSIENT_LOCAL, KEEP_LAST 1), so late subscribers get the last one:
+  ``~/prediction`` (exo_msgs/msg/Prediction) every finished prediction, converged or not;
+  ``~/predicted_trajectory`` (trajectory_msgs/JointTrajectory, all DOF) and
+  ``~/assist_torque_profile`` (trajectory_msgs/JointTrajectory, the exo actuators' moments in
+  effort) only converged ones, unless ``publish_unconverged`` is true.
+
+Parameters (declared with descriptors and ranges; read at each goal, so changes apply to the
+next solve): ``subject.stature``/``subject.mass`` (default subject for tasks that give 0),
+``problem.n_control``/``problem.n_times``/``problem.threads``/``problem.hessian``,
+``solver.name``/``solver.tol``/``solver.constraint_tol``/``solver.max_iter``,
+``max_solve_time``, ``max_queued_goals``, ``warm_start``, ``publish_unconverged``,
+``frame_id``, ``prebuild``. Defaults in config/lift_planner.yaml.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.action import ActionServer, CancelResponse, GoalResponse
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.executors import MultiThreadedExecutor
+from rclpy.node import Node
+from trajectory_msgs.msg import JointTrajectory
+
+from exo_msgs.action import PlanLift
+from exo_msgs.msg import Prediction as PredictionMsg
+from exo_msgs.srv import PredictLift
+
+from ..body_model import subject_model
+from ..problem import HESSIANS, ProblemOptions
+from ..solve import SOLVERS, SolverOptions, predict_lift
+from ..tasks import LiftTask
+from . import conversions as conv
+from .node_common import LATCHED, descriptor, spin_node
+from .solve_worker import SolveJob, SolveSlot
+
+POLL = 0.02            # s, period of the execute loop (cancel and feedback latency)
+MAX_QUEUED_GOALS = 4   # upper end of the max_queued_goals range (executor threads are sized for it)
+
+# name: (default, description, range or choices)
+PARAMETERS = {
+    "subject.stature": (0.0, "stature of the default subject, used for tasks with subject_stature 0; "
+                             "0 = the model's 50th-percentile male [m]", (0.0, 2.5)),
+    "subject.mass": (0.0, "body mass of the default subject, used for tasks with subject_mass 0; "
+                          "0 = the model's default [kg]", (0.0, 250.0)),
+    "problem.n_control": (6, "B-spline control points per DOF", (4, 20)),
+    "problem.n_times": (11, "time-grid points of the optimisation (and of the published trajectory)", (3, 201)),
+    "problem.threads": (2, "threads evaluating the time-grid points", (1, 16)),
+    "problem.hessian": ("quasi-static", "Hessian of the Lagrangian", HESSIANS),
+    "solver.name": ("ipopt", "NLP solver", SOLVERS),
+    "solver.tol": (SolverOptions.tol, "tolerance on the scaled KKT conditions [1]", (1e-12, 1.0)),
+    "solver.constraint_tol": (SolverOptions.constraint_tol, "constraint violation tolerance [unit of the constraint]", (1e-12, 1.0)),
+    "solver.max_iter": (SolverOptions.max_iter, "maximum solver iterations", (1, 100000)),
+    "max_solve_time": (SolverOptions.max_time, "maximum wall-clock time of the solver iterations of one solve [s]", (0.1, 86400.0)),
+    "max_queued_goals": (2, "action goals that may wait while one is solved; more are rejected", (0, MAX_QUEUED_GOALS)),
+    "warm_start": (False, "start a solve from the previous converged prediction of the same subject, grid and "
+                          "objective (else from the inverse-kinematics initial guess)", None),
+    "publish_unconverged": (False, "also publish unconverged predictions on ~/predicted_trajectory and "
+                                   "~/assist_torque_profile (the exo controller then plays them)", None),
+    "frame_id": ("world", "frame_id of the published headers: the inertial frame (REP 103)", None),
+    "prebuild": (False, "build the default subject's problem at start-up, so that the first goal does not "
+                        "wait for it", None),
+}
+
+
+class LiftPlannerNode(Node):
+    def __init__(self, **kwargs) -> None:
+        super().__init__("lift_planner", **kwargs)
+        for name, (default, description, limits) in PARAMETERS.items():
+            self.declare_parameter(name, default, descriptor(name, default, description, limits))
+        self.add_on_set_parameters_callback(self._check_parameters)
+        bad = self._check_parameters(self.get_parameters(list(PARAMETERS)))
+        if not bad.successful:
+            raise ValueError(bad.reason)
+        self._group = ReentrantCallbackGroup()
+        self._pub_prediction = self.create_publisher(PredictionMsg, "~/prediction", LATCHED)
+        self._pub_trajectory = self.create_publisher(JointTrajectory, "~/predicted_trajectory", LATCHED)
+        self._pub_assist = self.create_publisher(JointTrajectory, "~/assist_torque_profile", LATCHED)
+        self._slot = SolveSlot(self._p("max_queued_goals"))
+        self._jobs: dict[bytes, SolveJob] = {}
+        self._jobs_lock = threading.Lock()
+        self._warm: dict[tuple, object] = {}
+        self._dof_names = list(subject_model().dof_names)
+        self._action = ActionServer(
+            self, PlanLift, "~/plan_lift", execute_callback=self._execute, goal_callback=self._on_goal,
+            cancel_callback=self._on_cancel, callback_group=self._group)
+        self._service = self.create_service(PredictLift, "~/predict_lift", self._on_predict,
+                                            callback_group=self._group)
+        if self._p("prebuild"):
+            threading.Thread(target=self._prebuild, name="prebuild", daemon=True).start()
+        self.get_logger().info(
+            f"ready: action {self._action_name()}, grid n_times={self._p('problem.n_times')}, "
+            f"n_control={self._p('problem.n_control')}, solver {self._p('solver.name')}, "
+            f"max_solve_time {self._p('max_solve_time')} s")
+
+    # ------------------------------------------------------------------ parameters
+    def _p(self, name: str):
+        return self.get_parameter(name).value
+
+    def _action_name(self) -> str:
+        ns = self.get_namespace().rstrip("/")
+        return f"{ns}/{self.get_name()}/plan_lift"
+
+    def _check_parameters(self, params) -> SetParametersResult:
+        for p in params:
+            limits = PARAMETERS.get(p.name, (None, None, None))[2]
+            if isinstance(limits, tuple) and isinstance(PARAMETERS[p.name][0], str) and p.value not in limits:
+                return SetParametersResult(successful=False,
+                                           reason=f"{p.name} must be one of {', '.join(limits)}, got {p.value!r}")
+            if p.name == "max_queued_goals" and hasattr(self, "_slot"):
+                self._slot.max_waiting = int(p.value)
+        return SetParametersResult(successful=True)
+
+    def _options(self) -> tuple[ProblemOptions, SolverOptions, float]:
+        problem = ProblemOptions(n_control=self._p("problem.n_control"), n_times=self._p("problem.n_times"),
+                                 threads=self._p("problem.threads"), hessian=self._p("problem.hessian"))
+        max_time = float(self._p("max_solve_time"))
+        solver = SolverOptions(solver=self._p("solver.name"), tol=self._p("solver.tol"),
+                               constraint_tol=self._p("solver.constraint_tol"), max_iter=self._p("solver.max_iter"),
+                               max_time=max_time)
+        return problem, solver, max_time
+
+    def _task(self, msg) -> LiftTask:
+        """The validated task (ValueError naming the field), reach included, before it waits for the solver."""
+        task = conv.task_from_msg(msg, dof_names=self._dof_names, default_stature=self._p("subject.stature") or None,
+                                  default_mass=self._p("subject.mass") or None)
+        model = task.model()
+        try:
+            task.check_path(model)
+            task.check_reach(model)
+        except ValueError as exc:
+            raise ValueError(conv.task_error_string(exc)) from None
+        return task
+
+    # ------------------------------------------------------------------ solving
+    def _job(self, task: LiftTask, ticket: int) -> SolveJob:
+        problem, solver, max_time = self._options()
+        key = (problem, task.stature, task.mass, task.objective)
+        warm = self._warm.get(key) if self._p("warm_start") else None
+
+        def finished(job: SolveJob) -> None:
+            self._slot.release(ticket)
+            if job.result is not None and job.result.success:
+                self._warm[key] = job.result
+
+        # The solver's own wall-time limit (IPOPT max_wall_time) normally ends the solve; the job's limit,
+        # a little later, is the backstop for solvers without one (sqpmethod).
+        return SolveJob(predict_lift, task, problem, solver, warm_start=warm, max_solve_time=1.05 * max_time + 1.0,
+                        on_finish=finished)
+
+    def _prebuild(self) -> None:
+        if not self._slot.reserve():
+            return
+        ticket = self._slot.enqueue()
+        self._slot.wait_turn(ticket, None)
+        task = LiftTask(stature=self._p("subject.stature") or None, mass=self._p("subject.mass") or None)
+        job = self._job(task, ticket)
+        job.cancel()  # stops at the first iteration: only the build and the initial guess run
+        t0 = time.monotonic()
+        job.start().wait()
+        if job.error is not None:
+            self.get_logger().error(f"prebuild failed: {job.error!r}")
+        else:
+            self.get_logger().info(f"prebuild: problem built in {time.monotonic() - t0:.1f} s")
+
+    def _finish(self, job: SolveJob, task_msg, result) -> tuple[int, bool]:
+        """Fill ``result`` (PlanLift.Result or PredictLift.Response) from a finished job; returns
+        (error code, whether the prediction was canceled)."""
+        if job.error is not None:
+            if isinstance(job.error, ValueError):
+                result.error_code, result.error_string = conv.INVALID_TASK, conv.task_error_string(job.error)
+            else:
+                result.error_code = conv.INTERNAL
+                result.error_string = f"{type(job.error).__name__}: {job.error}"
+                self.get_logger().error(f"solve failed: {result.error_string}")
+            return result.error_code, False
+        pred = job.result
+        if pred.status == "canceled" and not job.timed_out:
+            result.error_code, result.error_string = conv.CANCELED, f"canceled after {pred.iterations} iterations"
+            return result.error_code, True
+        msg = conv.prediction_to_msg(pred, task_msg=task_msg, stamp=self.get_clock().now().to_msg(),
+                                     frame_id=self._p("frame_id"))
+        if job.timed_out:
+            msg.status = "max_solve_time_exceeded"
+        result.prediction = msg
+        result.error_code, result.error_string = conv.result_code(pred, job.timed_out)
+        self._pub_prediction.publish(msg)
+        if pred.success or self._p("publish_unconverged"):
+            self._pub_trajectory.publish(msg.trajectory)
+            self._pub_assist.publish(msg.assist_profile)
+        self.get_logger().info(
+            f"{conv.ERROR_NAMES[result.error_code]}: {pred.status}, {pred.iterations} iterations, "
+            f"solve {pred.solve_time:.2f} s, effort {pred.effort_objective:.1f} N²·m²·s")
+        return result.error_code, False
+
+    # ------------------------------------------------------------------ action
+    def _on_goal(self, goal_request) -> GoalResponse:
+        if self._slot.reserve():
+            return GoalResponse.ACCEPT
+        self.get_logger().warn(f"goal rejected: {self._slot.waiting} goals already wait "
+                               f"(max_queued_goals {self._slot.max_waiting})")
+        return GoalResponse.REJECT
+
+    def _on_cancel(self, goal_handle) -> CancelResponse:
+        with self._jobs_lock:
+            job = self._jobs.get(bytes(goal_handle.goal_id.uuid))
+        if job is not None:
+            job.cancel()
+        return CancelResponse.ACCEPT
+
+    def _feedback(self, goal_handle, phase: int, t0: float, progress=None) -> None:
+        fb = PlanLift.Feedback(phase=phase, elapsed=time.monotonic() - t0)
+        if progress is not None:
+            fb.iteration = int(progress.iteration)
+            fb.objective = float(progress.objective)
+            fb.constraint_violation = float(progress.constraint_violation)
+        goal_handle.publish_feedback(fb)
+
+    def _execute(self, goal_handle):
+        t0 = time.monotonic()
+        result = PlanLift.Result()
+        task_msg = goal_handle.request.task
+        try:
+            task = self._task(task_msg)
+        except ValueError as exc:
+            self._slot.unreserve()
+            result.error_code, result.error_string = conv.INVALID_TASK, str(exc)
+            self.get_logger().warn(f"goal rejected as invalid: {exc}")
+            goal_handle.abort()
+            return result
+        ticket = self._slot.enqueue()
+        gid = bytes(goal_handle.goal_id.uuid)
+        job = None
+        try:
+            last = -math.inf
+            while not self._slot.wait_turn(ticket, POLL):
+                if goal_handle.is_cancel_requested:
+                    self._slot.withdraw(ticket)
+                    goal_handle.canceled()
+                    result.error_code, result.error_string = conv.CANCELED, "canceled while queued"
+                    return result
+                if time.monotonic() - last > 0.5:
+                    last = time.monotonic()
+                    self._feedback(goal_handle, PlanLift.Feedback.QUEUED, t0)
+            job = self._job(task, ticket)
+            with self._jobs_lock:
+                self._jobs[gid] = job
+            if goal_handle.is_cancel_requested:
+                job.cancel()
+            job.start()
+            self._feedback(goal_handle, PlanLift.Feedback.BUILDING, t0)
+            seen = 0
+            while not job.wait(POLL):
+                if goal_handle.is_cancel_requested or job.cancel_requested:
+                    job.cancel()  # the solver stops at its next iteration and then frees the slot
+                    n, _ = job.latest_progress()
+                    goal_handle.canceled()
+                    result.error_code, result.error_string = conv.CANCELED, f"canceled after {n} iterations"
+                    self.get_logger().info(f"goal canceled after {n} iterations")
+                    return result
+                n, progress = job.latest_progress()
+                if n != seen and progress is not None:
+                    seen = n
+                    self._feedback(goal_handle, PlanLift.Feedback.SOLVING, t0, progress)
+            code, canceled = self._finish(job, task_msg, result)
+            if canceled:
+                goal_handle.canceled()
+            elif code == conv.SUCCESS:
+                goal_handle.succeed()
+            else:
+                goal_handle.abort()
+            return result
+        except Exception as exc:  # noqa: BLE001 - the client gets INTERNAL, the node keeps serving
+            self.get_logger().error(f"goal failed: {exc!r}")
+            # never leave the ticket queued or the slot held by a solve that did not start: later goals would wait
+            self._slot.withdraw(ticket)
+            if job is None or not job.started:
+                self._slot.release(ticket)
+            result.error_code, result.error_string = conv.INTERNAL, f"{type(exc).__name__}: {exc}"
+            if goal_handle.is_active:
+                goal_handle.abort()
+            return result
+        finally:
+            with self._jobs_lock:
+                self._jobs.pop(gid, None)
+
+    # ------------------------------------------------------------------ service
+    def _on_predict(self, request, response):
+        try:
+            task = self._task(request.task)
+        except ValueError as exc:
+            response.error_code, response.error_string = conv.INVALID_TASK, str(exc)
+            return response
+        ticket = self._slot.try_acquire()
+        if ticket is None:
+            response.error_code = conv.BUSY
+            response.error_string = (f"the planner is solving ({self._slot.waiting} goals waiting) and does not "
+                                     f"queue service calls; use the action {self._action_name()} to queue")
+            return response
+        try:
+            job = self._job(task, ticket)
+        except Exception as exc:  # noqa: BLE001
+            self._slot.release(ticket)
+            response.error_code, response.error_string = conv.INTERNAL, f"{type(exc).__name__}: {exc}"
+            return response
+        job.start().wait()
+        self._finish(job, request.task, response)
+        return response
+
+    # ------------------------------------------------------------------ shutdown
+    def destroy_node(self) -> None:
+        with self._jobs_lock:
+            jobs = list(self._jobs.values())
+        for job in jobs:
+            job.cancel()
+        for job in jobs:
+            job.wait(5.0)
+        self._action.destroy()
+        super().destroy_node()
+
+
+def main(args=None) -> None:
+    spin_node(LiftPlannerNode, args, make_executor=lambda: MultiThreadedExecutor(num_threads=MAX_QUEUED_GOALS + 4))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,187 @@
+"""Running core solves for the planner node: one at a time, in arrival order, cancellable.
+
+No rclpy here (unit-testable with a fake solve function):
+
+* ``SolveSlot`` admits solves to the single solver. The core's cached problem and solver are shared
+  and not re-entrant, so exactly one solve runs at a time. Action goals take a place in a FIFO
+  queue (``reserve`` when the goal arrives, refused when ``max_waiting`` goals already wait;
+  ``enqueue`` + ``wait_turn`` in the execute callback). A blocking service call only takes the
+  slot when nothing runs or waits (``try_acquire``), else it is answered BUSY.
+* ``SolveJob`` runs ``predict_lift`` in its own thread. ``cancel()`` sets a threading.Event that
+  the progress callback returns to the solver, so the solver stops at its next iteration; the
+  caller does not wait for that. The job keeps the slot until its thread has really finished, so
+  the next solve never overlaps a canceled one.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import threading
+from collections import deque
+from typing import Any, Callable
+
+
+class SolveSlot:
+    """FIFO admission to one solver. Tickets are ints."""
+
+    def __init__(self, max_waiting: int = 2) -> None:
+        self.max_waiting = max_waiting
+        self._cv = threading.Condition()
+        self._queue: deque[int] = deque()
+        self._reserved = 0
+        self._running: int | None = None
+        self._tickets = itertools.count(1)
+
+    @property
+    def busy(self) -> bool:
+        with self._cv:
+            return self._running is not None or bool(self._queue) or self._reserved > 0
+
+    @property
+    def waiting(self) -> int:
+        with self._cv:
+            return len(self._queue) + self._reserved
+
+    def reserve(self) -> bool:
+        """Admit one more solve (an action goal) if it can run now or be one of at most ``max_waiting``
+        solves that wait for the running one."""
+        with self._cv:
+            admitted = self._reserved + len(self._queue) + (self._running is not None)
+            if admitted < self.max_waiting + 1:
+                self._reserved += 1
+                return True
+            return False
+
+    def unreserve(self) -> None:
+        """Give a reservation back without queueing (the goal was invalid)."""
+        with self._cv:
+            self._reserved = max(self._reserved - 1, 0)
+            self._cv.notify_all()
+
+    def enqueue(self) -> int:
+        """Turn a reservation into a place at the end of the queue."""
+        with self._cv:
+            self._reserved = max(self._reserved - 1, 0)
+            ticket = next(self._tickets)
+            self._queue.append(ticket)
+            self._cv.notify_all()
+            return ticket
+
+    def wait_turn(self, ticket: int, timeout: float) -> bool:
+        """Wait up to ``timeout`` s until ``ticket`` heads the queue and the solver is free; then it
+        holds the slot (True)."""
+        with self._cv:
+            ok = self._cv.wait_for(lambda: self._running is None and self._queue and self._queue[0] == ticket,
+                                   timeout)
+            if ok:
+                self._queue.popleft()
+                self._running = ticket
+            return bool(ok)
+
+    def position(self, ticket: int) -> int:
+        """0 when running, else 1 + the number of solves ahead in the queue (-1 if unknown)."""
+        with self._cv:
+            if self._running == ticket:
+                return 0
+            try:
+                return self._queue.index(ticket) + 1
+            except ValueError:
+                return -1
+
+    def withdraw(self, ticket: int) -> None:
+        """Leave the queue without solving (canceled while waiting)."""
+        with self._cv:
+            try:
+                self._queue.remove(ticket)
+            except ValueError:
+                pass
+            self._cv.notify_all()
+
+    def try_acquire(self) -> int | None:
+        """Take the slot now if nothing runs or waits (a service call), else None."""
+        with self._cv:
+            if self._running is None and not self._queue and self._reserved == 0:
+                self._running = next(self._tickets)
+                return self._running
+            return None
+
+    def release(self, ticket: int) -> None:
+        with self._cv:
+            if self._running == ticket:
+                self._running = None
+            self._cv.notify_all()
+
+
+class SolveJob:
+    """One ``predict(task, problem_options, solver_options, warm_start=..., progress=...)`` call in a thread.
+
+    ``max_solve_time`` (s, of solver iterations, as Progress.elapsed) stops the solve like a cancel but
+    sets ``timed_out``. ``on_finish`` is called in the job's thread after the solve returned or raised
+    (the planner releases the slot there)."""
+
+    def __init__(self, predict: Callable[..., Any], task: Any, problem_options: Any, solver_options: Any,
+                 warm_start: Any = None, max_solve_time: float = math.inf,
+                 on_finish: Callable[["SolveJob"], None] | None = None) -> None:
+        self._predict = predict
+        self._args = (task, problem_options, solver_options)
+        self._warm_start = warm_start
+        self.max_solve_time = max_solve_time
+        self._on_finish = on_finish
+        self._cancel = threading.Event()
+        self._done = threading.Event()
+        self._lock = threading.Lock()
+        self._progress: Any = None
+        self.progress_count = 0
+        self.result: Any = None
+        self.error: BaseException | None = None
+        self.timed_out = False
+        self.started = False
+        self._thread = threading.Thread(target=self._run, name="solve-job", daemon=True)
+
+    def start(self) -> "SolveJob":
+        self._thread.start()
+        self.started = True
+        return self
+
+    def cancel(self) -> None:
+        self._cancel.set()
+
+    @property
+    def cancel_requested(self) -> bool:
+        return self._cancel.is_set()
+
+    @property
+    def done(self) -> bool:
+        return self._done.is_set()
+
+    def wait(self, timeout: float | None = None) -> bool:
+        return self._done.wait(timeout)
+
+    def latest_progress(self) -> tuple[int, Any]:
+        """(number of progress reports so far, the latest report or None)."""
+        with self._lock:
+            return self.progress_count, self._progress
+
+    def _on_progress(self, progress: Any) -> bool:
+        with self._lock:
+            self._progress = progress
+            self.progress_count += 1
+        if getattr(progress, "elapsed", 0.0) > self.max_solve_time:
+            self.timed_out = True
+            return True
+        return self._cancel.is_set()
+
+    def _run(self) -> None:
+        try:
+            task, problem_options, solver_options = self._args
+            self.result = self._predict(task, problem_options, solver_options, warm_start=self._warm_start,
+                                        progress=self._on_progress)
+        except BaseException as exc:  # noqa: BLE001 - reported to the caller
+            self.error = exc
+        finally:
+            try:
+                if self._on_finish is not None:
+                    self._on_finish(self)
+            finally:
+                self._done.set()

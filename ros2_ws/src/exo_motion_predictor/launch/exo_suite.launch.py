@@ -1,0 +1,46 @@
+"""Launch the node suite: the planning node lift_planner, the exoskeleton controller exo_controller
+and the Zenoh bridge zenoh_bridge (remote clients without ROS; see config/zenoh_bridge.yaml).
+
+For ROS installations with the launch tools (a system ROS 2 Jazzy, e.g. the ros:jazzy image):
+
+    ros2 launch exo_motion_predictor exo_suite.launch.py
+    ros2 launch exo_motion_predictor exo_suite.launch.py command_topic:=/exo_effort_controller/commands
+
+Without them (the package-index ROS wheels) `exo-suite` starts the same processes with the same
+parameter files. Parameters: config/lift_planner.yaml, config/exo_controller.yaml and
+config/zenoh_bridge.yaml.
+"""
+from launch import LaunchDescription
+from launch.actions import DeclareLaunchArgument
+from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
+from launch_ros.actions import Node
+from launch_ros.substitutions import FindPackageShare
+
+PACKAGE = 'exo_motion_predictor'
+
+
+def generate_launch_description():
+    config = PathJoinSubstitution([FindPackageShare(PACKAGE), 'config'])
+    return LaunchDescription([
+        DeclareLaunchArgument(
+            'planner_params', default_value=PathJoinSubstitution([config, 'lift_planner.yaml']),
+            description='parameter file of lift_planner'),
+        DeclareLaunchArgument(
+            'controller_params', default_value=PathJoinSubstitution([config, 'exo_controller.yaml']),
+            description='parameter file of exo_controller'),
+        DeclareLaunchArgument(
+            'bridge_params', default_value=PathJoinSubstitution([config, 'zenoh_bridge.yaml']),
+            description='parameter file of zenoh_bridge (remote access over Zenoh; loopback by default)'),
+        DeclareLaunchArgument(
+            'command_topic', default_value='/exo_controller/assist_command',
+            description='topic of the assist commands (std_msgs/Float64MultiArray), e.g. the '
+                        'commands topic of a ros2_control forward_command_controller'),
+        Node(package=PACKAGE, executable='lift_planner', name='lift_planner',
+             parameters=[LaunchConfiguration('planner_params')], output='screen'),
+        Node(package=PACKAGE, executable='exo_controller', name='exo_controller',
+             parameters=[LaunchConfiguration('controller_params')],
+             remappings=[('/exo_controller/assist_command', LaunchConfiguration('command_topic'))],
+             output='screen'),
+        Node(package=PACKAGE, executable='zenoh_bridge', name='zenoh_bridge',
+             parameters=[LaunchConfiguration('bridge_params')], output='screen'),
+    ])

@@ -1,0 +1,146 @@
+"""ros/conversions: exo_msgs messages <-> the predictor core, without a ROS graph (needs the built
+exo_msgs types, so it runs in the ROS environment: make test / scripts/run.sh)."""
+import math
+
+import numpy as np
+import pytest
+
+pytest.importorskip("exo_msgs.msg", reason="exo_msgs not built/sourced (run through make test)")
+
+from builtin_interfaces.msg import Time  # noqa: E402
+from geometry_msgs.msg import Point  # noqa: E402
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint  # noqa: E402
+
+from exo_msgs.msg import LiftTask as LiftTaskMsg  # noqa: E402
+from exo_motion_predictor.results import Prediction, Trajectory  # noqa: E402
+from exo_motion_predictor.ros import conversions as conv  # noqa: E402
+from exo_motion_predictor.tasks import Assist, LiftTask  # noqa: E402
+
+pytestmark = pytest.mark.ros
+
+DOFS = [f"global_{i}" for i in range(6)] + ["lumbar_flexion", "right_hip_flexion", "left_hip_flexion",
+                                             "right_knee_flexion", "left_knee_flexion"]
+
+
+def test_default_message_is_the_default_core_task():
+    assert conv.task_from_msg(LiftTaskMsg()) == LiftTask()
+
+
+def test_full_task_round_trips():
+    task = LiftTask(load_mass=12.5, load_start=(0.3, 0.0, 0.4), load_end=(0.35, 0.02, 0.7), grip_width=0.35,
+                    duration=1.5, assist=Assist(mode="profile", profile_times=(0.0, 0.75, 1.5),
+                                                waist_profile=(0.0, 20.0, 5.0), knee_profile=(0.0, 10.0, 0.0)),
+                    stature=1.8, mass=82.0, joint_weights={"lumbar_flexion": 2.0}, objective="normalized")
+    msg = conv.task_to_msg(task)
+    assert not msg.use_default_load_start and msg.load_end.z == 0.7
+    assert msg.assist_mode == LiftTaskMsg.PROFILE and msg.objective == LiftTaskMsg.NORMALIZED
+    assert conv.task_from_msg(msg, dof_names=DOFS) == task
+    spring = LiftTask(assist=Assist(waist=50.0, knee=30.0, mode="spring", waist_neutral=0.2, knee_neutral=0.1))
+    assert conv.task_from_msg(conv.task_to_msg(spring)) == spring
+
+
+def test_subject_defaults_and_unnamed_weights():
+    t = conv.task_from_msg(LiftTaskMsg(joint_weights=[0.5] * len(DOFS)), dof_names=DOFS,
+                           default_stature=1.7, default_mass=70.0)
+    assert (t.stature, t.mass) == (1.7, 70.0) and t.joint_weights == {n: 0.5 for n in DOFS}
+    t = conv.task_from_msg(LiftTaskMsg(subject_stature=1.9), default_stature=1.7)
+    assert t.stature == 1.9 and t.mass is None
+
+
+@pytest.mark.parametrize("fields, named", [
+    (dict(load_mass=math.nan), "LiftTask.load_mass"),
+    (dict(load_mass=-1.0), "LiftTask.load_mass"),
+    (dict(lift_duration=0.0), "LiftTask.lift_duration"),
+    (dict(grip_width=2.0), "LiftTask.grip_width"),
+    (dict(use_default_load_end=False, load_end=Point(x=math.nan)), "LiftTask.load_end"),
+    (dict(assist_mode=3), "LiftTask.assist_mode"),
+    (dict(objective=9), "LiftTask.objective"),
+    (dict(waist_assist=500.0), "LiftTask.waist_assist"),
+    (dict(knee_assist=math.inf), "LiftTask.knee_assist"),
+    (dict(assist_mode=2, assist_profile_times=[0.0, 1.0], waist_assist_profile=[1.0],
+          knee_assist_profile=[1.0, 2.0]), "LiftTask.waist_assist_profile"),
+    (dict(assist_mode=2, assist_profile_times=[0.0, 0.5], waist_assist_profile=[1.0, 1.0],
+          knee_assist_profile=[1.0, 2.0]), "LiftTask.assist_profile_times"),
+    (dict(subject_stature=-1.7), "LiftTask.subject_stature"),
+    (dict(subject_mass=math.nan), "LiftTask.subject_mass"),
+    (dict(joint_weight_names=["lumbar_flexion"], joint_weights=[1.0, 2.0]), "LiftTask.joint_weights"),
+    (dict(joint_weight_names=["nose"], joint_weights=[1.0]), "LiftTask.joint_weight_names"),
+    (dict(joint_weights=[1.0] * 3), "LiftTask.joint_weights"),
+    (dict(joint_weight_names=["lumbar_flexion"], joint_weights=[-1.0]), "LiftTask.joint_weights"),
+])
+def test_invalid_fields_are_named(fields, named):
+    with pytest.raises(ValueError) as e:
+        conv.task_from_msg(LiftTaskMsg(**fields), dof_names=DOFS)
+    assert str(e.value).startswith(named + ":"), str(e.value)
+
+
+def test_core_errors_are_named_by_message_field():
+    assert conv.task_error_string(ValueError("load_start: hand target too low")).startswith("LiftTask.load_start:")
+    assert conv.task_error_string(ValueError("unknown DOF name 'x'")).startswith("LiftTask.joint_weight_names:")
+    assert conv.task_error_string(ValueError("something else")) == "LiftTask: something else"
+
+
+def fake_prediction(n=4, success=True):
+    rng = np.random.default_rng(0)
+    nd = len(DOFS)
+    t = np.linspace(0.0, 1.0, n)
+    traj = Trajectory(time=t, q=rng.normal(size=(n, nd)), qd=rng.normal(size=(n, nd)), qdd=rng.normal(size=(n, nd)),
+                      tau=rng.normal(size=(n, nd)) * 50, assist=rng.normal(size=(n, 4)) * 10,
+                      grf_right=rng.normal(size=(n, 3)), grf_left=rng.normal(size=(n, 3)),
+                      zmp=rng.normal(size=(n, 2)), com=rng.normal(size=(n, 3)), right_grip=rng.normal(size=(n, 3)),
+                      left_grip=rng.normal(size=(n, 3)), right_foot=np.zeros((n, 4, 4)), left_foot=np.zeros((n, 4, 4)))
+    return Prediction(task=LiftTask(load_mass=20.0).to_dict(), dof_names=DOFS, trajectory=traj,
+                      control_points=np.zeros((nd, 6)), knots=np.linspace(0, 1, 10), effort_objective=1.5e4,
+                      normalized_objective=0.8, objective="effort", status="Solve_Succeeded" if success else
+                      "Maximum_Iterations_Exceeded", success=success, iterations=42, solve_time=3.5, build_time=1.0,
+                      max_violation=1e-9 if success else 1e-3,
+                      most_violated=[] if success else [("grip @ t=0.5", 1e-3)], n_variables=330, n_constraints=464)
+
+
+def test_prediction_message_carries_every_field():
+    pred = fake_prediction()
+    msg = conv.prediction_to_msg(pred, stamp=Time(sec=5, nanosec=7), frame_id="world")
+    a = conv.prediction_arrays(msg)
+    for k in ("time", "q", "qd", "qdd", "tau", "assist", "grf_right", "grf_left", "zmp", "com"):
+        np.testing.assert_allclose(a[k], getattr(pred.trajectory, k), atol=1e-9, err_msg=k)
+    assert msg.trajectory.joint_names == DOFS and msg.header.stamp == Time(sec=5, nanosec=7)
+    assert msg.trajectory.header == msg.header == msg.assist_profile.header
+    assert msg.assist_profile.joint_names == ["right_hip", "left_hip", "right_knee", "left_knee"]
+    angles = [DOFS.index(n) for n in ("right_hip_flexion", "left_hip_flexion", "right_knee_flexion",
+                                      "left_knee_flexion")]
+    np.testing.assert_allclose([list(p.positions) for p in msg.assist_profile.points], pred.trajectory.q[:, angles])
+    assert msg.task.load_mass == 20.0 and msg.success and msg.status == "Solve_Succeeded"
+    assert (msg.effort_objective, msg.normalized_objective, msg.iterations) == (1.5e4, 0.8, 42)
+    assert [p.z for p in msg.zmp] == [0.0] * 4
+    assert "peak assist" in conv.format_prediction(msg)
+
+
+def test_result_codes():
+    assert conv.result_code(fake_prediction()) == (conv.SUCCESS, "")
+    code, text = conv.result_code(fake_prediction(success=False))
+    assert code == conv.SOLVER_FAILED and "grip @ t=0.5" in text
+    assert conv.result_code(fake_prediction(success=False), timed_out=True)[0] == conv.TIMED_OUT
+    failed = fake_prediction(success=False)
+    failed.status = "Maximum_WallTime_Exceeded"
+    assert conv.result_code(failed)[0] == conv.TIMED_OUT
+
+
+def test_duration_conversion_is_exact_to_the_nanosecond():
+    for s in (0.0, 0.25, 0.999999999, 1.5, 12.3456789):
+        d = conv.duration_msg(s)
+        assert 0 <= d.nanosec < 1_000_000_000 and conv.duration_seconds(d) == pytest.approx(s, abs=1e-9)
+
+
+def test_assist_plan_from_trajectory():
+    msg = JointTrajectory(joint_names=["right_hip", "left_hip"])
+    msg.header.stamp = Time(sec=100)
+    for k in range(3):
+        msg.points.append(JointTrajectoryPoint(effort=[k, 2.0 * k], time_from_start=conv.duration_msg(0.5 * k)))
+    plan = conv.plan_from_trajectory(msg, now=101.5)
+    assert plan.age_at_receipt == pytest.approx(1.5) and plan.duration == 1.0
+    np.testing.assert_allclose(plan.sample(0.25, ["left_hip"]), [1.0])
+    msg.header.stamp = Time()
+    assert conv.plan_from_trajectory(msg, now=101.5).age_at_receipt == math.inf
+    msg.points[1].effort = [1.0]
+    with pytest.raises(ValueError, match="point 1"):
+        conv.plan_from_trajectory(msg, now=101.5)

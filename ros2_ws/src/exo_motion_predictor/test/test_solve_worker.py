@@ -1,0 +1,133 @@
+"""ros/solve_worker: the planner's queue policy and cancellable solve jobs, with a fake solve
+function (no ROS, no optimiser)."""
+import threading
+import time
+from dataclasses import dataclass
+
+import pytest
+
+from exo_motion_predictor.ros.solve_worker import SolveJob, SolveSlot
+
+
+@dataclass
+class P:
+    iteration: int
+    elapsed: float
+
+
+def fake_predict(iterations=10_000, period=0.01, error=None):
+    """Calls progress every `period` s; returns ('canceled', n) when it returns True, else ('done', n)."""
+    def predict(task, problem_options, solver_options, warm_start=None, progress=None):
+        if error:
+            raise error
+        t0 = time.monotonic()
+        for i in range(1, iterations + 1):
+            time.sleep(period)
+            if progress(P(i, time.monotonic() - t0)):
+                return ("canceled", i, task)
+        return ("done", iterations, task)
+    return predict
+
+
+def test_slot_is_fifo_and_exclusive():
+    slot = SolveSlot(max_waiting=2)
+    assert slot.reserve() and slot.reserve() and slot.reserve()  # idle + 2 waiting
+    assert not slot.reserve()
+    a, b, c = slot.enqueue(), slot.enqueue(), slot.enqueue()
+    assert not slot.wait_turn(b, 0.01)
+    assert slot.wait_turn(a, 0.01)
+    assert slot.position(a) == 0 and slot.position(b) == 1 and slot.position(c) == 2
+    assert not slot.wait_turn(b, 0.01)  # a still runs
+    slot.release(a)
+    slot.withdraw(b)                     # b canceled while waiting
+    assert slot.wait_turn(c, 0.01)
+    slot.release(c)
+    assert not slot.busy
+
+
+def test_service_gets_the_slot_only_when_idle():
+    slot = SolveSlot(max_waiting=2)
+    t = slot.try_acquire()
+    assert t is not None and slot.try_acquire() is None
+    slot.release(t)
+    assert slot.reserve()
+    assert slot.try_acquire() is None   # a goal is about to queue
+    slot.unreserve()
+    assert slot.try_acquire() is not None
+
+
+def test_zero_queue_admits_only_when_idle():
+    slot = SolveSlot(max_waiting=0)
+    assert slot.reserve()
+    t = slot.enqueue()
+    assert slot.wait_turn(t, 0.01)
+    assert not slot.reserve()
+    slot.release(t)
+    assert slot.reserve()
+
+
+def test_job_runs_reports_progress_and_finishes():
+    finished = []
+    job = SolveJob(fake_predict(iterations=5), "task", None, None, on_finish=finished.append).start()
+    assert job.wait(5.0)
+    assert job.result == ("done", 5, "task") and job.error is None
+    assert job.latest_progress()[0] == 5 and finished == [job]
+
+
+def test_cancel_stops_at_the_next_iteration():
+    job = SolveJob(fake_predict(period=0.05), "task", None, None).start()
+    while job.latest_progress()[0] < 2:
+        time.sleep(0.01)
+    t0 = time.monotonic()
+    job.cancel()
+    assert job.wait(1.0)
+    assert time.monotonic() - t0 < 0.2
+    assert job.result[0] == "canceled" and not job.timed_out
+
+
+def test_max_solve_time_stops_and_flags_timeout():
+    job = SolveJob(fake_predict(period=0.01), "task", None, None, max_solve_time=0.1).start()
+    assert job.wait(2.0)
+    assert job.result[0] == "canceled" and job.timed_out
+
+
+def test_errors_are_kept_and_the_slot_is_released_after_the_thread_ends():
+    slot = SolveSlot()
+    t = slot.try_acquire()
+    job = SolveJob(fake_predict(error=ValueError("load_mass must be >= 0")), "task", None, None,
+                   on_finish=lambda j: slot.release(t)).start()
+    assert job.wait(2.0)
+    assert isinstance(job.error, ValueError) and job.result is None
+    assert not slot.busy
+
+
+def test_canceled_job_keeps_the_slot_until_it_really_stops():
+    slot = SolveSlot()
+    t = slot.try_acquire()
+    gate = threading.Event()
+
+    def slow(task, po, so, warm_start=None, progress=None):
+        gate.wait(5.0)           # an iteration that takes a while
+        progress(P(1, 0.0))
+        return "stopped"
+    job = SolveJob(slow, "task", None, None, on_finish=lambda j: slot.release(t)).start()
+    job.cancel()
+    assert slot.reserve()
+    nxt = slot.enqueue()
+    assert not slot.wait_turn(nxt, 0.1)   # the canceled solve has not stopped yet
+    gate.set()
+    assert slot.wait_turn(nxt, 2.0)
+
+
+@pytest.mark.parametrize("n", [3])
+def test_concurrent_reservations_respect_the_limit(n):
+    slot = SolveSlot(max_waiting=n)
+    t = slot.try_acquire()
+    results = []
+    threads = [threading.Thread(target=lambda: results.append(slot.reserve())) for _ in range(20)]
+    for th in threads:
+        th.start()
+    for th in threads:
+        th.join()
+    assert sum(results) == n
+    slot.release(t)

@@ -1,0 +1,53 @@
+"""Test processes without ROS imports: a command as its own process, a node as one, and the check that
+the ROS environment is sourced (usable before rclpy can be imported)."""
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+
+class Proc:
+    """A command run as its own process (own session, so Ctrl-C of the test run does not reach it) with its
+    output in LOG; ``stop()`` sends SIGINT and returns the exit code."""
+
+    def __init__(self, cmd, env, log_path):
+        self.log_path = Path(log_path)
+        self._log = open(self.log_path, 'w')
+        self.proc = subprocess.Popen(cmd, env=env, stdout=self._log, stderr=subprocess.STDOUT, text=True,
+                                     start_new_session=True)
+
+    def log(self):
+        self._log.flush()
+        return self.log_path.read_text(errors='replace')
+
+    def alive(self):
+        return self.proc.poll() is None
+
+    def stop(self, timeout=20.0):
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGINT)
+            try:
+                self.proc.wait(timeout)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+        self._log.close()
+        return self.proc.returncode
+
+
+class NodeProcess(Proc):
+    """``python -m MODULE --ros-args ARGS``."""
+
+    def __init__(self, module, ros_args, env, log_path):
+        super().__init__([sys.executable, '-m', module, '--ros-args', *ros_args], env, log_path)
+
+
+def check_ros_environment():
+    """Fail early, with the fix, when pytest was started without the ROS environment."""
+    try:
+        import exo_msgs.msg  # noqa: F401
+    except ImportError as e:
+        pytest.fail(f'ROS environment not available ({e}): run the tests through '
+                    f'`make test` or `scripts/run.sh pytest ...`', pytrace=False)

@@ -1,0 +1,73 @@
+"""Helpers of the node-suite tests: an rclpy client node
+spun in a background thread of the test process (its own rclpy context)."""
+import os
+import threading
+import time
+from pathlib import Path
+
+import rclpy
+from rcl_interfaces.msg import Parameter as ParameterMsg
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.parameter_client import AsyncParameterClient
+
+
+REPO = Path(__file__).resolve().parents[2]
+CONFIG = REPO / 'ros2_ws' / 'src' / 'exo_motion_predictor' / 'config'
+
+
+class Client:
+    """An rclpy node in the test process, spun by a background executor."""
+
+    def __init__(self, name):
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=int(os.environ['ROS_DOMAIN_ID']))
+        self.node = Node(name, context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _spin(self):
+        try:
+            self.executor.spin()
+        except Exception:  # noqa: BLE001 - shutdown
+            pass
+
+    def wait(self, future, timeout):
+        """The future's result, or AssertionError after timeout s."""
+        end = time.monotonic() + timeout
+        while not future.done():
+            assert time.monotonic() < end, f'no answer within {timeout} s'
+            time.sleep(0.005)
+        return future.result()
+
+    def set_parameters(self, node_name, values, timeout=10.0):
+        client = AsyncParameterClient(self.node, node_name)
+        assert client.wait_for_services(timeout_sec=timeout), f'no parameter services of {node_name}'
+        params = [Parameter(k, value=v) for k, v in values.items()]
+        result = self.wait(client.set_parameters(params), timeout)
+        assert all(r.successful for r in result.results), [r.reason for r in result.results]
+
+    def get_parameters(self, node_name, names, timeout=10.0):
+        client = AsyncParameterClient(self.node, node_name)
+        assert client.wait_for_services(timeout_sec=timeout), f'no parameter services of {node_name}'
+        result = self.wait(client.get_parameters(names), timeout)
+        return {n: Parameter.from_parameter_msg(ParameterMsg(name=n, value=v)).value
+                for n, v in zip(names, result.values)}
+
+    def close(self):
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+        self._thread.join(5.0)
+
+
+def wait_until(predicate, timeout, period=0.01):
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if predicate():
+            return True
+        time.sleep(period)
+    return bool(predicate())
