@@ -1,0 +1,556 @@
+"""The Zenoh protocol of the planner bridge: key expressions, JSON schemas, validation, configs.
+
+Pure Python (json, math) plus eclipse-zenoh for the configuration builders; no rclpy, no ROS
+message packages. The bridge node (``exo_motion_predictor.ros.zenoh_bridge_node``) and the
+client (``exo_motion_predictor.remote.client``) both use it, so both sides agree on one schema.
+
+Key expressions (``NS`` = the bridge's ``namespace`` parameter, one key chunk):
+
+========================================  ======================================================
+``exo/NS/plan_lift``                      queryable: a lift task (JSON, or CDR when the query's
+                                          encoding is ``application/cdr``) -> the prediction
+``exo/NS/plan_lift/feedback``             publications (JSON) while a plan is solving
+``exo/NS/prediction``                     every new prediction of the planner (JSON); history
+                                          cache of 1 for late subscribers (zenoh.ext)
+``exo/NS/info``                           queryable: what the bridge serves (JSON)
+``exo/NS/planner/<zid>``                  liveliness token, present while the planner is up
+``exo/NS/<planner>/predict_lift``         queryable, zenoh-bridge-ros2dds style: CDR
+                                          ``exo_msgs/srv/PredictLift`` request -> response
+``exo/NS/<planner>/prediction``           zenoh-bridge-ros2dds style: CDR ``exo_msgs/msg/Prediction``
+                                          publications (history cache of 1)
+========================================  ======================================================
+
+``<planner>`` is the planner's ROS node name without its leading ``/`` (``lift_planner``), so
+the last two keys are the ROS names keyed as zenoh-bridge-ros2dds keys them, under ``exo/NS``.
+
+Query selector parameters of ``plan_lift``: ``request_id`` (1-64 characters of
+``[A-Za-z0-9_.-]``; echoed in the reply and in every feedback sample of that request; the bridge
+makes one when absent) and ``cache`` (``false`` skips the bridge's cache of repeated tasks).
+
+The task (schema ``exo.lift_task/1``) is a JSON object with the fields of ``exo_msgs/msg/LiftTask``
+(same names, units and defaults; see ``TASK_FIELDS``). ``load_mass`` is required; every other
+field may be left out and then takes the message's default. Points are ``{"x", "y", "z"}``
+objects (a list of three numbers is accepted too); a given ``load_start``/``load_end`` implies
+``use_default_load_start``/``use_default_load_end`` false. Enumerations take the message's
+integer or its constant's name (``"SPRING"``, ``"NORMALIZED"``). Numbers must be finite;
+unknown fields are an error.
+
+Successful replies (``exo.plan_reply/1``) carry ``code`` SUCCESS, SOLVER_FAILED or TIMED_OUT (the
+planner's codes that come with a prediction) and the prediction (``exo.prediction/1``). Every
+other outcome is an *error reply* (Zenoh ``reply_err``) with the JSON object
+``{"code", "field", "message", "request_id"}``; ``code`` is one of ``ERROR_CODES``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+from dataclasses import dataclass
+from typing import Any, Iterable, Mapping
+
+TASK_SCHEMA = "exo.lift_task/1"
+REPLY_SCHEMA = "exo.plan_reply/1"
+PREDICTION_SCHEMA = "exo.prediction/1"
+FEEDBACK_SCHEMA = "exo.plan_feedback/1"
+INFO_SCHEMA = "exo.planner_info/1"
+
+DEFAULT_NAMESPACE = "default"
+DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
+DEFAULT_MAX_PAYLOAD = 1 << 20          # bytes; larger requests get PAYLOAD_TOO_LARGE
+DEFAULT_CLIENT_TIMEOUT = 600.0         # s; the client's Zenoh query timeout of a plan
+DEFAULT_PLAN_TIMEOUT = 570.0           # s; the bridge cancels a goal not finished by then
+DEFAULT_QUERY_TIMEOUT = 600.0          # s; queries_default_timeout of the bridge's Zenoh session
+MAX_ARRAY = 10_000                     # elements of one array field
+
+JSON_ENCODING = "application/json"
+CDR_ENCODING = "application/cdr"
+
+# The planner's result codes (exo_msgs PlanLift.Result / PredictLift.Response).
+RESULT_CODES = {0: "SUCCESS", 1: "INVALID_TASK", 2: "SOLVER_FAILED", 3: "BUSY", 4: "CANCELED",
+                5: "INTERNAL", 6: "TIMED_OUT"}
+# The result codes that come with a prediction: a successful (ok) reply.
+PREDICTION_CODES = ("SUCCESS", "SOLVER_FAILED", "TIMED_OUT")
+
+# Codes of error replies: code -> meaning.
+ERROR_CODES = {
+    "BAD_REQUEST": "the payload is not a JSON object (or not decodable CDR), or a selector parameter is wrong",
+    "PAYLOAD_TOO_LARGE": "the payload is larger than the bridge's max_payload (default 1 MiB)",
+    "INVALID_TASK": "a task field is missing, of the wrong type, not finite, out of range or unknown; "
+                    "'field' names it",
+    "BUSY": "the planner's goal queue is full (lift_planner max_queued_goals) or the bridge already "
+            "forwards max_pending plans; retry later",
+    "UNAVAILABLE": "the bridge has no planner to forward to (its action server is not up), or is shutting down",
+    "CANCELED": "the goal was canceled on the ROS side before it finished",
+    "PLAN_TIMEOUT": "the plan did not finish within the bridge's plan_timeout; the goal was canceled",
+    "INTERNAL": "unexpected error in the planner or the bridge; 'message' says what",
+}
+
+ASSIST_MODE_NAMES = ("CONSTANT", "SPRING", "PROFILE")
+OBJECTIVE_NAMES = ("EFFORT", "NORMALIZED")
+PHASE_NAMES = ("QUEUED", "BUILDING", "SOLVING")
+
+REQUIRED = object()
+
+# name: (kind, default, description). Kinds: number, bool, point, enum:<names>, numbers, strings.
+# Defaults and descriptions are those of exo_msgs/msg/LiftTask.msg.
+TASK_FIELDS: dict[str, tuple[str, Any, str]] = {
+    "load_mass": ("number", REQUIRED, "mass of the lifted load, 0 to 50 [kg]"),
+    "use_default_load_start": ("bool", None, "true: ignore load_start, use the default start (0.5 m high, 0.25 m "
+                                             "in front of the heels); default: false when load_start is given"),
+    "load_start": ("point", None, "load centre at the start of the lift, inertial frame [m]"),
+    "use_default_load_end": ("bool", None, "true: ignore load_end, use the start raised 0.15 m; default: false "
+                                           "when load_end is given"),
+    "load_end": ("point", None, "load centre at the end of the lift, inertial frame [m]"),
+    "grip_width": ("number", 0.30, "distance between the hands along y, 0.1 to 0.6 [m]"),
+    "lift_duration": ("number", 1.0, "duration of the lift, 0.3 to 10 [s]"),
+    "assist_mode": ("enum", 0, "CONSTANT (0), SPRING (1) or PROFILE (2)"),
+    "waist_assist": ("number", 0.0, "hip extension assist per side: moment (CONSTANT, |.| <= 100) [N.m] or "
+                                    "stiffness (SPRING, |.| <= 200) [N.m/rad]"),
+    "knee_assist": ("number", 0.0, "knee extension assist per side, as waist_assist [N.m or N.m/rad]"),
+    "waist_neutral": ("number", 0.0, "SPRING: hip flexion angle at which the waist moment is zero [rad]"),
+    "knee_neutral": ("number", 0.0, "SPRING: knee flexion angle at which the knee moment is zero [rad]"),
+    "assist_profile_times": ("numbers", (), "PROFILE: >= 2 strictly increasing times spanning [0, lift_duration] [s]"),
+    "waist_assist_profile": ("numbers", (), "PROFILE: hip extension moment per side at each profile time [N.m]"),
+    "knee_assist_profile": ("numbers", (), "PROFILE: knee extension moment per side at each profile time [N.m]"),
+    "subject_stature": ("number", 0.0, "standing height of the subject; 0 = the planner's default subject [m]"),
+    "subject_mass": ("number", 0.0, "body mass of the subject; 0 = the planner's default subject [kg]"),
+    "objective": ("enum", 0, "EFFORT (0) or NORMALIZED (1)"),
+    "joint_weight_names": ("strings", (), "DOF names of the joint weights, e.g. lumbar_flexion"),
+    "joint_weights": ("numbers", (), "objective weights >= 0, one per joint_weight_names entry (or one per DOF "
+                                     "when joint_weight_names is empty) [1]"),
+}
+_ENUMS = {"assist_mode": ASSIST_MODE_NAMES, "objective": OBJECTIVE_NAMES}
+_REQUEST_ID = re.compile(r"^[A-Za-z0-9_.\-]{1,64}$")
+_NAMESPACE = re.compile(r"^[A-Za-z0-9_\-]{1,64}$")
+
+
+class RequestError(ValueError):
+    """A request the bridge rejects: an error reply ``{"code", "field", "message"}``."""
+
+    def __init__(self, code: str, message: str, field: str | None = None) -> None:
+        super().__init__(message)
+        self.code, self.message, self.field = code, message, field
+
+    def to_dict(self, request_id: str | None = None) -> dict[str, Any]:
+        return {"code": self.code, "field": self.field, "message": self.message, "request_id": request_id}
+
+
+# ---------------------------------------------------------------------------- keys
+@dataclass(frozen=True)
+class Keys:
+    """The key expressions of one bridge namespace (see the module docstring)."""
+
+    namespace: str
+    planner: str = "lift_planner"
+
+    @property
+    def root(self) -> str:
+        return f"exo/{self.namespace}"
+
+    @property
+    def plan(self) -> str:
+        return f"{self.root}/plan_lift"
+
+    @property
+    def feedback(self) -> str:
+        return f"{self.root}/plan_lift/feedback"
+
+    @property
+    def prediction(self) -> str:
+        return f"{self.root}/prediction"
+
+    @property
+    def info(self) -> str:
+        return f"{self.root}/info"
+
+    def token(self, zid: str) -> str:
+        return f"{self.root}/planner/{zid}"
+
+    @property
+    def ros_predict(self) -> str:
+        return f"{self.root}/{self.planner}/predict_lift"
+
+    @property
+    def ros_prediction(self) -> str:
+        return f"{self.root}/{self.planner}/prediction"
+
+
+TOKENS_ALL = "exo/*/planner/*"
+INFO_ALL = "exo/*/info"
+
+
+def check_namespace(namespace: str) -> str:
+    if not isinstance(namespace, str) or not _NAMESPACE.match(namespace):
+        raise ValueError(f"namespace must be 1-64 characters of [A-Za-z0-9_-] (one key chunk), got {namespace!r}")
+    return namespace
+
+
+def ros_key(ros_name: str) -> str:
+    """A ROS name keyed as zenoh-bridge-ros2dds keys it: without the leading '/'."""
+    key = ros_name.strip("/")
+    if not key or any(not chunk for chunk in key.split("/")):
+        raise ValueError(f"not a ROS name: {ros_name!r}")
+    return key
+
+
+def check_request_id(value: str | None) -> str | None:
+    if value is None or value == "":
+        return None
+    if not _REQUEST_ID.match(value):
+        raise RequestError("BAD_REQUEST", "request_id must be 1-64 characters of [A-Za-z0-9_.-]", "request_id")
+    return value
+
+
+def parse_flag(name: str, value: str | None, default: bool) -> bool:
+    if value is None or value == "":
+        return default
+    v = value.strip().lower()
+    if v in ("1", "true", "yes", "on"):
+        return True
+    if v in ("0", "false", "no", "off"):
+        return False
+    raise RequestError("BAD_REQUEST", f"selector parameter {name} must be true or false, got {value!r}", name)
+
+
+# ---------------------------------------------------------------------------- tasks
+def _number(name: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise RequestError("INVALID_TASK", f"{name} must be a number, got {_type_name(value)}", name)
+    value = float(value)
+    if not math.isfinite(value):
+        raise RequestError("INVALID_TASK", f"{name} must be a finite number, got {value!r}", name)
+    return value
+
+
+def _type_name(value: Any) -> str:
+    return {dict: "an object", list: "an array", str: "a string", bool: "a boolean", type(None): "null"}.get(
+        type(value), type(value).__name__)
+
+
+def _point(name: str, value: Any) -> dict[str, float]:
+    if isinstance(value, list):
+        if len(value) != 3:
+            raise RequestError("INVALID_TASK", f"{name} must have 3 values (x, y, z), got {len(value)}", name)
+        return {axis: _number(f"{name}.{axis}", v) for axis, v in zip("xyz", value)}
+    if not isinstance(value, dict):
+        raise RequestError("INVALID_TASK", f"{name} must be an object {{x, y, z}}, got {_type_name(value)}", name)
+    for key in value:
+        if key not in ("x", "y", "z"):
+            raise RequestError("INVALID_TASK", f"unknown field {key!r} in {name} (a point has x, y, z)",
+                               f"{name}.{key}")
+    out = {}
+    for axis in "xyz":
+        if axis not in value:
+            raise RequestError("INVALID_TASK", f"missing field {name}.{axis}", f"{name}.{axis}")
+        out[axis] = _number(f"{name}.{axis}", value[axis])
+    return out
+
+
+def _enum(name: str, value: Any, names: tuple[str, ...]) -> int:
+    if isinstance(value, str):
+        upper = value.strip().upper()
+        if upper in names:
+            return names.index(upper)
+    elif isinstance(value, int) and not isinstance(value, bool) and 0 <= value < len(names):
+        return value
+    choices = ", ".join(f"{n} ({i})" for i, n in enumerate(names))
+    raise RequestError("INVALID_TASK", f"{name} must be one of {choices}, got {value!r}", name)
+
+
+def _array(name: str, value: Any) -> list:
+    if not isinstance(value, list):
+        raise RequestError("INVALID_TASK", f"{name} must be an array, got {_type_name(value)}", name)
+    if len(value) > MAX_ARRAY:
+        raise RequestError("INVALID_TASK", f"{name} has {len(value)} elements, more than {MAX_ARRAY}", name)
+    return value
+
+
+def normalize_task(obj: Any) -> dict[str, Any]:
+    """The complete task (every field of the LiftTask message, defaults filled in, enumerations as
+    integers, points as ``{x, y, z}``) of a decoded JSON task; RequestError otherwise."""
+    if not isinstance(obj, dict):
+        raise RequestError("BAD_REQUEST", f"the task must be a JSON object, got {_type_name(obj)}")
+    for key in obj:
+        if key not in TASK_FIELDS:
+            raise RequestError("INVALID_TASK", f"unknown field {key!r}; known fields: {', '.join(TASK_FIELDS)}",
+                               str(key))
+    out: dict[str, Any] = {}
+    for name, (kind, default, _) in TASK_FIELDS.items():
+        if name not in obj:
+            if default is REQUIRED:
+                raise RequestError("INVALID_TASK", f"missing required field {name}", name)
+            continue
+        value = obj[name]
+        if kind == "number":
+            out[name] = _number(name, value)
+        elif kind == "bool":
+            if not isinstance(value, bool):
+                raise RequestError("INVALID_TASK", f"{name} must be true or false, got {_type_name(value)}", name)
+            out[name] = value
+        elif kind == "point":
+            out[name] = _point(name, value)
+        elif kind == "enum":
+            out[name] = _enum(name, value, _ENUMS[name])
+        elif kind == "numbers":
+            out[name] = [_number(f"{name}[{i}]", v) for i, v in enumerate(_array(name, value))]
+        elif kind == "strings":
+            items = _array(name, value)
+            for i, v in enumerate(items):
+                if not isinstance(v, str):
+                    raise RequestError("INVALID_TASK", f"{name}[{i}] must be a string, got {_type_name(v)}",
+                                       f"{name}[{i}]")
+            out[name] = list(items)
+    for end in ("start", "end"):
+        flag, point = f"use_default_load_{end}", f"load_{end}"
+        if flag not in out:
+            out[flag] = point not in out
+        if not out[flag] and point not in out:
+            raise RequestError("INVALID_TASK", f"missing field {point} ({flag} is false)", point)
+        if out[flag]:
+            out[point] = {"x": 0.0, "y": 0.0, "z": 0.0}   # ignored by the planner: canonical zeros
+    for name, (kind, default, _) in TASK_FIELDS.items():
+        if name not in out:
+            out[name] = list(default) if isinstance(default, tuple) else default
+    return {name: out[name] for name in TASK_FIELDS}
+
+
+def _json_constant(name: str) -> float:
+    # NaN, Infinity, -Infinity: decoded, then rejected by the field checks (which name the field).
+    return float(name.replace("Infinity", "inf"))
+
+
+def decode_json(payload: bytes, max_payload: int = DEFAULT_MAX_PAYLOAD) -> Any:
+    """The decoded JSON of a request payload; RequestError for too large, not UTF-8, not JSON."""
+    check_size(payload, max_payload)
+    try:
+        text = payload.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise RequestError("BAD_REQUEST", f"the payload is not UTF-8 text: {exc}") from None
+    try:
+        return json.loads(text, parse_constant=_json_constant)
+    except RecursionError:
+        raise RequestError("BAD_REQUEST", "the payload is not valid JSON: nested too deeply") from None
+    except ValueError as exc:
+        raise RequestError("BAD_REQUEST", f"the payload is not valid JSON: {exc}") from None
+
+
+def check_size(payload: bytes, max_payload: int = DEFAULT_MAX_PAYLOAD) -> None:
+    if len(payload) > max_payload:
+        raise RequestError("PAYLOAD_TOO_LARGE",
+                           f"the payload has {len(payload)} bytes, more than the limit of {max_payload} bytes")
+    if not payload:
+        raise RequestError("BAD_REQUEST", "the payload is empty: send a lift task")
+
+
+def parse_task(payload: bytes, max_payload: int = DEFAULT_MAX_PAYLOAD) -> dict[str, Any]:
+    """Decode and validate a JSON task payload: the complete task (normalize_task)."""
+    return normalize_task(decode_json(payload, max_payload))
+
+
+def canonical_key(task: Mapping[str, Any]) -> str:
+    """The cache key of a complete task: its canonical JSON (sorted keys, no spaces)."""
+    return json.dumps(task, sort_keys=True, separators=(",", ":"))
+
+
+def field_of_error_string(error_string: str) -> str | None:
+    """The LiftTask field an error string of the planner names (``LiftTask.<field>: ...``)."""
+    m = re.match(r"^LiftTask\.([A-Za-z_]+)", error_string or "")
+    return m.group(1) if m else None
+
+
+def task_to_json(task: Any) -> dict[str, Any]:
+    """The JSON task of a core ``tasks.LiftTask`` (as conversions.task_to_msg makes the message)."""
+    from ..tasks import ASSIST_MODES, OBJECTIVES  # the core, without ROS
+    a = task.assist
+    out: dict[str, Any] = {
+        "load_mass": float(task.load_mass), "grip_width": float(task.grip_width),
+        "lift_duration": float(task.duration), "assist_mode": ASSIST_MODES.index(a.mode),
+        "waist_assist": float(a.waist), "knee_assist": float(a.knee),
+        "waist_neutral": float(a.waist_neutral), "knee_neutral": float(a.knee_neutral),
+        "assist_profile_times": [float(v) for v in a.profile_times],
+        "waist_assist_profile": [float(v) for v in a.waist_profile],
+        "knee_assist_profile": [float(v) for v in a.knee_profile],
+        "subject_stature": float(task.stature or 0.0), "subject_mass": float(task.mass or 0.0),
+        "objective": OBJECTIVES.index(task.objective),
+    }
+    for end in ("start", "end"):
+        p = getattr(task, f"load_{end}")
+        out[f"use_default_load_{end}"] = p is None
+        if p is not None:
+            out[f"load_{end}"] = {"x": float(p[0]), "y": float(p[1]), "z": float(p[2])}
+    if task.joint_weights:
+        out["joint_weight_names"] = list(task.joint_weights)
+        out["joint_weights"] = [float(v) for v in task.joint_weights.values()]
+    return normalize_task(out)
+
+
+def task_json_schema() -> dict[str, Any]:
+    """A JSON Schema (draft 2020-12) of the task object, for documentation and other-language clients."""
+    number = {"type": "number"}
+    point = {"oneOf": [{"type": "object", "properties": {a: number for a in "xyz"}, "required": list("xyz"),
+                        "additionalProperties": False},
+                       {"type": "array", "items": number, "minItems": 3, "maxItems": 3}]}
+    props = {}
+    for name, (kind, default, desc) in TASK_FIELDS.items():
+        if kind == "number":
+            p = dict(number)
+        elif kind == "bool":
+            p = {"type": "boolean"}
+        elif kind == "point":
+            p = dict(point)
+        elif kind == "enum":
+            names = _ENUMS[name]
+            p = {"oneOf": [{"type": "integer", "minimum": 0, "maximum": len(names) - 1},
+                           {"type": "string", "enum": list(names)}]}
+        elif kind == "numbers":
+            p = {"type": "array", "items": number, "maxItems": MAX_ARRAY}
+        else:
+            p = {"type": "array", "items": {"type": "string"}, "maxItems": MAX_ARRAY}
+        p["description"] = desc
+        if default is not REQUIRED and default is not None:
+            p["default"] = list(default) if isinstance(default, tuple) else default
+        props[name] = p
+    return {"$schema": "https://json-schema.org/draft/2020-12/schema", "$id": TASK_SCHEMA,
+            "title": "Lift task (exo_msgs/msg/LiftTask as JSON)", "type": "object", "properties": props,
+            "required": [n for n, (_, d, _) in TASK_FIELDS.items() if d is REQUIRED],
+            "additionalProperties": False}
+
+
+# ---------------------------------------------------------------------------- payloads
+def _finite_or_none(obj: Any) -> Any:
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: _finite_or_none(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_finite_or_none(v) for v in obj]
+    return obj
+
+
+def dumps(obj: Any) -> bytes:
+    """Strict JSON bytes (non-finite floats become null)."""
+    try:
+        return json.dumps(obj, allow_nan=False, separators=(",", ":")).encode("utf-8")
+    except ValueError:
+        return json.dumps(_finite_or_none(obj), allow_nan=False, separators=(",", ":")).encode("utf-8")
+
+
+def error_payload(code: str, message: str, field: str | None = None, request_id: str | None = None) -> bytes:
+    return dumps({"code": code, "field": field, "message": message, "request_id": request_id})
+
+
+def plan_reply(prediction: dict[str, Any], *, code: str, error_code: int, error_string: str, cached: bool,
+               request_id: str | None, bridge_time: float) -> dict[str, Any]:
+    return {"schema": REPLY_SCHEMA, "request_id": request_id, "code": code, "error_code": int(error_code),
+            "error_string": error_string, "cached": bool(cached), "bridge_time": float(bridge_time),
+            "prediction": prediction}
+
+
+def format_prediction(p: Mapping[str, Any]) -> str:
+    """A short text summary of a prediction object (exo.prediction/1)."""
+    lines = [
+        f"status: {p.get('status')} ({'success' if p.get('success') else 'NOT CONVERGED'}), "
+        f"{p.get('iterations')} iterations, solve {p.get('solve_time', 0.0):.2f} s "
+        f"(build {p.get('build_time', 0.0):.2f} s)",
+        f"effort = {p.get('effort_objective', float('nan')):.1f} N^2.m^2.s, normalised = "
+        f"{p.get('normalized_objective', float('nan')):.4f} s",
+    ]
+    task = p.get("task") or {}
+    lines.append(f"task: load {task.get('load_mass')} kg, waist {task.get('waist_assist')}, knee "
+                 f"{task.get('knee_assist')} ({ASSIST_MODE_NAMES[task.get('assist_mode', 0)]}), "
+                 f"duration {task.get('lift_duration')} s")
+    assist, joints = p.get("assist") or [], p.get("assist_joints") or []
+    if assist and joints:
+        peaks = [max(abs(row[i]) for row in assist) for i in range(len(joints))]
+        lines.append("peak assist: " + ", ".join(f"{j} {v:.1f} N.m" for j, v in zip(joints, peaks)))
+    if p.get("most_violated_constraints"):
+        lines.append("most violated: " + "; ".join(
+            f"{n} ({v:.2e})" for n, v in zip(p["most_violated_constraints"], p.get("most_violated_amounts", []))))
+    return "\n".join(lines)
+
+
+# ---------------------------------------------------------------------------- Zenoh configurations
+def _zenoh():
+    import zenoh  # eclipse-zenoh; imported here so that the schema part needs nothing but the stdlib
+    return zenoh
+
+
+def endpoints(value: str | Iterable[str] | None) -> list[str]:
+    if value is None:
+        return []
+    items = value.split(",") if isinstance(value, str) else list(value)
+    return [e.strip() for e in items if e and e.strip()]
+
+
+def load_access_control(path: str) -> str:
+    """The ``access_control`` object (as JSON text) of a JSON5 file ``{access_control: {...}}``."""
+    zenoh = _zenoh()
+    with open(path, encoding="utf-8") as fh:
+        text = fh.read()
+    try:
+        acl = zenoh.Config.from_json5(text).get_json("access_control")
+    except Exception as exc:  # noqa: BLE001 - zenoh.ZError and parse errors
+        raise ValueError(f"{path}: not a valid Zenoh access_control configuration: {exc}") from None
+    if acl in (None, "null") or json.loads(acl) is None:
+        raise ValueError(f"{path}: no access_control object")
+    return acl
+
+
+def bridge_config(*, mode: str = "router", listen: str | Iterable[str] = DEFAULT_ENDPOINT,
+                  connect: str | Iterable[str] | None = None, users_file: str | None = None,
+                  user: str | None = None, password: str | None = None, acl_file: str | None = None,
+                  config_file: str | None = None, query_timeout: float = DEFAULT_QUERY_TIMEOUT):
+    """The Zenoh configuration of the bridge's embedded session.
+
+    ``config_file`` (JSON5/YAML, e.g. TLS keys) is loaded first; then the arguments set the mode
+    (``router``: clients connect to the bridge itself, no separate router), the listen and connect
+    endpoints (defaults: loopback only), user/password authentication (``users_file``: the
+    ``user:password`` dictionary clients are checked against; ``user``/``password``: the bridge's own
+    credentials when it connects to another router), the access-control rules of ``acl_file``,
+    multicast scouting off, timestamping on (history caches need it) and the routing timeout of
+    queries (``query_timeout`` s)."""
+    zenoh = _zenoh()
+    cfg = zenoh.Config.from_file(config_file) if config_file else zenoh.Config()
+    if mode not in ("router", "peer", "client"):
+        raise ValueError(f"mode must be router, peer or client, got {mode!r}")
+    cfg.insert_json5("mode", json.dumps(mode))
+    eps = endpoints(listen)
+    if eps:
+        cfg.insert_json5("listen/endpoints", json.dumps(eps))
+    elif mode != "client" and not config_file:
+        raise ValueError("listen: name at least one endpoint (e.g. tcp/127.0.0.1:7447); with none a Zenoh "
+                         f"{mode} listens on every interface")
+    eps = endpoints(connect)
+    if eps:
+        cfg.insert_json5("connect/endpoints", json.dumps(eps))
+    cfg.insert_json5("scouting/multicast/enabled", "false")
+    cfg.insert_json5("timestamping/enabled", "true")
+    cfg.insert_json5("queries_default_timeout", str(int(query_timeout * 1000)))
+    if users_file:
+        open(users_file, encoding="utf-8").close()  # fail early, with the path, when it is missing
+        cfg.insert_json5("transport/auth/usrpwd/dictionary_file", json.dumps(str(users_file)))
+    if user:
+        cfg.insert_json5("transport/auth/usrpwd/user", json.dumps(user))
+        cfg.insert_json5("transport/auth/usrpwd/password", json.dumps(password or ""))
+    if acl_file:
+        cfg.insert_json5("access_control", load_access_control(acl_file))
+    return cfg
+
+
+def client_config(connect: str | Iterable[str] | None = None, *, user: str | None = None,
+                  password: str | None = None, config_file: str | None = None, mode: str = "client"):
+    """The Zenoh configuration of a remote client: client mode, the given endpoints (default the
+    bridge on this machine), multicast scouting off, optional user/password and a base
+    ``config_file`` (e.g. ``transport/link/tls/root_ca_certificate`` for ``tls/`` endpoints)."""
+    zenoh = _zenoh()
+    cfg = zenoh.Config.from_file(config_file) if config_file else zenoh.Config()
+    cfg.insert_json5("mode", json.dumps(mode))
+    eps = endpoints(connect)
+    if eps or not config_file:
+        cfg.insert_json5("connect/endpoints", json.dumps(eps or [DEFAULT_ENDPOINT]))
+    cfg.insert_json5("scouting/multicast/enabled", "false")
+    if user:
+        cfg.insert_json5("transport/auth/usrpwd/user", json.dumps(user))
+        cfg.insert_json5("transport/auth/usrpwd/password", json.dumps(password or ""))
+    return cfg

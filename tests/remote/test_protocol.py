@@ -1,0 +1,108 @@
+"""The bridge's protocol without a running suite: the JSON task schema against the LiftTask message,
+validation errors naming the field, the Zenoh configurations, and the safe defaults."""
+import json
+import math
+from pathlib import Path
+
+import pytest
+import yaml
+
+from exo_motion_predictor.remote import protocol as P
+
+CONFIG = Path(__file__).resolve().parents[2] / 'ros2_ws' / 'src' / 'exo_motion_predictor' / 'config'
+
+
+def test_defaults_of_the_json_task_are_the_message_defaults():
+    from exo_msgs.msg import LiftTask
+    from exo_motion_predictor.ros.zenoh_bridge_node import task_json_from_msg, task_msg_from_json
+    task = P.normalize_task({'load_mass': 15.0})
+    assert task_msg_from_json(task) == LiftTask()
+    assert task_json_from_msg(LiftTask()) == task
+    assert list(task) == list(P.TASK_FIELDS) == list(LiftTask.get_fields_and_field_types())
+
+
+def test_core_task_to_json_matches_the_message_conversion():
+    from exo_motion_predictor.ros.conversions import task_to_msg
+    from exo_motion_predictor.ros.zenoh_bridge_node import task_msg_from_json
+    from exo_motion_predictor.tasks import Assist, LiftTask
+    task = LiftTask(load_mass=12.0, load_start=(0.3, 0.0, 0.4), duration=1.5,
+                    assist=Assist(waist=40.0, knee=10.0, mode='spring', waist_neutral=0.2),
+                    joint_weights={'lumbar_flexion': 2.0}, objective='normalized')
+    assert task_msg_from_json(P.task_to_json(task)) == task_to_msg(task)
+
+
+def test_names_points_and_flags():
+    t = P.normalize_task({'load_mass': 10, 'assist_mode': 'spring', 'objective': 'NORMALIZED',
+                          'load_start': [0.3, 0.0, 0.45]})
+    assert t['assist_mode'] == 1 and t['objective'] == 1 and isinstance(t['load_mass'], float)
+    assert t['use_default_load_start'] is False and t['load_start'] == {'x': 0.3, 'y': 0.0, 'z': 0.45}
+    assert t['use_default_load_end'] is True
+    # the same task spelled differently has the same cache key
+    same = P.normalize_task({'objective': 1, 'load_start': {'z': 0.45, 'y': 0, 'x': 0.3}, 'assist_mode': 1,
+                             'load_mass': 10.0, 'use_default_load_end': True})
+    assert P.canonical_key(t) == P.canonical_key(same)
+
+
+@pytest.mark.parametrize('payload, code, field', [
+    (b'{"load_mass": 15', 'BAD_REQUEST', None),
+    (b'"just a string"', 'BAD_REQUEST', None),
+    (b'{"load_mass": "15"}', 'INVALID_TASK', 'load_mass'),
+    (b'{"load_mass": true}', 'INVALID_TASK', 'load_mass'),
+    (b'{"waist_assist": 20}', 'INVALID_TASK', 'load_mass'),
+    (b'{"load_mass": NaN}', 'INVALID_TASK', 'load_mass'),
+    (b'{"load_mass": 1e999}', 'INVALID_TASK', 'load_mass'),
+    (b'{"load_mass": 5, "knee_assist": -Infinity}', 'INVALID_TASK', 'knee_assist'),
+    (b'{"load_mass": 5, "load_end": {"x": 0.3, "y": 0.0}}', 'INVALID_TASK', 'load_end.z'),
+    (b'{"load_mass": 5, "use_default_load_start": false}', 'INVALID_TASK', 'load_start'),
+    (b'{"load_mass": 5, "assist_profile_times": [0, "1"]}', 'INVALID_TASK', 'assist_profile_times[1]'),
+    (b'{"load_mass": 5, "assist_mode": 3}', 'INVALID_TASK', 'assist_mode'),
+    (b'{"load_mass": 5, "mass": 70}', 'INVALID_TASK', 'mass'),
+    (b'', 'BAD_REQUEST', None),
+])
+def test_validation_errors_name_the_field(payload, code, field):
+    with pytest.raises(P.RequestError) as e:
+        P.parse_task(payload)
+    assert (e.value.code, e.value.field) == (code, field), e.value.message
+    d = json.loads(P.error_payload(e.value.code, e.value.message, e.value.field, 'r1'))
+    assert d == {'code': code, 'field': field, 'message': e.value.message, 'request_id': 'r1'}
+
+
+def test_payload_limit():
+    big = b'{"load_mass": 15, "joint_weight_names": [' + b'"a",' * 300_000 + b'"b"]}'
+    assert len(big) > P.DEFAULT_MAX_PAYLOAD
+    with pytest.raises(P.RequestError) as e:
+        P.parse_task(big)
+    assert e.value.code == 'PAYLOAD_TOO_LARGE'
+
+
+def test_replies_are_strict_json():
+    assert json.loads(P.dumps({'a': [1.0, math.nan, math.inf]})) == {'a': [1.0, None, None]}
+
+
+def test_json_schema_lists_every_field():
+    schema = P.task_json_schema()
+    assert set(schema['properties']) == set(P.TASK_FIELDS) and schema['required'] == ['load_mass']
+    assert schema['properties']['grip_width']['default'] == 0.30
+
+
+def test_defaults_are_safe_loopback_without_exposed_credentials():
+    from exo_motion_predictor.ros.zenoh_bridge_node import PARAMETERS
+    params = yaml.safe_load((CONFIG / 'zenoh_bridge.yaml').read_text())['/**/zenoh_bridge']['ros__parameters']
+    for name, (default, _, _) in PARAMETERS.items():
+        assert params[name] == default, name   # the file states the code's defaults
+    assert params['listen'] == P.DEFAULT_ENDPOINT == 'tcp/127.0.0.1:7447'
+    assert params['users_file'] == '' and params['acl_file'] == ''
+    cfg = P.bridge_config()
+    assert json.loads(cfg.get_json('listen/endpoints')) == ['tcp/127.0.0.1:7447']
+    assert json.loads(cfg.get_json('scouting/multicast/enabled')) is False
+
+
+def test_bridge_config_with_the_shipped_auth_files():
+    cfg = P.bridge_config(listen='tcp/0.0.0.0:7447', users_file=str(CONFIG / 'zenoh_auth' / 'users.example.txt'),
+                          acl_file=str(CONFIG / 'zenoh_auth' / 'acl.json5'))
+    acl = json.loads(cfg.get_json('access_control'))
+    assert acl['enabled'] is True and acl['default_permission'] == 'deny'
+    assert {s['id'] for s in acl['subjects']} == {'planners', 'observers'}
+    assert json.loads(cfg.get_json('transport/auth/usrpwd/dictionary_file')).endswith('users.example.txt')
+    with pytest.raises(OSError):
+        P.bridge_config(users_file='/nonexistent/users.txt')
