@@ -15,7 +15,8 @@ assist a = (waist, knee), is minimised over a box of device limits, each evaluat
 * Quasi-Newton acceleration. Q_P's curvature over-estimates V's (the motion adapts to the assist), so MM
   steps are short where the motion adapts much. The step minimises g·d + ½ dᵀBd over the box, with B a
   BFGS estimate of V's curvature from successive envelope gradients, started at Q_P's curvature; when such a
-  step does not lower V, the exact MM step (B = Q_P's curvature) is taken instead, then halved.
+  step does not lower V, the exact MM step (B = Q_P's curvature) is taken instead, at most half as long. A
+  trust radius (``max_step``) keeps the changes of assist within what a warm start copes with.
 
 Every accepted step lowers the effort, and the start is kept unless beaten, so the optimum returned is no
 worse than its start: start from the best grid case of a study (``start=prediction``) and it is no worse
@@ -27,8 +28,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
-from types import SimpleNamespace
+from dataclasses import dataclass, field, replace
 from typing import Any, Callable, Sequence
 
 import numpy as np
@@ -39,8 +39,10 @@ from .solve import SolverOptions, assist_function, predict_lift
 from .tasks import DEFAULTS, LiftTask, task_with
 
 
-def _index(model) -> SimpleNamespace:
-    return SimpleNamespace(idx={name: model.dof_index(name) for name in model.dof_names})
+def assist_moments(model, task: LiftTask, times: np.ndarray) -> Callable[[np.ndarray, int], np.ndarray]:
+    """assist(q, k) -> the four exo extension moments (N·m) of `task` at posture q and time index k: the
+    core's own assist model (solve.assist_function)."""
+    return assist_function(model, task, np.asarray(times, float))
 
 
 def fixed_motion_objective(prediction: Prediction, task: LiftTask) -> float:
@@ -51,7 +53,7 @@ def fixed_motion_objective(prediction: Prediction, task: LiftTask) -> float:
         raise ValueError(f"the prediction lasts {prediction.duration} s, the task {task.duration} s")
     times = np.asarray(prediction.trajectory.time, float)
     traj = evaluate(model, prediction.control_points, task.duration, times, task.load_mass,
-                    assist_function(_index(model), task, times))
+                    assist_moments(model, task, times))
     effort, normalized = objective_values(model, traj, task.weights(model))
     return float(normalized if task.objective == "normalized" else effort)
 
@@ -167,13 +169,18 @@ def _assist_of(p: Prediction) -> np.ndarray:
     return np.array([float(a.get("waist", 0.0)), float(a.get("knee", 0.0))])
 
 
-def optimize_assist(task: LiftTask, bounds: AssistBounds = AssistBounds(), start: Prediction | Sequence[float] | None = None,
+def optimize_assist(task: LiftTask, bounds: AssistBounds = AssistBounds(),
+                    start: Prediction | Sequence[float] | None = None,
                     problem_options: ProblemOptions = ProblemOptions(), solver_options: SolverOptions = SolverOptions(),
-                    max_evals: int = 12, step_tol: float = 0.25, rel_tol: float = 1e-4,
+                    max_evals: int = 12, step_tol: float = 0.25, rel_tol: float = 1e-4, max_step: float = 20.0,
+                    warm_max_iter: int = 100,
                     progress: Callable[[dict[str, Any]], None] | None = None) -> AssistOptimum:
     """The assist (waist, knee) within `bounds` that minimises the objective of `task` (its own assist values
     are replaced). `start`: a solved Prediction of this task at some assist (e.g. the best grid case of a
-    study; no solve is spent on it), or an assist pair to solve first (default: the middle of the box)."""
+    study; no solve is spent on it), or an assist pair to solve first (default: the middle of the box).
+    Each evaluation is warm-started from the current best (at most `warm_max_iter` iterations); one that does
+    not converge counts as no decrease (the step is then shortened). Steps are at most `max_step` N·m long
+    (doubled after each full step that lowers the objective, halved after one that does not)."""
     t0 = time.perf_counter()
     task.validate()
     bounds.validate()
@@ -188,17 +195,18 @@ def optimize_assist(task: LiftTask, bounds: AssistBounds = AssistBounds(), start
         return task_with(task, assist_waist=float(a[0]), assist_knee=float(a[1]))
 
     def solve(a: np.ndarray, warm: Prediction | None, kind: str) -> Prediction:
-        p = predict_lift(at(a), problem_options, solver_options, warm_start=warm)
-        if not p.success and warm is not None:
-            cold = predict_lift(at(a), problem_options, solver_options)
-            if cold.success or cold.max_violation < p.max_violation:
-                p = cold
-        row = {"waist": float(a[0]), "knee": float(a[1]), "objective": _value(p), "success": bool(p.success),
-               "status": p.status, "kind": kind, "accepted": False, "elapsed": time.perf_counter() - t0}
-        evals.append(row)
-        if progress is not None:
-            progress(row)
+        so = solver_options
+        if warm is not None and so.max_iter > warm_max_iter:
+            so = replace(so, max_iter=warm_max_iter)
+        p = predict_lift(at(a), problem_options, so, warm_start=warm)
+        evals.append({"waist": float(a[0]), "knee": float(a[1]), "objective": _value(p), "success": bool(p.success),
+                      "status": p.status, "kind": kind, "accepted": False, "elapsed": time.perf_counter() - t0})
         return p
+
+    def report(accepted: bool) -> None:
+        evals[-1]["accepted"] = accepted
+        if progress is not None:
+            progress(dict(evals[-1]))
 
     if isinstance(start, Prediction):
         a = np.clip(_assist_of(start), lo, hi)
@@ -218,23 +226,25 @@ def optimize_assist(task: LiftTask, bounds: AssistBounds = AssistBounds(), start
     v = _value(current)
     start_info = (float(a[0]), float(a[1]), v)
     if evals:
-        evals[-1]["accepted"] = True
+        report(True)
     _, g, h_major = fixed_motion_model(current, at(a), a)
     b = _positive(h_major)
-    converged, message, mm_tries = False, "", 0
+    converged, message, mm, radius = False, "", False, float(max_step)
     while len([e for e in evals if e["kind"] != "start"]) < max_evals:
-        mm = mm_tries > 0
         d = box_quadratic_step(g, _positive(h_major) if mm else b, a, lo, hi)
-        if mm_tries > 1:
-            d = d * 0.5 ** (mm_tries - 1)
-        if np.linalg.norm(d) < step_tol:
-            converged, message = True, f"converged: step {np.linalg.norm(d):.3f} N·m < {step_tol:g} N·m"
+        length = float(np.linalg.norm(d))
+        if length > radius:  # trust region: a warm start copes with moderate changes of the assist
+            d, length = d * (radius / length), radius
+        if length < step_tol:
+            converged, message = True, (f"converged: step {length:.3f} N·m < {step_tol:g} N·m"
+                                        + (" (no longer step lowers the objective)" if mm else ""))
             break
         a_new = np.clip(a + d, lo, hi)
         p = solve(a_new, current, "mm" if mm else "quasi-newton")
         v_new = _value(p)
-        if p.success and v_new < v:
-            evals[-1]["accepted"] = True
+        accepted = bool(p.success and v_new < v)
+        report(accepted)
+        if accepted:
             _, g_new, h_new = fixed_motion_model(p, at(a_new), a_new)
             s, y = a_new - a, g_new - g
             if s @ y > 1e-12 * (s @ s):  # BFGS update of V's curvature
@@ -243,15 +253,14 @@ def optimize_assist(task: LiftTask, bounds: AssistBounds = AssistBounds(), start
             else:
                 b = _positive(h_new)
             decrease = (v - v_new) / abs(v) if v else 0.0
-            a, current, v, g, h_major, mm_tries = a_new, p, v_new, g_new, h_new, 0
+            if length >= 0.99 * radius:
+                radius *= 2.0
+            a, current, v, g, h_major, mm = a_new, p, v_new, g_new, h_new, False
             if decrease < rel_tol:
                 converged, message = True, f"converged: relative decrease {decrease:.1e} < {rel_tol:g}"
                 break
-        else:
-            mm_tries += 1
-            if mm_tries > 3:
-                converged, message = True, "converged: no step lowers the objective (MM step halved twice)"
-                break
+        else:  # next: the majoriser's step, at most half as long
+            mm, radius = True, 0.5 * length
     else:
         message = f"stopped after max_evals = {max_evals} solves"
     return AssistOptimum(float(a[0]), float(a[1]), v, current, start_info, evals, converged, message,

@@ -105,7 +105,7 @@ def _optimize_assist(args: argparse.Namespace) -> int:
         start = _pair(args.start, "--start") if args.start else None
     result = optimize_assist(task, bounds, start, po, so, max_evals=args.max_evals, progress=lambda e: print(
         f"  solve {e['kind']}: waist {e['waist']:.2f}, knee {e['knee']:.2f} N·m -> {e['objective']:.2f} "
-        f"({e['status']})", flush=True))
+        f"({e['status']}; {'accepted' if e['accepted'] else 'rejected'})", flush=True))
     print(result.summary())
     if args.out:
         out = Path(args.out)

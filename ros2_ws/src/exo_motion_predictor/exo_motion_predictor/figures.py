@@ -20,8 +20,7 @@ import math
 import shutil
 from functools import lru_cache
 from pathlib import Path
-from types import SimpleNamespace
-from typing import Any, Sequence
+from typing import Sequence
 
 import casadi as ca
 import numpy as np
@@ -29,7 +28,7 @@ import numpy as np
 from .body_model import HumanModel, subject_model
 from .kinematics import point, recursion
 from .results import Prediction, Trajectory, evaluate
-from .solve import assist_function
+from .assist_optimization import assist_moments
 from .tasks import LiftTask
 
 # stick figure: polylines of (segment, landmark); "L_" landmarks are the left side's
@@ -107,9 +106,8 @@ def fine_trajectory(pred: Prediction, n: int = 61) -> Trajectory:
     """The prediction's motion and inverse dynamics on n evenly spaced instants."""
     model, task = _model(pred), _task(pred)
     times = np.linspace(0.0, pred.duration, n)
-    shim = SimpleNamespace(idx={name: model.dof_index(name) for name in model.dof_names})
     return evaluate(model, pred.control_points, pred.duration, times, task.load_mass,
-                    assist_function(shim, task, times))
+                    assist_moments(model, task, times))
 
 
 def _new_figure(w: float, h: float, dpi: int = 110):
@@ -145,10 +143,11 @@ def draw_body(ax, pred: Prediction, q: np.ndarray, zmp: np.ndarray | None = None
     fn, lines, named = _skeleton(model)
     p = np.asarray(fn(q))  # 3 × M
     out = []
-    styles = {"trunk": (TRUNK, 3.0), "left": (LEFT, 2.2), "right": (RIGHT, 2.6)}
+    # left side behind the load, the load between the hands, trunk and right side in front
+    styles = {"trunk": (TRUNK, 3.0, 2.0), "left": (LEFT, 2.2, 1.6), "right": (RIGHT, 2.6, 2.1)}
     for kind, idx in lines:
-        color, lw = styles[kind]
-        out += ax.plot(p[0, idx], p[2, idx], color=color, lw=lw, alpha=alpha, solid_capstyle="round", zorder=2)
+        color, lw, z = styles[kind]
+        out += ax.plot(p[0, idx], p[2, idx], color=color, lw=lw, alpha=alpha, solid_capstyle="round", zorder=z)
     lo, hi = p[:, named["head_low"]], p[:, named["head_top"]]
     head = Circle(((lo[0] + hi[0]) / 2, (lo[2] + hi[2]) / 2), 0.5 * np.hypot(*(hi - lo)[[0, 2]]) * 0.9,
                   fc="white", ec=TRUNK, lw=2, alpha=alpha, zorder=3)
@@ -159,7 +158,7 @@ def draw_body(ax, pred: Prediction, q: np.ndarray, zmp: np.ndarray | None = None
     if load > 0:
         side = 0.16 + 0.12 * min(load / 30.0, 1.5) ** 0.5
         box = Rectangle((grip[0] - side / 2, grip[2] - side / 2), side, side, fc=LOAD, ec="black", lw=1,
-                        alpha=0.85 * alpha, zorder=4, label=f"load {load:g} kg" if labels else None)
+                        alpha=alpha, zorder=1.8, label=f"load {load:g} kg" if labels else None)
         ax.add_patch(box)
         out.append(box)
     a = np.zeros(4) if assist is None else np.asarray(assist, float)
@@ -207,9 +206,8 @@ def snapshot_figure(predictions: Prediction | Sequence[Prediction], path: str | 
     for r, pred in enumerate(preds):
         times = np.linspace(0.0, pred.duration, n)
         model, task = _model(pred), _task(pred)
-        shim = SimpleNamespace(idx={name: model.dof_index(name) for name in model.dof_names})
         traj = evaluate(model, pred.control_points, pred.duration, times, task.load_mass,
-                        assist_function(shim, task, times))
+                        assist_moments(model, task, times))
         xlim, zlim = _frame_limits(pred, fine_trajectory(pred, 11))
         for c in range(n):
             ax = axes[r, c]
@@ -249,22 +247,21 @@ def animate(pred: Prediction, path: str | Path, fps: int = 20, mp4: bool = True,
     ax = fig.add_subplot()
     xlim, zlim = _frame_limits(pred, traj)
     state: dict[str, list] = {"artists": []}
-    text = ax.text(0.02, 0.02, "", transform=ax.transAxes, va="bottom", fontsize=8,
-                   bbox={"fc": "white", "ec": "none", "alpha": 0.8})
+    fig.suptitle(f"{pred.task.get('load_mass', 0):g} kg, {_assist_text(pred)}", fontsize=9)
     _ground(ax, model)
     ax.set_xlim(*xlim)
     ax.set_ylim(*zlim)
     ax.set_aspect("equal")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("z (m)")
-    ax.set_title(f"{pred.task.get('load_mass', 0):g} kg, {_assist_text(pred)}", fontsize=9)
 
     def frame(k: int):
         for a in state["artists"]:
             a.remove()
         state["artists"] = draw_body(ax, pred, traj.q[k], traj.zmp[k], traj.assist[k])
-        text.set_text(f"t = {traj.time[k]:.2f} s   assist: hip {traj.assist[k, 0]:.0f}, knee {traj.assist[k, 2]:.0f} N·m")
-        return state["artists"] + [text]
+        ax.set_title(f"t = {traj.time[k]:.2f} s; assist: hip {traj.assist[k, 0]:.0f}, knee {traj.assist[k, 2]:.0f} N·m",
+                     fontsize=8)
+        return state["artists"]
 
     anim = FuncAnimation(fig, frame, frames=n, interval=1000 / fps, blit=False)
     anim.save(str(path), writer=PillowWriter(fps=fps), dpi=dpi)
@@ -336,7 +333,7 @@ def torque_figure(assisted: Prediction, baseline: Prediction | None, path: str |
 def _fmt_effort(row) -> str:
     if not row["success"]:
         status = str(row["status"])
-        return "failed" + (f" ({status[:24]})" if status else "")
+        return "failed" + (f" ({status})" if status else "")
     return f"{row['objective_value']:.1f}"
 
 
@@ -422,8 +419,11 @@ def contour_figure(table, path: str | Path) -> Path:
     for ax, load in zip(axes, loads):
         part = table[table["load"] == load]
         ok = part[part["success"]]
-        base = ok[(ok["waist"] == 0) & (ok["knee"] == 0)]
-        grid = ok[~((ok["waist"] == 0) & (ok["knee"] == 0))] if len(base) and len(ok) > 4 else ok
+        at_zero = (ok["waist"] == 0) & (ok["knee"] == 0)
+        rest = ok[~at_zero]
+        # the chapter's no-assist case lies off its grid of assist pairs (10-50 N·m): it goes in the title
+        off_grid = at_zero.any() and not ((rest["waist"] == 0).any() and (rest["knee"] == 0).any())
+        grid = rest if off_grid and len(rest) >= 4 else ok
         ws, ks = sorted(set(grid["waist"])), sorted(set(grid["knee"]))
         filled = None
         if len(ws) >= 2 and len(ks) >= 2:
@@ -454,8 +454,8 @@ def contour_figure(table, path: str | Path) -> Path:
             ax.scatter(best["waist"], best["knee"], marker="*", s=260, color="#ffbe0b", ec="k", zorder=5,
                        label=f"best ({best['waist'].iloc[0]:g}, {best['knee'].iloc[0]:g})")
         title = f"{load:g} kg"
-        if len(base):
-            title += f"; no assist: {base['objective_value'].iloc[0]:.0f}"
+        if at_zero.any():
+            title += f"; no assist: {ok.loc[at_zero, 'objective_value'].iloc[0]:.0f}"
         ax.set_title(title, fontsize=10)
         ax.set_xlabel("waist assist (N·m)")
         ax.set_ylabel("knee assist (N·m)")
@@ -502,7 +502,7 @@ def study_figures(out_dir: str | Path, fig_dir: str | Path | None = None, animat
         if best is None:
             continue
         rows, titles = [best], ["best assist"]
-        if base is not None and base is not best and not (len(base_rows) and base_rows.index[0] == part["objective_value"].idxmin()):
+        if base is not None and base_rows.index[0] != part["objective_value"].idxmin():
             rows, titles = [base, best], ["no assist", "best assist"]
         out[f"snapshots_{tag}.png"] = snapshot_figure(rows, fig_dir / f"snapshots_{tag}.png", titles=titles)
         out[f"torques_{tag}.png"] = torque_figure(best, base, fig_dir / f"torques_{tag}.png")

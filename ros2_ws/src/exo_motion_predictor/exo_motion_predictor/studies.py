@@ -13,7 +13,8 @@ Warm starts. A case depends on its neighbour in the grid, so the task graph is a
 no-assist case, then along the first knee column over the waist values, then along every waist row over the
 knee values; Dask runs a case on the worker that holds its neighbour's result, so a worker walks neighbouring
 cases in sequence. With ``warm_start="auto"`` (default) a case starts from its neighbour's optimum and
-multipliers; the warm result is kept when it converged and is no worse than its bound: the neighbour's motion,
+multipliers (at most ``warm_max_iter`` iterations); the warm result is kept when it converged and is no worse
+than its bound: the neighbour's motion,
 which stays feasible when only the assist changes, costs ``fixed_motion_objective`` under the new assist, and
 a proper local optimum from that start cannot cost more. Otherwise the case is solved cold as well and the
 better result is kept. ``"check"`` always solves cold too (the warm start then only adds a candidate);
@@ -40,7 +41,6 @@ import logging
 import math
 import os
 import re
-import shutil
 import socket
 import time
 import traceback
@@ -92,10 +92,6 @@ class Case:
     def id(self) -> str:
         return f"load{_id_part(self.load)}_waist{_id_part(self.waist)}_knee{_id_part(self.knee)}"
 
-    @property
-    def is_baseline(self) -> bool:
-        return self.waist == 0 and self.knee == 0
-
     def task(self, base: LiftTask) -> LiftTask:
         return task_with(base, load_mass=self.load, assist_waist=self.waist, assist_knee=self.knee)
 
@@ -136,11 +132,6 @@ class StudyGrid:
         object.__setattr__(self, "knees", _values("knees", self.knees, -limit, limit, "N·m"))
         if not isinstance(self.baseline, bool):
             raise StudyError(f"grid baseline must be true or false, got {self.baseline!r}")
-
-    @classmethod
-    def chapter(cls) -> "StudyGrid":
-        """The chapter's 52 cases."""
-        return cls()
 
     @classmethod
     def parse(cls, loads: str, waists: str, knees: str, baseline: bool = True) -> "StudyGrid":
@@ -201,6 +192,7 @@ class _Job:
     solver_options: SolverOptions
     warm_start: str
     n_starts: int
+    warm_max_iter: int = 100
 
 
 @dataclass
@@ -282,7 +274,10 @@ def solve_case(job: _Job, previous: CaseOutcome | Prediction | None = None) -> C
     attempts: list[tuple[str, Prediction]] = []
     try:
         def attempt(label: str, warm: Prediction | None) -> Prediction:
-            p = predict_lift(task, job.problem_options, job.solver_options, warm_start=warm)
+            so = job.solver_options
+            if warm is not None and so.max_iter > job.warm_max_iter:  # a stalled warm start gives up early
+                so = dataclasses.replace(so, max_iter=job.warm_max_iter)
+            p = predict_lift(task, job.problem_options, so, warm_start=warm)
             attempts.append((label, p))
             return p
 
@@ -323,8 +318,10 @@ def solve_case(job: _Job, previous: CaseOutcome | Prediction | None = None) -> C
         "iterations": int(sum(p.iterations for _, p in attempts)),
         "solve_time": float(sum(p.solve_time for _, p in attempts)),
         "wall_time": time.perf_counter() - started, "max_violation": float(best.max_violation),
-        "worker": _worker(), "error": "" if best.success else "; ".join(f"{n} ({v:.2e})" for n, v in best.most_violated),
-        "attempts": "; ".join(f"{lab}: {p.status} {_objective_value(p):.6g} ({p.iterations} it)" for lab, p in attempts),
+        "worker": _worker(),
+        "error": "" if best.success else "; ".join(f"{n} ({v:.2e})" for n, v in best.most_violated),
+        "attempts": "; ".join(f"{lab}: {p.status} {_objective_value(p):.6g} ({p.iterations} it)"
+                              for lab, p in attempts),
     }
     return CaseOutcome(case, record, best)
 
@@ -383,7 +380,8 @@ class StudyStore:
                 for k in differ:
                     a, b = old.get(k) or {}, settings.get(k) or {}
                     keys = sorted(set(a) | set(b), key=str) if isinstance(a, dict) and isinstance(b, dict) else []
-                    diff = [f"{x}: {a.get(x)!r} -> {b.get(x)!r}" for x in keys if _jsonable(a.get(x)) != _jsonable(b.get(x))]
+                    diff = [f"{x}: {a.get(x)!r} -> {b.get(x)!r}" for x in keys
+                            if _jsonable(a.get(x)) != _jsonable(b.get(x))]
                     detail.append(f"{k} ({'; '.join(diff[:3])})" if diff else k)
                 raise StudyError(f"output folder {self.path} holds a study with other settings: "
                                  f"{', '.join(detail)}; use another folder or overwrite it (--overwrite)")
@@ -487,7 +485,7 @@ class SweepResult:
     def summary(self) -> str:
         t = self.table
         lines = [f"{len(t)} cases in {self.out_dir}: {len(self.computed)} computed now"
-                 f"{f' on {self.n_workers} workers ({self.scheduler})' if self.computed else ''}, "
+                 f"{f' on {self.n_workers} worker' + ('s' if self.n_workers != 1 else '') + f' ({self.scheduler})' if self.computed else ''}, "
                  f"{len(self.skipped)} already done, {int((~t['success']).sum())} failed; "
                  f"wall time {self.wall_time:.1f} s"]
         for _, row in t[t["best"]].iterrows():
@@ -620,13 +618,14 @@ def run_sweep(grid: StudyGrid | None = None, out_dir: str | Path = "build/study"
               solver_options: SolverOptions | None = None, scheduler: str | None = None,
               n_workers: int | None = None, client: Any = None, warm_start: str = "auto", n_starts: int = 1,
               retry_failed: bool = False, overwrite: bool = False, progress: bool = True,
-              connect_timeout: float = 10.0, dashboard: bool = False) -> SweepResult:
+              connect_timeout: float = 10.0, dashboard: bool = False, warm_max_iter: int = 100) -> SweepResult:
     """Solve every case of `grid` (default: the chapter's 52) that is not yet in `out_dir`, in parallel.
 
     base_task: the lift (path, duration, subject, objective) whose load and assist the grid varies.
     problem_options default to ``ProblemOptions(threads=1)`` (one process per core already fills the machine).
     scheduler: None for a new LocalCluster of `n_workers` processes (default: all cores), ``tcp://HOST:PORT``
     for an existing cluster, or ``"synchronous"`` to solve in this process; or pass a ready `client`.
+    warm_max_iter caps the iterations of a warm-started solve (a warm start that stalls falls back to cold).
     Returns the table of the grid (also written as table.csv and table.parquet) and what was done."""
     t0 = time.perf_counter()
     grid = StudyGrid() if grid is None else grid
@@ -643,7 +642,9 @@ def run_sweep(grid: StudyGrid | None = None, out_dir: str | Path = "build/study"
     todo = [c for c in cases if c.id not in done or (retry_failed and not done[c.id].get("success"))]
     skipped = [c.id for c in cases if c not in todo]
     result = SweepResult(store.path, None, [], skipped)
-    jobs = {c.id: _Job(c, c.task(base), po, so, warm_start, n_starts) for c in todo}
+    if isinstance(warm_max_iter, bool) or not isinstance(warm_max_iter, int) or warm_max_iter < 1:
+        raise StudyError(f"warm_max_iter must be a positive integer, got {warm_max_iter!r}")
+    jobs = {c.id: _Job(c, c.task(base), po, so, warm_start, n_starts, warm_max_iter) for c in todo}
     pending = {c.id for c in todo}
 
     def warm_source(case: Case) -> Case | Prediction | None:
@@ -659,7 +660,8 @@ def run_sweep(grid: StudyGrid | None = None, out_dir: str | Path = "build/study"
             parent = grid.parent(parent)
         return None
 
-    sources = {c.id: warm_source(c) for c in todo}
+    # the warm-start tree is also the task graph: without warm starts the cases are independent
+    sources = {c.id: (warm_source(c) if warm_start != "off" else None) for c in todo}
     with contextlib.ExitStack() as stack:
         cl = client
         if todo and client is None and scheduler != SYNCHRONOUS:  # connect before any work starts
@@ -769,12 +771,6 @@ def study_settings(out_dir: str | Path) -> tuple[LiftTask, ProblemOptions, Solve
     po = ProblemOptions(**{k: v for k, v in s["problem_options"].items() if k in fields})
     so = SolverOptions(**{k: v for k, v in s["solver_options"].items() if k in SolverOptions.__dataclass_fields__})
     return base, po, so
-
-
-def copy_study(src: str | Path, dst: str | Path) -> Path:
-    """Copy a study folder (e.g. to resume a copy)."""
-    shutil.copytree(src, dst, dirs_exist_ok=True)
-    return Path(dst)
 
 
 __all__ = ("CHAPTER_ASSISTS", "CHAPTER_LOADS", "Case", "CaseOutcome", "StudyError", "StudyGrid", "StudyStore",
