@@ -26,8 +26,8 @@ demo: setup
 	@mkdir -p build
 	@scripts/run.sh exo-predict model --urdf build/human.urdf
 	@ROS_AUTOMATIC_DISCOVERY_RANGE=$${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST} \
-		scripts/run.sh exo-suite --demo -p lift_planner:publish_unconverged:=true $(SUITE_ARGS)
-	@scripts/run.sh exo-predict sweep --out build/study $(STUDY_ARGS)
+		scripts/run.sh exo-suite --demo $(SUITE_ARGS)
+	@scripts/run.sh exo-predict sweep --out build/study --overwrite $(STUDY_ARGS)
 
 test: setup
 	@scripts/test.sh $(PYTEST_ARGS)

@@ -227,6 +227,11 @@ def test_four_clients_at_once_get_correct_answers_or_busy(suite):
     assert queued, 'simultaneous plans must have waited for each other'
     taus = [o.array('tau') for o in answers.values()]
     assert not np.allclose(taus[0], taus[1])
+    # each answer is the one its own task gets alone (solves are deterministic: one BLAS thread)
+    with RemotePlanner(suite.endpoint, NAMESPACE) as rp:
+        for i, o in answers.items():
+            alone = rp.plan(CONCURRENT[i], cache=False, timeout=200.0)
+            np.testing.assert_allclose(o.array('tau'), alone.array('tau'), rtol=0, atol=1e-9)
 
 
 # ---------------------------------------------------------------------------- authentication, access control
@@ -238,10 +243,16 @@ def test_a_client_without_credentials_is_refused(auth_bridge):
 
 
 def test_an_observer_can_watch_and_discover_but_not_plan(auth_bridge, first_plan):
+    # an invalid task: a user the rules allow to plan gets INVALID_TASK at once; the observer's query is dropped
+    invalid = {'load_mass': -1.0}
+    with RemotePlanner(auth_bridge.endpoint, NAMESPACE, user='planner', password='change-me-planner') as allowed:
+        with pytest.raises(RemoteError) as e:
+            allowed.plan(invalid, timeout=5.0)
+        assert e.value.code == 'INVALID_TASK'
     with RemotePlanner(auth_bridge.endpoint, NAMESPACE, user='observer', password='change-me-observer') as rp:
         t0 = time.monotonic()
         with pytest.raises(NoReply):
-            rp.plan(TASK_A, timeout=5.0)
+            rp.plan(invalid, timeout=5.0)
         assert time.monotonic() - t0 < 5.5
         (found,) = rp.planners()
         assert found['namespace'] == NAMESPACE and found['authentication'] and found['access_control']

@@ -156,6 +156,8 @@ def test_plays_the_profile_interpolated_in_time_in_command_order(rig):
     cmds = np.array([v for _, v in rig.since(t0)])
     playing = [s for s in rig.states_since(t0) if s.state == S.PLAYING]
     assert len(playing) >= 5
+    streamed = [t for t, _ in rig.since(t0 + 0.1) if t < t0 + 0.9]  # while the 1 s profile plays
+    assert abs(len(streamed) / 0.8 - RATE) <= 0.1 * RATE, f'{len(streamed) / 0.8:.1f} Hz while playing'
     for s in playing:
         want = [np.interp(s.playback_time, times, hip)] * 2 + [np.interp(s.playback_time, times, knee)] * 2
         np.testing.assert_allclose(s.desired, want, atol=1e-9)
