@@ -222,11 +222,13 @@ def test_fixed_motion_model_is_exact_and_optimum_beats_the_grid(small_study, stu
     d = np.array([7.0, -3.0])
     moved = LiftTask.from_dict({**best.task, 'assist': {**best.task['assist'], 'waist': a[0] + 7, 'knee': a[1] - 3}})
     assert fixed_motion_objective(best, moved) == pytest.approx(f + g @ d + 0.5 * d @ h @ d, rel=1e-9)
-    # the optimum within the device limits is no worse than the best grid case (its start)
-    opt = optimize_assist(task, AssistBounds((0.0, 40.0), (0.0, 40.0)), best, po, so, max_evals=1)
+    # within device limits beyond the grid (0-40 N·m against the grid's 0-20), the optimiser leaves the best grid
+    # case and finds an assist with a lower effort, confirmed by a converged solve at that assist
+    opt = optimize_assist(task, AssistBounds((0.0, 40.0), (0.0, 40.0)), best, po, so, max_evals=2)
     grid_best = result.table[(result.table['load'] == 15.0) & result.table['success']]['effort'].min()
-    assert opt.objective <= grid_best + 1e-9
+    assert math.isclose(opt.start[2], best.effort_objective) and best.effort_objective == pytest.approx(grid_best)
+    assert (opt.waist, opt.knee) != (task.assist.waist, task.assist.knee)
     assert 0.0 <= opt.waist <= 40.0 and 0.0 <= opt.knee <= 40.0
     assert opt.prediction.success and opt.objective == pytest.approx(opt.prediction.effort_objective)
-    assert math.isclose(opt.start[2], best.effort_objective)
-    assert len(opt.evaluations) == 1 or opt.converged
+    assert opt.objective < grid_best
+    assert opt.prediction.task['assist']['waist'] == opt.waist and opt.prediction.task['assist']['knee'] == opt.knee
