@@ -11,8 +11,8 @@ process instead (debugging, profiling).
 
 Warm starts. A case depends on its neighbour in the grid, so the task graph is a tree per load: the
 no-assist case, then along the first knee column over the waist values, then along every waist row over the
-knee values; Dask runs a case on the worker that holds its neighbour's result, so a worker walks neighbouring
-cases in sequence. With ``warm_start="auto"`` (default) a case starts from its neighbour's optimum and
+knee values; a case is submitted to Dask when its neighbour has finished, with the neighbour's result (a
+neighbour that failed, even by losing its worker, leaves a cold start; a lost worker's case is retried once). With ``warm_start="auto"`` (default) a case starts from its neighbour's optimum and
 multipliers (at most ``warm_max_iter`` iterations); the warm result is kept when it converged and is no worse
 than its bound: the neighbour's motion,
 which stays feasible when only the assist changes, costs ``fixed_motion_objective`` under the new assist, and
@@ -721,28 +721,44 @@ def _accepts_n_workers(client: Any) -> bool:
 
 
 def _run_on_dask(client: Any, todo: list[Case], jobs: dict[str, _Job], sources: dict[str, Any], record) -> None:
+    """Submit the cases whose warm start is known at once, and each other case when its parent has finished,
+    with the parent's outcome: a parent that failed, even by losing its worker, leaves its children a cold start
+    instead of failing them."""
     from distributed import as_completed
 
     token = hashlib.sha256(f"{time.time_ns()}-{os.getpid()}".encode()).hexdigest()[:8]
-    futures, by_key = {}, {}
-    for c in todo:  # parents come first (topological order)
+    children: dict[str, list[Case]] = {}
+    for c in todo:
         src = sources[c.id]
-        arg = futures[src.id] if isinstance(src, Case) else src
-        fut = client.submit(solve_case, jobs[c.id], arg, key=f"case-{c.id}-{token}", pure=False, retries=0)
-        futures[c.id] = fut
+        if isinstance(src, Case):
+            children.setdefault(src.id, []).append(c)
+    by_key: dict[str, Case] = {}
+    submitted: list[Any] = []
+    pending = as_completed()
+
+    def submit(c: Case, previous: Any) -> None:
+        fut = client.submit(solve_case, jobs[c.id], previous, key=f"case-{c.id}-{token}", pure=False, retries=1)
         by_key[fut.key] = c
+        submitted.append(fut)
+        pending.add(fut)
+
     try:
-        for fut in as_completed(list(futures.values())):
+        for c in todo:
+            if not isinstance(sources[c.id], Case):
+                submit(c, sources[c.id])
+        for fut in pending:
             c = by_key[fut.key]
             try:
                 outcome = fut.result()
-            except Exception as exc:  # noqa: BLE001 - a lost worker or a failed upstream case
+            except Exception as exc:  # noqa: BLE001 - a worker lost twice (solve_case itself never raises)
                 outcome = CaseOutcome(c, _failure_record(c, "error", f"{type(exc).__name__}: {exc}",
                                                          time.perf_counter()))
             record(outcome)
             fut.release()
+            for child in children.pop(c.id, []):
+                submit(child, outcome)
     except BaseException:
-        client.cancel(list(futures.values()), force=True)
+        client.cancel(submitted, force=True)
         raise
 
 

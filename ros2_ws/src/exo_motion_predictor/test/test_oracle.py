@@ -1,0 +1,53 @@
+"""The NumPy derivative oracle (oracle.py) against the same formulas as CasADi graphs (problem.LiftProblem's
+``jac_g`` and ``hess``), and its gradient against finite differences of the objective."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from exo_motion_predictor.body_model import subject_model
+from exo_motion_predictor.oracle import oracles
+from exo_motion_predictor.problem import LiftProblem, ProblemOptions
+from exo_motion_predictor.solve import _assist_parameters
+from exo_motion_predictor.tasks import Assist, LiftTask
+
+
+@pytest.fixture(scope="module", params=["effort", "normalized"])
+def setup(request):
+    task = LiftTask(load_mass=12.0, assist=Assist(waist=15.0, knee=25.0), objective=request.param)
+    model = subject_model()
+    problem = LiftProblem(model, ProblemOptions(n_control=4, n_times=3, threads=1), task.objective)
+    start, end = task.load_positions(model)
+    prm = problem.point_parameters(task.load_mass, _assist_parameters(problem, task), start, end, task.grip_width)
+    par = problem.parameters(task.duration, prm, task.weights(model))
+    rng = np.random.default_rng(3)
+    lo, hi = np.maximum(problem.lbx, -1.0), np.minimum(problem.ubx, 1.0)
+    x = lo + (hi - lo) * rng.uniform(0.3, 0.7, lo.size)
+    lam = rng.normal(size=problem.lbg.size)
+    return problem, oracles(problem), x, par, lam
+
+
+def test_jacobian_and_hessian_equal_the_casadi_graphs(setup):
+    problem, orc, x, par, lam = setup
+    g, jac = orc["jac_g"](x, par)
+    g_ref, jac_ref = problem.jac_g(x, par)
+    np.testing.assert_allclose(np.asarray(g), np.asarray(g_ref), rtol=1e-10, atol=1e-10)
+    np.testing.assert_allclose(np.asarray(jac.full()), np.asarray(jac_ref.full()), rtol=1e-9, atol=1e-9)
+    h = np.asarray(orc["hess_lag"](x, par, 0.7, lam).full())
+    h_ref = np.asarray(problem.hess(x, par, 0.7, lam).full())
+    assert np.abs(h_ref).max() > 1.0
+    np.testing.assert_allclose(h, h_ref, rtol=1e-9, atol=1e-9 * np.abs(h_ref).max())
+
+
+def test_gradient_equals_finite_differences_of_the_objective(setup):
+    problem, orc, x, par, _ = setup
+    f, grad = orc["grad_f"](x, par)
+    assert float(f) == pytest.approx(float(problem.f_eval(x, par)), rel=1e-12)
+    grad = np.asarray(grad).ravel()
+    rng = np.random.default_rng(4)
+    for _ in range(5):
+        d = rng.normal(size=x.size)
+        h = 1e-6
+        fd = (float(problem.f_eval(x + h * d, par)) - float(problem.f_eval(x - h * d, par))) / (2 * h)
+        assert grad @ d == pytest.approx(fd, rel=1e-5, abs=1e-8)
