@@ -12,11 +12,11 @@ process instead (debugging, profiling).
 Warm starts. A case depends on its neighbour in the grid, so the task graph is a tree per load: the
 no-assist case, then along the first knee column over the waist values, then along every waist row over the
 knee values; a case is submitted to Dask when its neighbour has finished, with the neighbour's result (a
-neighbour that failed, even by losing its worker, leaves a cold start; a lost worker's case is retried once). With ``warm_start="auto"`` (default) a case starts from its neighbour's optimum and
-multipliers (at most ``warm_max_iter`` iterations); the warm result is kept when it converged and is no worse
-than its bound: the neighbour's motion,
-which stays feasible when only the assist changes, costs ``fixed_motion_objective`` under the new assist, and
-a proper local optimum from that start cannot cost more. Otherwise the case is solved cold as well and the
+neighbour that failed, even by losing its worker, leaves a cold start; a lost worker's case is retried once).
+With ``warm_start="auto"`` (default) a case starts from its neighbour's optimum and multipliers (at most
+``warm_max_iter`` iterations); the warm result is kept when it converged and is no worse than its bound: the
+neighbour's motion, which stays feasible when only the assist changes, costs ``fixed_motion_objective`` under
+the new assist, and a proper local optimum from that start cannot cost more. Otherwise the case is solved cold as well and the
 better result is kept. ``"check"`` always solves cold too (the warm start then only adds a candidate);
 ``"off"`` solves every case cold. ``n_starts`` > 1 adds starts (cold, then perturbations of the best motion
 so far) and keeps the best converged result, so that a table is not spoiled by a local optimum.
