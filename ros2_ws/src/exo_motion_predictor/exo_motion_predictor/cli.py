@@ -24,15 +24,16 @@ def _model(args: argparse.Namespace) -> int:
 
 
 def _lift(args: argparse.Namespace) -> int:
-    from .problem import ProblemOptions
-    from .solve import SolverOptions, predict_lift
-    from .tasks import Assist, LiftTask
+    from dataclasses import replace
 
-    assist = Assist(waist=args.waist_assist, knee=args.knee_assist, mode=args.assist_mode)
-    task = LiftTask(load_mass=args.load, duration=args.duration, assist=assist, stature=args.stature,
-                    mass=args.mass, objective=args.objective)
-    prediction = predict_lift(task, ProblemOptions(n_control=args.control_points, n_times=args.times),
-                              SolverOptions(solver=args.solver, max_time=args.max_time))
+    from .problem import ProblemOptions
+    from .solve import predict_lift
+    from .tasks import Assist
+
+    task, po, so = _task_options(args, threads=ProblemOptions.threads)
+    task = replace(task, load_mass=args.load,
+                   assist=Assist(waist=args.waist_assist, knee=args.knee_assist, mode=args.assist_mode))
+    prediction = predict_lift(task, po, so)
     print(prediction.summary())
     if args.out:
         prediction.save_json(args.out)
@@ -46,13 +47,15 @@ def _lift(args: argparse.Namespace) -> int:
     return 0
 
 
-def _study_task_options(args: argparse.Namespace):
+def _task_options(args: argparse.Namespace, threads: int = 1):
+    """The task (defaults but duration, subject, objective) and the options of the common arguments; studies use
+    one thread per solve (their workers run solves side by side)."""
     from .problem import ProblemOptions
     from .solve import SolverOptions
     from .tasks import LiftTask
 
     task = LiftTask(duration=args.duration, stature=args.stature, mass=args.mass, objective=args.objective)
-    return (task, ProblemOptions(n_control=args.control_points, n_times=args.times, threads=1),
+    return (task, ProblemOptions(n_control=args.control_points, n_times=args.times, threads=threads),
             SolverOptions(solver=args.solver, max_time=args.max_time))
 
 
@@ -61,7 +64,7 @@ def _sweep(args: argparse.Namespace) -> int:
     from .studies import StudyGrid, run_sweep
 
     grid = StudyGrid.parse(args.loads, args.waists, args.knees, baseline=not args.no_baseline)
-    task, po, so = _study_task_options(args)
+    task, po, so = _task_options(args)
     result = run_sweep(grid, args.out, base_task=task, problem_options=po, solver_options=so,
                        scheduler=args.scheduler, n_workers=args.workers, warm_start=args.warm_start,
                        n_starts=args.starts, retry_failed=args.retry_failed, overwrite=args.overwrite,
@@ -100,7 +103,7 @@ def _optimize_assist(args: argparse.Namespace) -> int:
               f"{start.task['assist']['waist']:g}, knee {start.task['assist']['knee']:g} N·m, "
               f"effort {start.effort_objective:.1f}")
     else:
-        task, po, so = _study_task_options(args)
+        task, po, so = _task_options(args)
         task = task_with(task, load_mass=args.load)
         start = _pair(args.start, "--start") if args.start else None
     result = optimize_assist(task, bounds, start, po, so, max_evals=args.max_evals, progress=lambda e: print(
@@ -115,7 +118,7 @@ def _optimize_assist(args: argparse.Namespace) -> int:
     return 0
 
 
-def _add_study_task_arguments(p: argparse.ArgumentParser) -> None:
+def _add_task_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--duration", type=float, default=1.0, help="lift duration in s (default 1.0)")
     p.add_argument("--stature", type=float, default=None, help="subject stature in m")
     p.add_argument("--mass", type=float, default=None, help="subject body mass in kg")
@@ -140,14 +143,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--knee-assist", type=float, default=0.0, help="knee extension assist per side, N·m")
     p.add_argument("--assist-mode", choices=("constant", "spring"), default="constant",
                    help="constant moment (N·m) or spring (values are stiffnesses in N·m/rad)")
-    p.add_argument("--duration", type=float, default=1.0, help="lift duration in s (default 1.0)")
-    p.add_argument("--stature", type=float, default=None, help="subject stature in m")
-    p.add_argument("--mass", type=float, default=None, help="subject body mass in kg")
-    p.add_argument("--objective", choices=("effort", "normalized"), default="effort")
-    p.add_argument("--solver", choices=("ipopt", "sqp"), default="ipopt")
-    p.add_argument("--control-points", type=int, default=6, help="B-spline control points per DOF")
-    p.add_argument("--times", type=int, default=11, help="time-grid points")
-    p.add_argument("--max-time", type=float, default=120.0, help="solver wall-time limit in s")
+    _add_task_arguments(p)
     p.add_argument("--out", metavar="F.json", help="write the prediction as JSON")
     p.add_argument("--csv", metavar="F.csv", help="write the time series as CSV")
     p.set_defaults(func=_lift)
@@ -170,7 +166,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-animation", action="store_true", help="figures without the GIF/MP4 animations")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--dashboard", action="store_true", help="start the Dask dashboard (local cluster, :8787)")
-    _add_study_task_arguments(p)
+    _add_task_arguments(p)
     p.set_defaults(func=_sweep)
     p = sub.add_parser("optimize-assist", help="the waist and knee assist that minimise the effort of a lift")
     p.add_argument("--load", type=float, default=15.0, help="load mass in kg (default 15)")
@@ -181,7 +177,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--start", default=None, metavar="W,K", help="start assist without --study (default: mid-range)")
     p.add_argument("--max-evals", type=int, default=12, help="most solves after the start (default 12)")
     p.add_argument("--out", metavar="F.json", help="write the optimum, every evaluation and its prediction")
-    _add_study_task_arguments(p)
+    _add_task_arguments(p)
     p.set_defaults(func=_optimize_assist)
     return parser
 
