@@ -64,7 +64,8 @@ def main() -> None:
     naive_stats = naive.stats()
     naive_f = float(res["f"]) * 1e4
 
-    print(f"problem: {problem.lbx.size} variables, {problem.lbg.size} constraints "
+    print(f"problem: {problem.n * problem.nc} control points, {problem.nz} NLP variables after the linear relations; "
+          f"{problem.lbg.size} constraints, {problem.torque_rows.size} of them torque limits (screened) "
           f"(chapter: 330 variables, 1,766 constraints); {args.times} time points")
     print(f"build (problem + solver, once per subject and grid): {build:.2f} s")
     print(f"cold solve: median {statistics.median(times):.2f} s over {len(times)} "

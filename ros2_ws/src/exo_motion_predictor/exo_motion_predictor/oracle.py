@@ -2,9 +2,11 @@
 
 One mapped evaluation of the per-time-point outputs and their Jacobian (problem.LiftProblem.FJ) serves
 the gradient, the Jacobian and the Hessian at the same iterate (the solver asks for them separately);
-the chain rule through the B-spline basis and the Gauss–Newton products run in NumPy (BLAS). The
-formulas are those of problem.py's module docstring; problem.py also keeps them as a CasADi graph
-(``LiftProblem.hess``/``jac_g``), which tests use to check this oracle.
+the chain rule through the B-spline basis and the reduction P = E z, and the Gauss–Newton products, run
+in NumPy (BLAS). The formulas are those of problem.py's module docstring; problem.py also keeps them as a
+CasADi graph (``LiftProblem.hess``/``jac_g``), which tests use to check this oracle. The callbacks may
+expose a subset of the constraint rows (the NLP without the torque-limit rows, see solve.py); the
+Jacobian's sparsity is the structural one of the per-point Jacobian chained through the spline basis.
 """
 
 from __future__ import annotations
@@ -15,53 +17,60 @@ import numpy as np
 from .problem import N_PRM, OBJECTIVE_SCALE, LiftProblem
 
 
-class _Cache:
-    """The last iterate's point outputs and their Jacobian, chained to the control points."""
+class Oracle:
+    """The last iterate's objective, constraints and their derivatives in the NLP variables z; ``callbacks``
+    gives the CasADi functions the solvers call."""
 
     def __init__(self, problem: LiftProblem) -> None:
         p = problem
         self.p = p
-        n, nc, nt = p.n, p.nc, p.nt
-        self.fj = p.FJ.map(nt, p.mode, p.options.threads)
+        n, nt = p.n, p.nt
         self.fh = p.FH.map(nt, p.mode, p.options.threads)
+        # the mapped point Jacobian is evaluated through CasADi's buffer interface (no conversion per call)
+        fj = p.FJ.map(nt, p.mode, p.options.threads)
+        self._fj_in = [np.zeros(fj.nnz_in(i)) for i in range(2)]
+        self._fj_out = [np.zeros(fj.nnz_out(i)) for i in range(2)]
+        buf, self._fj_eval = fj.buffer()
+        for i in range(2):
+            buf.set_arg(i, memoryview(self._fj_in[i]))
+            buf.set_res(i, memoryview(self._fj_out[i]))
+        self._fj_buffer = buf
+        r, c = fj.sparsity_out(1).get_triplet()
+        self._fj_jac_idx = (np.array(r, int), np.array(c, int))
+        self._fj_jac = np.zeros(fj.sparsity_out(1).shape)
         self.key: bytes | None = None
-        self.body_mask = np.zeros(n)
-        self.body_mask[p.body] = 1.0
         b = p.basis
-        self.reg0 = np.kron(sum(p.quadrature[k] * np.outer(b.dN[k], b.dN[k]) for k in range(nt)),
-                            np.diag(self.body_mask))
-        self.A = p.A
-        mask = np.zeros((p.lbg.size, n * nc), bool)
-        active = (b.N != 0) | (b.dN != 0) | (b.ddN != 0)
-        for k in range(nt):
-            for j in np.flatnonzero(active[k]):
-                mask[k * p.n_out:(k + 1) * p.n_out, j * n:(j + 1) * n] = True
-        mask[nt * p.n_out:nt * p.n_out + 12, :n] = True
-        mask[nt * p.n_out + 12:] = self.A != 0
-        rows, cols = np.nonzero(mask)
-        self.jac_sp = ca.Sparsity.triplet(p.lbg.size, n * nc, rows.tolist(), cols.tolist())
-        r, c = self.jac_sp.get_triplet()
-        self.jac_idx = (np.array(r), np.array(c))
+        eye = np.eye(n)
+        # ∂(q, q̇·T, q̈·T²)_k/∂z: (nt, 3n, nz)
+        self.M = np.stack([np.vstack([np.kron(mat[k][None, :], eye) @ p.E for mat in (b.N, b.dN, b.ddN)])
+                           for k in range(nt)])
+        self.F0 = p.E[:n]  # q(0) = F0 z
+        self.reg0 = p.E.T @ p.regularization_matrix() @ p.E
+        sj = np.asarray(ca.DM(p.FJ.sparsity_out(1), 1.0).full()) != 0
+        sk = np.asarray(ca.DM(p.JK_feet.sparsity_out(0), 1.0).full()) != 0
+        self.pattern = np.vstack([*[(sj.astype(float) @ (self.M[k] != 0)) > 0 for k in range(nt)],
+                                  (sk.astype(float) @ (self.F0 != 0)) > 0, p.C != 0])
 
     def update(self, x: np.ndarray, par: np.ndarray) -> None:
         key = x.tobytes() + par.tobytes()
         if key == self.key:
             return
         p = self.p
-        n, nc, nt, no, nb = p.n, p.nc, p.nt, p.n_out, len(p.body)
+        n, nt, no, nb = p.n, p.nt, p.n_out, len(p.body)
         T = par[0]
         prm = par[1:1 + N_PRM * nt].reshape(N_PRM, nt, order="F")
         w = par[1 + N_PRM * nt:][p.body]
-        Q = x.reshape(n, nc, order="F")
+        Q = p.control_points(x)
         b = p.basis
         X = np.vstack([Q @ b.N.T, Q @ b.dN.T / T, Q @ b.ddN.T / T ** 2])
-        out, jac = self.fj(X, prm)
-        out = np.asarray(out)
-        J = np.asarray(ca.densify(jac)).reshape(no, 3 * n, nt, order="F").transpose(0, 2, 1)
-        Jq, Jd, Jdd = J[:, :, :n], J[:, :, n:2 * n], J[:, :, 2 * n:]
-        # ∂out_k/∂P: (nt, no, nc, n), column index j·n + i of vec(Q)
-        JP = (np.einsum("kj,okn->kojn", b.N, Jq) + np.einsum("kj,okn->kojn", b.dN, Jd) / T
-              + np.einsum("kj,okn->kojn", b.ddN, Jdd) / T ** 2).reshape(nt, no, nc * n)
+        self._fj_in[0][:] = X.ravel(order="F")
+        self._fj_in[1][:] = par[1:1 + N_PRM * nt]
+        self._fj_eval()
+        out = self._fj_out[0].reshape(no, nt, order="F").copy()
+        self._fj_jac[self._fj_jac_idx] = self._fj_out[1]
+        scale = np.repeat([1.0, 1.0 / T, 1.0 / T ** 2], n)
+        J = self._fj_jac.reshape(no, 3 * n, nt, order="F").transpose(2, 0, 1) * scale
+        JZ = np.matmul(J, self.M)  # (nt, no, nz)
         tau = out[:nb, :]
         if p.objective == "effort":
             W = np.repeat(w[:, None], nt, axis=1)
@@ -74,48 +83,63 @@ class _Cache:
         qd_body = X[n:2 * n][p.body]
         self.f = float(np.sum(quad * ((W * tau ** 2).sum(axis=0) + eps * (qd_body ** 2).sum(axis=0))))
         reg = (2 * eps / (OBJECTIVE_SCALE * T)) * self.reg0
-        self.grad = np.einsum("ko,koc->c", (2 * W * tau * quad).T, JP[:, :nb, :]) + reg @ x
+        self.grad = np.einsum("ko,koz->z", (2 * W * tau * quad).T, JZ[:, :nb, :]) + reg @ x
         feet = np.asarray(p.K_feet(Q[:, 0])).ravel()
-        self.g = np.concatenate([out.ravel(order="F"), feet, self.A @ x])
-        jk = np.zeros((12, n * nc))
-        jk[:, :n] = np.asarray(p.JK_feet(Q[:, 0]))
-        self.jac = np.vstack([JP.reshape(nt * no, nc * n), jk, self.A])
-        self.T = T
-        self.key, self.X, self.prm, self.W, self.quad, self.JP, self.reg = key, X, prm, W, quad, JP, reg
-        self.tau, self.nb = tau, nb
+        self.g = np.concatenate([out.ravel(order="F"), feet, p.C @ x])
+        self.jac = np.vstack([JZ.reshape(nt * no, p.nz), np.asarray(p.JK_feet(Q[:, 0])) @ self.F0, p.C])
+        self.key, self.X, self.prm, self.W, self.quad, self.JZ, self.reg = key, X, prm, W, quad, JZ, reg
+        self.T, self.tau, self.nb = T, tau, nb
 
     def hessian(self, lam_f: float, lam_g: np.ndarray) -> np.ndarray:
         p = self.p
-        n, nc, nt, no, nb = p.n, p.nc, p.nt, p.n_out, self.nb
-        JPt = (self.JP[:, :nb, :] * np.sqrt(2 * self.W.T * self.quad[:, None])[:, :, None]).reshape(nt * nb, nc * n)
-        H = lam_f * (JPt.T @ JPt + self.reg)
+        n, nt, no, nb = p.n, p.nt, p.n_out, self.nb
+        JZt = (self.JZ[:, :nb, :] * np.sqrt(2 * self.W.T * self.quad[:, None])[:, :, None]).reshape(nt * nb, p.nz)
+        H = lam_f * (JZt.T @ JZt + self.reg)
         sig = lam_g[:no * nt].reshape(no, nt, order="F").copy()
         sig[:nb, :] += lam_f * 2 * self.W * self.tau * self.quad
-        b = p.basis
         if p.options.hessian == "exact":
-            hs = np.asarray(self.fh(self.X, self.prm, sig)).reshape(n, 3, n, 3, nt, order="F")  # [i, a, l, c, k]
-            rows = np.stack([b.N, b.dN / self.T, b.ddN / self.T ** 2], axis=1)  # (nt, 3, nc)
-            blocks = np.einsum("kaj,kcm,ialck->jiml", rows, rows, hs)
+            hs = np.asarray(self.fh(self.X, self.prm, sig)).reshape(3 * n, 3 * n, nt, order="F").transpose(2, 0, 1)
+            M = self.M * np.repeat([1.0, 1.0 / self.T, 1.0 / self.T ** 2], n)[None, :, None]
         else:
-            hs = np.asarray(self.fh(self.X[:n], self.prm, sig)).reshape(n, n, nt, order="F")
-            blocks = np.einsum("kj,km,ilk->jiml", b.N, b.N, hs)
-        H += blocks.reshape(nc * n, nc * n)
-        H[:n, :n] += np.asarray(p.HK_feet(self.X[:n, 0], lam_g[no * nt:no * nt + 12]))
+            hs = np.asarray(self.fh(self.X[:n], self.prm, sig)).reshape(n, n, nt, order="F").transpose(2, 0, 1)
+            M = self.M[:, :n, :]
+        H += np.einsum("kai,kab,kbj->ij", M, hs, M, optimize=True)
+        H += self.F0.T @ np.asarray(p.HK_feet(self.X[:n, 0], lam_g[no * nt:no * nt + 12])) @ self.F0
         return H
+
+    def callbacks(self, rows: np.ndarray | None = None) -> dict[str, ca.Callback]:
+        """grad_f, jac_g and hess_lag (upper triangle, for IPOPT) and hess_full (the symmetric matrix, for
+        sqpmethod) for the constraint rows `rows` (default: all), sharing this oracle's evaluations."""
+        rows = np.arange(self.p.lbg.size) if rows is None else np.asarray(rows)
+        return {"grad_f": _Oracle("nlp_grad_f", self, "grad", rows), "jac_g": _Oracle("nlp_jac_g", self, "jac", rows),
+                "hess_lag": _Oracle("nlp_hess_l", self, "hess", rows),
+                "hess_full": _Oracle("nlp_hess_l", self, "hess", rows, False)}
+
+
+def _write(buf, values: np.ndarray) -> None:
+    """Copy into a CasADi output buffer (absent when the caller does not need that output)."""
+    if buf is not None:
+        out = np.frombuffer(buf, dtype=np.float64)
+        if out.size:
+            out[:] = values
 
 
 class _Oracle(ca.Callback):
-    """A CasADi callback exposing one of the three derivative functions of the shared cache."""
+    """A CasADi callback exposing one of the three derivative functions of the shared cache for the constraint
+    rows ``rows`` of the problem."""
 
-    def __init__(self, name: str, cache: _Cache, kind: str, upper: bool = True) -> None:
+    def __init__(self, name: str, cache: Oracle, kind: str, rows: np.ndarray, upper: bool = True) -> None:
         ca.Callback.__init__(self)
-        self.cache, self.kind = cache, kind
+        self.cache, self.kind, self.rows = cache, kind, rows
         p = cache.p
-        self.nx, self.npar, self.ng = p.n * p.nc, p.npar, p.lbg.size
-        self.jac_sp = cache.jac_sp
+        self.nx, self.npar, self.ng = p.nz, p.npar, rows.size
+        r, c = np.nonzero(cache.pattern[rows])
+        self.jac_sp = ca.Sparsity.triplet(rows.size, p.nz, r.tolist(), c.tolist())
+        r, c = self.jac_sp.get_triplet()
+        self.jac_flat = rows[np.array(r, int)] * p.nz + np.array(c, int)
         self.hess_sp = ca.Sparsity.upper(self.nx) if upper else ca.Sparsity.dense(self.nx, self.nx)
         r, c = self.hess_sp.get_triplet()
-        self.hess_idx = (np.array(r), np.array(c))
+        self.hess_flat = np.array(r, int) * self.nx + np.array(c, int)
         self.construct(name, {})
 
     def get_n_in(self) -> int:
@@ -140,22 +164,22 @@ class _Oracle(ca.Callback):
             return ca.Sparsity.dense(self.ng, 1) if i == 0 else self.jac_sp
         return self.hess_sp
 
-    def eval(self, arg):  # noqa: D401 - CasADi API
+    def has_eval_buffer(self) -> bool:
+        return True
+
+    def eval_buffer(self, arg, res) -> int:  # noqa: D401 - CasADi API
         c = self.cache
-        x = np.asarray(arg[0]).ravel()
-        par = np.asarray(arg[1]).ravel()
-        c.update(x, par)
+        x = np.frombuffer(arg[0], dtype=np.float64)
+        c.update(x, np.frombuffer(arg[1], dtype=np.float64))
         if self.kind == "grad":
-            return [c.f, c.grad[None, :]]
-        if self.kind == "jac":
-            return [c.g, ca.DM(self.jac_sp, c.jac[c.jac_idx])]
-        H = c.hessian(float(arg[2]), np.asarray(arg[3]).ravel())
-        return [ca.DM(self.hess_sp, H[self.hess_idx])]
-
-
-def oracles(problem: LiftProblem) -> dict[str, ca.Callback]:
-    """grad_f, jac_g and hess_lag (upper triangle, for IPOPT) callbacks sharing one cache, and hess_full (the
-    symmetric matrix, for sqpmethod)."""
-    cache = _Cache(problem)
-    return {"grad_f": _Oracle("nlp_grad_f", cache, "grad"), "jac_g": _Oracle("nlp_jac_g", cache, "jac"),
-            "hess_lag": _Oracle("nlp_hess_l", cache, "hess"), "hess_full": _Oracle("nlp_hess_l", cache, "hess", False)}
+            _write(res[0], np.array([c.f]))
+            _write(res[1], c.grad)
+        elif self.kind == "jac":
+            _write(res[0], c.g[self.rows])
+            _write(res[1], np.take(c.jac, self.jac_flat))
+        else:
+            lam = np.zeros(c.p.lbg.size)
+            lam[self.rows] = np.frombuffer(arg[3], dtype=np.float64)
+            H = c.hessian(float(np.frombuffer(arg[2], dtype=np.float64)[0]), lam)
+            _write(res[0], np.take(H, self.hess_flat))
+        return 0

@@ -1,14 +1,17 @@
 """The optimal control problem of the chapter (section 4, Eq. (11)-(16)) as a CasADi NLP.
 
-Variables: the control points P (n_dof × n_control, 55 × 6 = 330 by default) of the clamped cubic
-B-splines of Eq. (11), on a normalised time s = t/T, so one NLP serves every lift duration T.
+Control points P (n_dof × n_control, 55 × 6 = 330 by default) of the clamped cubic B-splines of Eq. (11),
+on a normalised time s = t/T, so one NLP serves every lift duration T. The linear relations below (feet
+fixed, static ends) are kept exactly by a change of variables P = E z (LiftProblem._reduction): the NLP's
+variables are the free values z (161 by default, instead of 330 control points tied by 157 equality rows).
 
 Objective (Eq. (12)): f = ∫₀ᵀ Σ_i w_i τ_i² dt over the 49 body DOF (trapezoidal rule on the time grid);
 "normalized" divides each τ_i by its torque limit in the direction of τ_i.
 
 Constraints on the time grid t_k:
 * Eq. (13) joint limits: bounds on the control points (the convex-hull property of B-splines then keeps
-  q(t) within the limits at every instant, not only on the grid).
+  q(t) within the limits at every instant, not only on the grid): bounds on z, and linear rows for the hip
+  control points that move with the pelvis.
 * Eq. (14) torque limits: τ_L ≤ τ(t_k) ≤ τ_U for the body DOF.
 * Eq. (15) hands: at t = 0 and t = T both grips are exactly on the load at its start and end position; in
   between the load moves along the straight line from start to end (the chapter's load "is moving up
@@ -175,37 +178,64 @@ class LiftProblem:
                                                  "ankle_dorsiflexion", "ankle_inversion")]
         return out
 
-    def _linear(self) -> tuple[np.ndarray, list[str]]:
+    def _reduction(self) -> None:
+        """P = E z: the control points as a linear map of the NLP variables z, which keeps the feet's linear
+        relations and the static ends exact (module docstring): a held DOF has one value for all its control
+        points, hip flexion moves with pelvic pitch, every other DOF has p_0 = p_1 and p_{m-1} = p_m, and toe
+        flexion is zero. z takes the joint limits of its DOF as bounds; the hip control points that move with the
+        pelvis get their limits as linear rows C z."""
         n, nc = self.n, self.nc
         static = set(self.static_dofs())
         toes = {self.idx["right_toe_flexion"], self.idx["left_toe_flexion"]}
-        hips = {self.idx["right_hip_flexion"], self.idx["left_hip_flexion"]}
+        hips = [self.idx["right_hip_flexion"], self.idx["left_hip_flexion"]]
         pitch = self.idx["global_pitch"]
-        rows, names = [], []
+        col: dict[tuple[int, int], int] = {}
+        owner: list[int] = []
         for i in range(n):
-            name = self.model.dofs[i].name
             if i in toes:
-                continue  # fixed by its bounds
-            pairs = ([(j, 0) for j in range(1, nc)] if i in static or i in hips else [(0, 1), (nc - 2, nc - 1)])
-            for a, b in pairs:
-                r = np.zeros(n * nc)
-                r[i + n * a], r[i + n * b] = 1.0, -1.0
-                if i in hips:
-                    r[pitch + n * a], r[pitch + n * b] = -1.0, 1.0
-                rows.append(r)
-                if i in static:
-                    names.append(f"feet fixed: {name} p{a} = p0")
-                elif i in hips:
-                    names.append(f"feet fixed: {name} − pelvic pitch, p{a} = p0")
-                else:
-                    names.append(f"static {'start' if a == 0 else 'end'}: {name}")
-        return np.array(rows), names
+                continue
+            groups = ([range(nc)] if i in static or i in hips
+                      else [(0, 1), *[(j,) for j in range(2, nc - 2)], (nc - 2, nc - 1)])
+            for js in groups:
+                col.update({(i, j): len(owner) for j in js})
+                owner.append(i)
+        E = np.zeros((n * nc, len(owner)))
+        for (i, j), c in col.items():
+            E[i + n * j, c] = 1.0
+        for h in hips:
+            for j in range(1, nc):
+                E[h + n * j, col[pitch, j]] += 1.0
+                E[h + n * j, col[pitch, 0]] -= 1.0
+        lo, hi = self.model.limits()
+        self.E, self.nz = E, E.shape[1]
+        single = np.count_nonzero(E, axis=1) == 1
+        self._z_rows = np.array([np.flatnonzero(single & (E[:, c] == 1.0))[0] for c in range(self.nz)])
+        self.lbx, self.ubx = lo[owner], hi[owner]
+        self.lbp = np.where(E.any(axis=1), np.tile(lo, nc), 0.0)
+        self.ubp = np.where(E.any(axis=1), np.tile(hi, nc), 0.0)
+        rows = [h + n * j for j in range(nc) for h in hips if np.count_nonzero(E[h + n * j]) > 1]
+        self.C, self.C_lo, self.C_hi = E[rows], self.lbp[rows], self.ubp[rows]
+        self.C_names = [f"joint limit of {self.model.dofs[r % n].name} (moving with the pelvis), p{r // n}"
+                        for r in rows]
+
+    def free_variables(self, control_points: np.ndarray) -> np.ndarray:
+        """z of control points (n_dof × n_control) that satisfy the relations of _reduction (each z is one of
+        the control points it sets)."""
+        return np.asarray(control_points, float).ravel(order="F")[self._z_rows]
+
+    def control_points(self, z: np.ndarray) -> np.ndarray:
+        """Control points (n_dof × n_control) of the NLP variables z."""
+        return (self.E @ np.asarray(z).ravel()).reshape(self.n, self.nc, order="F")
 
     # ---------------------------------------------------------------- the NLP
     def _assemble(self) -> None:
         n, nc, nt = self.n, self.nc, self.nt
         b = self.basis
-        P = ca.MX.sym("P", n * nc)
+        self._reduction()
+        z = ca.MX.sym("z", self.nz)
+        E = ca.sparsify(ca.DM(self.E))
+        Cz = ca.mtimes(ca.sparsify(ca.DM(self.C)), z)
+        P = ca.mtimes(E, z)
         self.npar = 1 + N_PRM * nt + n
         par = ca.MX.sym("par", self.npar)
         T = par[0]
@@ -220,14 +250,11 @@ class LiftProblem:
         qd_body = X[n:2 * n, :][self.body, :]
         eps = self.options.regularization
         f = ca.sum2(quad * (ca.sum1(self._objective_weights(tau, wb) * tau ** 2) + eps * ca.sum1(qd_body ** 2)))
-        A, lin_names = self._linear()
-        self.A = A
-        A_dm = ca.sparsify(ca.DM(A))
         feet = self.K_feet(Q[:, 0])
-        self.nlp = {"x": P, "p": par, "f": f, "g": ca.vertcat(ca.vec(OUT), feet, ca.mtimes(A_dm, P))}
-        self.f_eval = ca.Function("f", [P, par], [f])
-        self._bounds_and_names(lin_names)
-        # exact constraint Jacobian: one mapped Jacobian per time point, chained through the spline basis
+        self.nlp = {"x": z, "p": par, "f": f, "g": ca.vertcat(ca.vec(OUT), feet, Cz)}
+        self.f_eval = ca.Function("f", [z, par], [f])
+        self._bounds_and_names()
+        # exact constraint Jacobian: one mapped Jacobian per time point, chained through the spline basis and E
         OUT_J, J = self.FJ.map(nt, self.mode, self.options.threads)(X, PRM)
         eye = np.eye(n)
         bmats, blocks = [], []
@@ -238,10 +265,11 @@ class LiftProblem:
             blocks.append(ca.mtimes(Jk[:, :n], bq) + ca.mtimes(Jk[:, n:2 * n], bd) / T
                           + ca.mtimes(Jk[:, 2 * n:], bdd) / T ** 2)
         first = ca.sparsify(ca.DM(np.kron(np.eye(nc)[[0]], eye)))
-        jac = ca.vertcat(*blocks, ca.mtimes(self.JK_feet(Q[:, 0]), first), A_dm)
-        g_j = ca.vertcat(ca.vec(OUT_J), feet, ca.mtimes(A_dm, P))
-        self.jac_g = ca.Function("nlp_jac_g", [P, par], [g_j, jac], ["x", "p"], ["g", "jac_g_x"])
-        # Hessian of the Lagrangian (module docstring)
+        jac = ca.vertcat(ca.mtimes(ca.vertcat(*blocks, ca.mtimes(self.JK_feet(Q[:, 0]), first)), E),
+                         ca.sparsify(ca.DM(self.C)))
+        g_j = ca.vertcat(ca.vec(OUT_J), feet, Cz)
+        self.jac_g = ca.Function("nlp_jac_g", [z, par], [g_j, jac], ["x", "p"], ["g", "jac_g_x"])
+        # Hessian of the Lagrangian (module docstring), in the control points P, then Eᵀ H E
         lam_f = ca.MX.sym("lam_f")
         lam_g = ca.MX.sym("lam_g", self.lbg.shape[0])
         W = self._objective_weights(OUT_J[:nb, :], wb)
@@ -260,16 +288,20 @@ class LiftProblem:
             else:
                 H = H + ca.mtimes([bq.T, HS[:, n * k:n * (k + 1)], bq])
         H = H + ca.mtimes([first.T, self.HK_feet(Q[:, 0], lam_g[no * nt:no * nt + 12]), first])
-        body_mask = np.zeros(n)
-        body_mask[self.body] = 1.0
-        reg = np.kron(sum(self.quadrature[k] * np.outer(b.dN[k], b.dN[k]) for k in range(nt)), np.diag(body_mask))
-        H = H + lam_f * (2 * eps / (OBJECTIVE_SCALE * T)) * ca.sparsify(ca.DM(reg))
-        self.hess = ca.Function("nlp_hess_l", [P, par, lam_f, lam_g], [ca.triu(H)],
+        H = H + lam_f * (2 * eps / (OBJECTIVE_SCALE * T)) * ca.sparsify(ca.DM(self.regularization_matrix()))
+        self.hess = ca.Function("nlp_hess_l", [z, par, lam_f, lam_g], [ca.triu(ca.mtimes([E.T, H, E]))],
                                 ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"])
 
-    def _bounds_and_names(self, lin_names: list[str]) -> None:
-        m, n, nc, nt = self.model, self.n, self.nc, self.nt
-        lo, hi = m.limits()
+    def regularization_matrix(self) -> np.ndarray:
+        """R with Pᵀ R P = ∫₀¹ Σ_body ṗ_i(s)² ds (trapezoidal rule on the grid, normalised time)."""
+        b = self.basis
+        body_mask = np.zeros(self.n)
+        body_mask[self.body] = 1.0
+        return np.kron(sum(self.quadrature[k] * np.outer(b.dN[k], b.dN[k]) for k in range(self.nt)),
+                       np.diag(body_mask))
+
+    def _bounds_and_names(self) -> None:
+        m, nt = self.model, self.nt
         tl, tu = m.torque_limits()
         margin = DEFAULTS["zmp_margin"]
         x_lo, x_hi = m.landmarks["HEEL"][0] + margin, m.landmarks["MTP"][0] - margin
@@ -284,9 +316,8 @@ class LiftProblem:
             lbs.append(np.concatenate([tl[self.body], [DEFAULTS["min_vertical_grf"], x_lo, y_r, 0.0], -hand,
                                        [progress[0]]]))
             ubs.append(np.concatenate([tu[self.body], [np.inf, x_hi, y_l, np.inf], hand, [progress[1]]]))
-        n_eq = 12 + self.A.shape[0]
-        self.lbg = np.concatenate([*lbs, np.zeros(n_eq)])
-        self.ubg = np.concatenate([*ubs, np.zeros(n_eq)])
+        self.lbg = np.concatenate([*lbs, np.zeros(12), self.C_lo])
+        self.ubg = np.concatenate([*ubs, np.zeros(12), self.C_hi])
         pt_names = [f"torque {m.dofs[i].name}" for i in self.body] + [
             "vertical ground reaction", "zmp x", "zmp y", "friction cone", "grips off the load path (1)",
             "grips off the load path (2)", "grip separation x", "grip separation y", "grip separation z",
@@ -294,12 +325,9 @@ class LiftProblem:
         self.g_names = [f"{nm} @ t/T={s:.3f}" for s in self.s for nm in pt_names]
         self.g_names += [f"{ft} foot {c} @ start" for ft in ("right", "left") for c in
                          ("x", "y", "z", "roll", "pitch", "yaw")]
-        self.g_names += lin_names
-        self.lbx = np.repeat(lo[:, None], nc, axis=1).ravel(order="F")
-        self.ubx = np.repeat(hi[:, None], nc, axis=1).ravel(order="F")
-        for side in ("right_", "left_"):
-            i = self.idx[side + "toe_flexion"]
-            self.lbx[i::n] = self.ubx[i::n] = 0.0
+        self.g_names += self.C_names
+        nb, no = len(self.body), self.n_out
+        self.torque_rows = (np.arange(nt)[:, None] * no + np.arange(nb)[None, :]).ravel()
 
     def _objective_weights(self, tau: ca.MX, wb: ca.MX) -> ca.MX:
         """w_i per body DOF and time (effort), or w_i/τ_limit(τ)² (normalized, limit in the direction of τ)."""

@@ -19,7 +19,7 @@ import numpy as np
 from threadpoolctl import OpenBLASController, register, threadpool_limits
 
 from .body_model import HumanModel
-from .oracle import oracles
+from .oracle import Oracle
 from .problem import N_HAND, N_PRM, OBJECTIVE_SCALE, LiftProblem, ProblemOptions, cached_problem
 from .results import Prediction, evaluate, objective_values
 from .tasks import LiftTask
@@ -117,38 +117,43 @@ class _IterationHook(ca.Callback):
 
 
 class Solver:
-    """A built NLP solver for one problem (cold and warm-start variants share the problem's functions)."""
+    """Built NLP solvers for one problem: the NLP with every constraint row ("full") and the NLP without the
+    torque-limit rows ("screened"), each with a cold and a warm-start variant, sharing one derivative oracle."""
 
     def __init__(self, problem: LiftProblem, options: SolverOptions) -> None:
         t0 = time.perf_counter()
         self.problem, self.options = problem, options
-        self.hook = _IterationHook(problem.lbx.size, problem.lbg.size, problem.npar)
-        self.oracles = oracles(problem)
-        self.cold = self._build(warm=False)
-        self.warm = self._build(warm=True)
+        self.oracle = Oracle(problem)
+        self.rows = {"full": np.arange(problem.lbg.size),
+                     "screened": np.setdiff1d(np.arange(problem.lbg.size), problem.torque_rows)}
+        self.hooks = {k: _IterationHook(problem.nz, rows.size, problem.npar) for k, rows in self.rows.items()}
+        self.callbacks = {k: self.oracle.callbacks(rows) for k, rows in self.rows.items()}  # kept alive here
+        self.fns = {(k, warm): self._build(k, warm) for k in self.rows for warm in (False, True)}
         self._ik = _ik_solvers(problem)
         self._path = _path_solver(problem)
         self.build_time = time.perf_counter() - t0
 
-    def _build(self, warm: bool) -> ca.Function:
+    def _build(self, rows: str, warm: bool) -> ca.Function:
         o = self.options
-        common = {"iteration_callback": self.hook, "print_time": False, "error_on_fail": False}
+        nlp = {**self.problem.nlp, "g": self.problem.nlp["g"][self.rows[rows].tolist()]}
+        derivatives = self.callbacks[rows]
+        common = {"iteration_callback": self.hooks[rows], "print_time": False, "error_on_fail": False}
         if o.solver == "ipopt":
             ipopt = {"tol": o.tol, "constr_viol_tol": o.constraint_tol, "acceptable_tol": o.acceptable_tol,
                      "acceptable_obj_change_tol": o.objective_change_tol, "acceptable_iter": 5,
-                     "acceptable_constr_viol_tol": o.constraint_tol, "max_iter": o.max_iter, "max_wall_time": o.max_time,
+                     "acceptable_constr_viol_tol": o.constraint_tol, "max_iter": o.max_iter,
                      "print_level": 5 if o.verbose else 0, "sb": "yes", "mu_strategy": "adaptive",
                      "linear_solver": "mumps", "nlp_scaling_method": "gradient-based", "constr_mult_init_max": 0.0}
             if warm:
                 ipopt.update({"warm_start_init_point": "yes", "warm_start_bound_push": 1e-8,
                               "warm_start_slack_bound_push": 1e-8, "warm_start_mult_bound_push": 1e-8,
                               "mu_init": 1e-6})
-            derivatives = {k: self.oracles[k] for k in ("grad_f", "jac_g", "hess_lag")}
-            return ca.nlpsol("lift", "ipopt", self.problem.nlp, {**common, **derivatives, "ipopt": ipopt})
+            callbacks = {k: derivatives[k] for k in ("grad_f", "jac_g", "hess_lag")}
+            return ca.nlpsol("lift", "ipopt", nlp, {**common, **callbacks, "ipopt": ipopt})
         sqp = {"qpsol": "qpoases", "qpsol_options": {"printLevel": "none", "error_on_fail": False},
                "max_iter": o.max_iter, "tol_pr": o.constraint_tol, "tol_du": o.tol, "print_header": False,
                "print_iteration": o.verbose, "convexify_strategy": "regularize", "convexify_margin": 1e-4, "max_iter_ls": 20}
-        return ca.nlpsol("lift", "sqpmethod", self.problem.nlp, {**common, "hess_lag": self.oracles["hess_full"], **sqp})
+        return ca.nlpsol("lift", "sqpmethod", nlp, {**common, "hess_lag": derivatives["hess_full"], **sqp})
 
 
 @lru_cache(maxsize=8)
@@ -184,7 +189,8 @@ def _ik_solvers(problem: LiftProblem) -> tuple[ca.Function, ca.Function, int]:
 
 
 def _initial_guess(solver: Solver, task: LiftTask, prm: np.ndarray) -> np.ndarray:
-    """Control points moving smoothly from the least-static-effort start posture to the end posture."""
+    """NLP variables of control points moving smoothly from the least-static-effort start posture to the end
+    posture, projected onto the hand path."""
     p = solver.problem
     n = p.n
     nearest, least, n_ties = solver._ik
@@ -194,8 +200,8 @@ def _initial_guess(solver: Solver, task: LiftTask, prm: np.ndarray) -> np.ndarra
     hands_e = np.concatenate([np.zeros(N_HAND - 1), [1.0]])
     lbg = np.concatenate([np.zeros(12 + n_ties), hands_s, hands_e, zmp_lo, zmp_lo])
     ubg = np.concatenate([np.zeros(12 + n_ties), hands_s, hands_e, zmp_hi, zmp_hi])
-    lo = np.concatenate([p.lbx[:n], p.lbx[:n]])
-    hi = np.concatenate([p.ubx[:n], p.ubx[:n]])
+    lo = np.concatenate([p.lbp[:n], p.lbp[:n]])
+    hi = np.concatenate([p.ubp[:n], p.ubp[:n]])
     par = np.concatenate([prm[:, 0], prm[:, -1], task.weights(p.model)[p.body]])
     res = nearest(x0=np.zeros(2 * n), p=par, lbx=lo, ubx=hi, lbg=lbg, ubg=ubg)
     if not nearest.stats()["success"]:
@@ -206,32 +212,33 @@ def _initial_guess(solver: Solver, task: LiftTask, prm: np.ndarray) -> np.ndarra
     x = np.asarray(res["x"]).ravel() if least.stats()["success"] else x0
     q_s, q_e = x[:n], x[n:]
     frac = np.clip((np.arange(p.nc) - 1) / max(p.nc - 3, 1), 0.0, 1.0)
-    ctrl = (q_s[:, None] * (1 - frac)[None, :] + q_e[:, None] * frac[None, :]).ravel(order="F")
+    z0 = p.free_variables(q_s[:, None] * (1 - frac)[None, :] + q_e[:, None] * frac[None, :])
     # nearest control points that keep the hands on the load path at every grid point
     path = solver._path
-    res = path(x0=ctrl, p=np.concatenate([ctrl, prm.ravel(order="F")]), lbx=p.lbx, ubx=p.ubx,
-               lbg=path_bounds(p)[0], ubg=path_bounds(p)[1])
-    x = np.asarray(res["x"]).ravel() if path.stats()["success"] else ctrl
-    return np.clip(x, p.lbx, p.ubx)
+    lbg, ubg = path_bounds(p)
+    res = path(x0=z0, p=np.concatenate([p.E @ z0, prm.ravel(order="F")]), lbx=p.lbx, ubx=p.ubx, lbg=lbg, ubg=ubg)
+    z = np.asarray(res["x"]).ravel() if path.stats()["success"] else z0
+    return np.clip(z, p.lbx, p.ubx)
 
 
 def _path_solver(problem: LiftProblem) -> ca.Function:
     """Least-squares projection of control points onto the kinematic constraints: hands on the load path at
-    every grid point, feet fixed, static ends (a cheap NLP: kinematics only)."""
+    every grid point, feet fixed, hip limits (a cheap NLP: kinematics only)."""
     n, nc, nt = problem.n, problem.nc, problem.nt
-    P = ca.MX.sym("P", n * nc)
+    z = ca.MX.sym("z", problem.nz)
     P0 = ca.MX.sym("P0", n * nc)
     PRM = ca.MX.sym("prm", N_PRM * nt)
+    P = ca.mtimes(ca.sparsify(ca.DM(problem.E)), z)
     Q = ca.reshape(P, n, nc)
     hands = problem.F_hands.map(nt)(ca.mtimes(Q, ca.DM(problem.basis.N.T)), ca.reshape(PRM, N_PRM, nt))
-    g = ca.vertcat(ca.vec(hands), problem.K_feet(Q[:, 0]), ca.mtimes(ca.sparsify(ca.DM(problem.A)), P))
+    g = ca.vertcat(ca.vec(hands), problem.K_feet(Q[:, 0]), ca.mtimes(ca.sparsify(ca.DM(problem.C)), z))
     opts = {"ipopt": {"print_level": 0, "sb": "yes", "tol": 1e-8, "max_iter": 200}, "print_time": False,
             "error_on_fail": False}
-    return ca.nlpsol("path", "ipopt", {"x": P, "p": ca.vertcat(P0, PRM), "f": ca.sumsqr(P - P0), "g": g}, opts)
+    return ca.nlpsol("path", "ipopt", {"x": z, "p": ca.vertcat(P0, PRM), "f": ca.sumsqr(P - P0), "g": g}, opts)
 
 
 def path_bounds(problem: LiftProblem) -> tuple[np.ndarray, np.ndarray]:
-    """Bounds of the path NLP's constraints: the hand rows of every grid point, then feet and linear rows."""
+    """Bounds of the path NLP's constraints: the hand rows of every grid point, then the feet and hip-limit rows."""
     no, nt = problem.n_out, problem.nt
     rows = np.concatenate([np.arange(k * no + no - N_HAND, (k + 1) * no) for k in range(nt)])
     rest = np.arange(no * nt, problem.lbg.size)
@@ -274,76 +281,105 @@ def predict_lift(task: LiftTask, problem_options: ProblemOptions = ProblemOption
     model = task.model()
     task.check_path(model)
     task.check_reach(model)
+    # One BLAS thread (NumPy's and the OpenBLAS of CasADi's MUMPS, loaded with the solver, hence the second
+    # block): the oracle's small dense products and the factorisations run ~2× slower with OpenBLAS's thread pool
+    # on top of the time-point map, which already uses the cores; and the rounding, which the non-convex solve
+    # amplifies into a different local optimum, must not depend on the machine's or the process's thread settings.
     t_build = time.perf_counter()
-    problem = cached_problem(model, problem_options, task.objective)
-    solver = cached_solver(problem, solver_options)
+    with threadpool_limits(limits=1, user_api="blas"):
+        problem = cached_problem(model, problem_options, task.objective)
+        solver = cached_solver(problem, solver_options)
     build_time = time.perf_counter() - t_build
-    # One BLAS thread (NumPy's and the OpenBLAS of CasADi's MUMPS, loaded with the solver): the oracle's small
-    # dense products and the factorisations run ~2× slower with OpenBLAS's thread pool on top of the time-point
-    # map, which already uses the cores; and the rounding, which the non-convex solve amplifies into a different
-    # local optimum, must not depend on the machine's or the process's thread settings.
     with threadpool_limits(limits=1, user_api="blas"):
         return _solve(task, model, problem, solver, build_time, warm_start, progress)
 
 
 def _solve(task: LiftTask, model: HumanModel, problem: LiftProblem, solver: Solver, build_time: float,
            warm_start: Prediction | None, progress: Callable[[Progress], bool | None] | None) -> Prediction:
-    solver_options = solver.options
+    """Solve the screened NLP (no torque-limit rows: the limits are rarely reached and their rows are four fifths
+    of the constraint Jacobian), then, if its solution exceeds a torque limit on the grid, the full NLP from
+    there. A solution of the screened NLP that keeps every limit solves the full NLP too (the limits'
+    multipliers are zero). A warm start whose torque-limit multipliers are not all zero starts with the full
+    NLP. ``max_iter`` applies to each of the two solves, ``max_time`` to both together."""
+    options = solver.options
     start, end = task.load_positions(model)
     prm = problem.point_parameters(task.load_mass, _assist_parameters(problem, task), start, end, task.grip_width)
     weights = task.weights(model)
     par = problem.parameters(task.duration, prm, weights)
-    canceled = {"flag": False}
-    count = {"n": 0}
+    state = {"iterations": 0, "canceled": False, "timed_out": False, "rows": solver.rows["screened"]}
     t0 = time.perf_counter()
 
     def hook(x: np.ndarray, f: float, g: np.ndarray) -> bool:
-        count["n"] += 1
-        if progress is None:
-            return False
-        viol = float(max(np.max(problem.lbg - g, initial=0.0), np.max(g - problem.ubg, initial=0.0)))
-        stop = bool(progress(Progress(count["n"], f * OBJECTIVE_SCALE, viol, time.perf_counter() - t0)))
-        canceled["flag"] = canceled["flag"] or stop
-        return stop
+        state["iterations"] += 1
+        elapsed = time.perf_counter() - t0
+        state["timed_out"] = elapsed > options.max_time
+        if progress is not None:
+            rows = state["rows"]
+            viol = float(max(np.max(problem.lbg[rows] - g, initial=0.0), np.max(g - problem.ubg[rows], initial=0.0)))
+            state["canceled"] = state["canceled"] or bool(progress(Progress(state["iterations"], f * OBJECTIVE_SCALE,
+                                                                            viol, elapsed)))
+        return state["canceled"] or state["timed_out"]
 
+    lam_g = np.zeros(problem.lbg.size)
     if warm_start is not None and warm_start.control_points.shape == (problem.n, problem.nc) \
-            and warm_start.lam_g.size == problem.lbg.size:
-        x0 = warm_start.control_points.ravel(order="F")
-        args = {"lam_g0": warm_start.lam_g, "lam_x0": warm_start.lam_x}
-        fn = solver.warm
+            and warm_start.lam_g.size == problem.lbg.size and warm_start.lam_x.size == problem.nz:
+        x = np.clip(problem.free_variables(warm_start.control_points), problem.lbx, problem.ubx)
+        lam_g, lam_x = warm_start.lam_g.copy(), warm_start.lam_x
+        stages = ["full"] if np.any(lam_g[problem.torque_rows]) else ["screened", "full"]
+        warm = True
     else:
-        x0 = _initial_guess(solver, task, prm)
-        args = {}
-        fn = solver.cold
-    solver.hook.fn = hook
-    try:
-        res = fn(x0=x0, p=par, lbx=problem.lbx, ubx=problem.ubx, lbg=problem.lbg, ubg=problem.ubg, **args)
-    finally:
-        solver.hook.fn = None
+        x, lam_x = _initial_guess(solver, task, prm), np.zeros(problem.nz)
+        stages, warm = ["screened", "full"], False
+    success, status, iterations = False, "unknown", 0
+    for stage in stages:
+        rows = state["rows"] = solver.rows[stage]
+        fn = solver.fns[stage, warm]
+        args = {"lam_g0": lam_g[rows], "lam_x0": lam_x} if warm else {}
+        solver.hooks[stage].fn = hook
+        try:
+            res = fn(x0=x, p=par, lbx=problem.lbx, ubx=problem.ubx, lbg=problem.lbg[rows], ubg=problem.ubg[rows],
+                     **args)
+        finally:
+            solver.hooks[stage].fn = None
+        try:
+            stats = fn.stats()
+        except RuntimeError as exc:  # sqpmethod leaves no status when its QP subproblem fails
+            stats = {"return_status": f"solver_error: {str(exc).splitlines()[-1]}", "success": False}
+        x, lam_x = np.asarray(res["x"]).ravel(), np.asarray(res["lam_x"]).ravel()
+        lam_g = np.zeros(problem.lbg.size)
+        lam_g[rows] = np.asarray(res["lam_g"]).ravel()
+        success, status = bool(stats.get("success", False)), str(stats.get("return_status", "unknown"))
+        iterations += int(stats.get("iter_count", 0))
+        if state["canceled"] or state["timed_out"] or stage == "full" or not success:
+            break
+        solver.oracle.update(x, par)
+        tau, lo, hi = (v[problem.torque_rows] for v in (solver.oracle.g, problem.lbg, problem.ubg))
+        if np.all((tau >= lo - options.constraint_tol) & (tau <= hi + options.constraint_tol)):
+            break
+        warm = True  # the full NLP from the screened solution
     solve_time = time.perf_counter() - t0
-    try:
-        stats = fn.stats()
-    except RuntimeError as exc:  # sqpmethod leaves no status when its QP subproblem fails
-        stats = {"return_status": f"solver_error: {str(exc).splitlines()[-1]}", "success": False}
+    if state["canceled"]:
+        success, status = False, "canceled"
+    elif state["timed_out"]:
+        success, status = False, "Maximum_WallTime_Exceeded"
     # IPOPT may relax bounds by ~1e-8; the control points are put back inside the joint limits so that the
     # convex-hull property keeps q(t) within them at every instant
-    x = np.clip(np.asarray(res["x"]).ravel(), problem.lbx, problem.ubx)
-    g = np.asarray(res["g"]).ravel()
+    ctrl = np.clip(problem.control_points(x), problem.lbp.reshape(problem.n, problem.nc, order="F"),
+                   problem.ubp.reshape(problem.n, problem.nc, order="F"))
+    solver.oracle.update(np.clip(x, problem.lbx, problem.ubx), par)
+    g = solver.oracle.g
     viol_g = np.maximum(problem.lbg - g, g - problem.ubg).clip(min=0.0)
     viol_x = np.maximum(problem.lbx - x, x - problem.ubx).clip(min=0.0)
     order = np.argsort(viol_g)[::-1][:5]
-    most = [(problem.g_names[i], float(viol_g[i])) for i in order if viol_g[i] > solver_options.constraint_tol]
+    most = [(problem.g_names[i], float(viol_g[i])) for i in order if viol_g[i] > options.constraint_tol]
     max_viol = float(max(viol_g.max(initial=0.0), viol_x.max(initial=0.0)))
-    status = "canceled" if canceled["flag"] else str(stats.get("return_status", "unknown"))
-    success = bool(stats.get("success", False)) and not canceled["flag"]
-    ctrl = x.reshape(problem.n, problem.nc, order="F")
     times = problem.s * task.duration
     traj = evaluate(model, ctrl, task.duration, times, task.load_mass, assist_function(model, task, times))
     effort, normalized = objective_values(model, traj, weights)
     return Prediction(
         task=task.to_dict(), dof_names=model.dof_names, trajectory=traj, control_points=ctrl,
         knots=problem.basis.knots * task.duration, effort_objective=effort, normalized_objective=normalized,
-        objective=task.objective, status=status, success=success, iterations=int(stats.get("iter_count", count["n"])),
+        objective=task.objective, status=status, success=success, iterations=iterations,
         solve_time=solve_time, build_time=build_time,
-        max_violation=max_viol, most_violated=most, n_variables=int(x.size), n_constraints=int(g.size),
-        lam_g=np.asarray(res["lam_g"]).ravel(), lam_x=np.asarray(res["lam_x"]).ravel())
+        max_violation=max_viol, most_violated=most, n_variables=problem.nz, n_constraints=int(g.size),
+        lam_g=lam_g, lam_x=lam_x)

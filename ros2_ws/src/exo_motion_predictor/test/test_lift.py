@@ -14,7 +14,7 @@ import pytest
 
 from exo_motion_predictor.body_model import subject_model
 from exo_motion_predictor.cli import main as cli_main
-from exo_motion_predictor.problem import ProblemOptions
+from exo_motion_predictor.problem import ProblemOptions, cached_problem
 from exo_motion_predictor.results import Prediction, evaluate
 from exo_motion_predictor.solve import SolverOptions, assist_function, predict_lift
 from exo_motion_predictor.tasks import Assist, LiftTask
@@ -37,10 +37,9 @@ def solved() -> dict[str, Prediction]:
 
 
 def _converged(*preds: Prediction) -> None:
-    """Checks of the optimum need converged solves; convergence itself is the open part of issue 4."""
+    """Checks of the optimum need converged solves."""
     for pred in preds:
-        if not pred.success:
-            pytest.xfail(f"issue 4 open: the solve did not converge ({pred.status}, {pred.iterations} iterations)")
+        assert pred.success, f"the solve did not converge ({pred.status}, {pred.iterations} iterations)"
 
 
 def _fine(pred: Prediction) -> tuple[LiftTask, np.ndarray, object]:
@@ -125,6 +124,22 @@ def test_peak_torques_stay_under_strength_limits(solved, case):
     body = model.body_dofs
     tau = pred.trajectory.tau[:, body]
     assert np.all(tau <= tu[body] + 1e-6) and np.all(tau >= tl[body] - 1e-6)
+
+
+def test_torque_limits_a_heavy_load_reaches_are_kept():
+    """45 kg: the solve without the torque-limit rows exceeds a limit, and the full NLP that follows keeps every
+    limit with one of them reached (a non-zero multiplier)."""
+    task = LiftTask(load_mass=45.0)
+    pred = predict_lift(task, GRID, SOLVER)
+    assert pred.success, pred.status
+    problem = cached_problem(task.model(), GRID, task.objective)
+    assert np.any(pred.lam_g[problem.torque_rows] != 0)
+    model = subject_model()
+    tl, tu = model.torque_limits()
+    body = model.body_dofs
+    tau = pred.trajectory.tau[:, body]
+    assert np.all(tau <= tu[body] + 1e-4) and np.all(tau >= tl[body] - 1e-4)
+    assert np.max(np.maximum(tau / tu[body], tau / tl[body])) > 0.99  # at the limit but for the barrier margin
 
 
 def test_both_objective_values_reported(solved):

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from exo_motion_predictor.body_model import subject_model
-from exo_motion_predictor.oracle import oracles
+from exo_motion_predictor.oracle import Oracle
 from exo_motion_predictor.problem import LiftProblem, ProblemOptions
 from exo_motion_predictor.solve import _assist_parameters
 from exo_motion_predictor.tasks import Assist, LiftTask
@@ -25,7 +25,7 @@ def setup(request):
     lo, hi = np.maximum(problem.lbx, -1.0), np.minimum(problem.ubx, 1.0)
     x = lo + (hi - lo) * rng.uniform(0.3, 0.7, lo.size)
     lam = rng.normal(size=problem.lbg.size)
-    return problem, oracles(problem), x, par, lam
+    return problem, Oracle(problem).callbacks(), x, par, lam
 
 
 def test_jacobian_and_hessian_equal_the_casadi_graphs(setup):
@@ -51,3 +51,20 @@ def test_gradient_equals_finite_differences_of_the_objective(setup):
         h = 1e-6
         fd = (float(problem.f_eval(x + h * d, par)) - float(problem.f_eval(x - h * d, par))) / (2 * h)
         assert grad @ d == pytest.approx(fd, rel=1e-5, abs=1e-8)
+
+
+def test_callbacks_of_a_row_subset_equal_those_rows_of_the_graphs(setup):
+    """The screened NLP's callbacks (no torque-limit rows): its rows of g and the Jacobian, and the Hessian with
+    zero multipliers on the rows left out."""
+    problem, _, x, par, lam = setup
+    rows = np.setdiff1d(np.arange(problem.lbg.size), problem.torque_rows)
+    orc = Oracle(problem).callbacks(rows)
+    g, jac = orc["jac_g"](x, par)
+    g_ref, jac_ref = problem.jac_g(x, par)
+    np.testing.assert_allclose(np.asarray(g).ravel(), np.asarray(g_ref).ravel()[rows], rtol=1e-10, atol=1e-10)
+    np.testing.assert_allclose(np.asarray(jac.full()), np.asarray(jac_ref.full())[rows], rtol=1e-9, atol=1e-9)
+    full = np.zeros(problem.lbg.size)
+    full[rows] = lam[rows]
+    h = np.asarray(orc["hess_lag"](x, par, 0.7, lam[rows]).full())
+    h_ref = np.asarray(problem.hess(x, par, 0.7, full).full())
+    np.testing.assert_allclose(h, h_ref, rtol=1e-9, atol=1e-9 * np.abs(h_ref).max())
