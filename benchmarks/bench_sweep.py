@@ -20,7 +20,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from exo_motion_predictor.problem import ProblemOptions
+from exo_motion_predictor.problem import HESSIANS, ProblemOptions
 from exo_motion_predictor.solve import SolverOptions
 from exo_motion_predictor.studies import StudyGrid, run_sweep
 
@@ -36,6 +36,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--workers", default="1,2", help="worker counts to time, comma-separated (default 1,2)")
     ap.add_argument("--times", type=int, default=11, help="time-grid points (default 11)")
     ap.add_argument("--control-points", type=int, default=6)
+    ap.add_argument("--hessian", choices=HESSIANS, default=ProblemOptions.hessian)
     ap.add_argument("--max-time", type=float, default=120.0, help="solver wall-time limit per solve (s)")
     ap.add_argument("--max-iter", type=int, default=500)
     ap.add_argument("--warm-start", choices=("auto", "check", "off"), default="auto")
@@ -49,13 +50,13 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as exc:
         print(f"bench_sweep: error: {exc}", file=sys.stderr)
         return 2
-    po = ProblemOptions(n_control=args.control_points, n_times=args.times, threads=1)
+    po = ProblemOptions(n_control=args.control_points, n_times=args.times, threads=1, hessian=args.hessian)
     so = SolverOptions(max_time=args.max_time, max_iter=args.max_iter)
     root = Path(args.keep) if args.keep else Path(tempfile.mkdtemp(prefix="bench_sweep_"))
     n = len(grid.cases())
     print(f"grid: {n} cases (loads {args.loads}; waist {args.waists}; knee {args.knees}"
           f"{'' if args.no_baseline else '; + no assist'}), n_control {po.n_control}, n_times {po.n_times}, "
-          f"warm start {args.warm_start}", flush=True)
+          f"{po.hessian} Hessian, warm start {args.warm_start}", flush=True)
     walls: dict[int, float] = {}
     try:
         for w in counts:

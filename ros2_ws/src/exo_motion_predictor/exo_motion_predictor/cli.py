@@ -55,7 +55,8 @@ def _task_options(args: argparse.Namespace, threads: int = 1):
     from .tasks import LiftTask
 
     task = LiftTask(duration=args.duration, stature=args.stature, mass=args.mass, objective=args.objective)
-    return (task, ProblemOptions(n_control=args.control_points, n_times=args.times, threads=threads),
+    return (task, ProblemOptions(n_control=args.control_points, n_times=args.times, threads=threads,
+                                 hessian=args.hessian),
             SolverOptions(solver=args.solver, max_time=args.max_time))
 
 
@@ -126,6 +127,9 @@ def _add_task_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--solver", choices=("ipopt", "sqp"), default="ipopt")
     p.add_argument("--control-points", type=int, default=6, help="B-spline control points per DOF")
     p.add_argument("--times", type=int, default=11, help="time-grid points")
+    p.add_argument("--hessian", choices=("quasi-static", "exact"), default="quasi-static",
+                   help="Hessian of the Lagrangian: quasi-static (default, fast) or exact (~4x slower per iteration, "
+                        "ends 1-3 %% lower in effort)")
     p.add_argument("--max-time", type=float, default=120.0, help="solver wall-time limit per solve in s")
 
 

@@ -148,16 +148,18 @@ def test_both_objective_values_reported(solved):
     assert pred.objective == "effort"
 
 
-@pytest.mark.xfail(strict=False, reason="known limitation: the problem is non-convex and a warm start has reached a "
-                   "different local optimum than the cold start")
-def test_warm_start_reaches_the_cold_optimum(solved):
-    neighbour = solved["15_assist"]
+def test_warm_start_reaches_the_cold_optimum():
+    """With the exact Hessian a warm start from the neighbouring task's solution converges (quadratically) to the
+    optimum of a cold start. With the default quasi-static Hessian the two may stop in different local optima
+    about 1 % apart (README, Solver performance), so this check uses the exact one."""
+    exact = ProblemOptions(hessian="exact")
+    neighbour = predict_lift(LiftTask(load_mass=15.0, assist=Assist(waist=40.0, knee=40.0)), exact, SOLVER)
     task = LiftTask(load_mass=15.0, assist=Assist(waist=30.0, knee=40.0))
-    cold = predict_lift(task, GRID, SOLVER)
-    warm = predict_lift(task, GRID, SOLVER, warm_start=neighbour)
+    cold = predict_lift(task, exact, SOLVER)
+    warm = predict_lift(task, exact, SOLVER, warm_start=neighbour)
     assert cold.success and warm.success
     assert abs(warm.effort_objective - cold.effort_objective) <= 1e-3 * cold.effort_objective
-    assert warm.iterations < cold.iterations
+    assert warm.iterations < cold.iterations / 3
 
 
 def test_results_round_trip_json_and_csv(solved, tmp_path):
