@@ -7,7 +7,6 @@ The planner runs a small grid (n_times=5, n_control=4) with solver.max_iter=8: a
 few seconds and stops at the iteration limit (SOLVER_FAILED, a prediction all the same), which is
 deterministic, so remote and ROS answers can be compared number by number.
 """
-import os
 import socket
 import sys
 import time
@@ -22,7 +21,7 @@ PLANNER_PARAMS = ['problem.n_times:=5', 'problem.n_control:=4', 'solver.max_iter
                   'publish_unconverged:=true']
 
 sys.path.insert(0, str(REPO / 'tests' / 'ros'))  # ros_helpers
-from processes import Proc, check_ros_environment  # noqa: E402
+from processes import Proc, check_ros_environment, node_environment  # noqa: E402
 
 
 def free_port():
@@ -38,8 +37,7 @@ def _ros_environment_sourced():
 
 @pytest.fixture(scope='module')
 def suite_env(ros_domain_id):
-    return dict(os.environ, ROS_DOMAIN_ID=str(ros_domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
-                RMW_IMPLEMENTATION='rmw_fastrtps_cpp', PYTHONUNBUFFERED='1')
+    return node_environment(ros_domain_id)
 
 
 def wait_for_planner(endpoint, proc, timeout=90.0, **auth):

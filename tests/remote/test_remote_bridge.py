@@ -151,6 +151,12 @@ def test_cdr_request_gets_a_cdr_response(remote, first_plan):
     (reply,) = remote.session.get(remote.keys.plan, payload=b'\x00\x01\x00\x00\xff', timeout=10.0,
                                   encoding=zenoh.Encoding.APPLICATION_CDR)
     assert reply.ok is None and json.loads(reply.err.payload.to_bytes())['code'] == 'BAD_REQUEST'
+    # a CDR request the service would refuse gets the service's CDR response with its error code
+    bad = serialize_message(PredictLift.Request(task=LiftTask(**{**TASK_A, 'load_mass': -1.0})))
+    (reply,) = remote.session.get(remote.keys.ros_predict, payload=bad, timeout=10.0)
+    assert reply.ok is not None and str(reply.ok.encoding).startswith('application/cdr')
+    resp = deserialize_message(reply.ok.payload.to_bytes(), PredictLift.Response)
+    assert resp.error_code == PredictLift.Response.INVALID_TASK and 'load_mass' in resp.error_string
 
 
 # ---------------------------------------------------------------------------- malformed requests

@@ -1,11 +1,18 @@
 """Test processes without ROS imports: a command as its own process, a node as one, and the check that
 the ROS environment is sourced (usable before rclpy can be imported)."""
+import os
 import signal
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
+
+
+def node_environment(ros_domain_id: int, **extra: str) -> dict[str, str]:
+    """Environment for a node process: this run's domain, localhost discovery, Fast DDS, unbuffered output."""
+    return dict(os.environ, ROS_DOMAIN_ID=str(ros_domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
+                RMW_IMPLEMENTATION='rmw_fastrtps_cpp', PYTHONUNBUFFERED='1', **extra)
 
 
 class Proc:

@@ -2,7 +2,6 @@
 file plus test limits), fed assist profiles by a publisher in this process, streaming commands to a
 subscriber here. Rate, interpolation, joint order, saturation, rate limit, watchdog (absent,
 stale, NaN plan) and stop."""
-import os
 import threading
 import time
 import uuid
@@ -16,7 +15,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from exo_msgs.msg import AssistControllerState
 from exo_motion_predictor.ros.node_common import LATCHED
-from processes import NodeProcess
+from processes import NodeProcess, node_environment
 from ros_helpers import CONFIG, Client, wait_until
 
 pytestmark = [pytest.mark.ros, pytest.mark.timeout(60)]
@@ -38,8 +37,7 @@ def topic():
 
 @pytest.fixture(scope='module')
 def controller(tmp_path_factory, ros_domain_id, topic):
-    env = dict(os.environ, ROS_DOMAIN_ID=str(ros_domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
-               RMW_IMPLEMENTATION='rmw_fastrtps_cpp', PYTHONUNBUFFERED='1')
+    env = node_environment(ros_domain_id)
     args = ['-r', '__node:=exo_controller', '-r', f'__ns:={NS}', '--params-file', str(CONFIG / 'exo_controller.yaml'),
             '-r', f'lift_planner/assist_torque_profile:={topic}',
             '-p', f'hip_torque_limit:={HIP_LIMIT}', '-p', f'knee_torque_limit:={KNEE_LIMIT}',

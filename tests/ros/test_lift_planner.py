@@ -25,7 +25,7 @@ from exo_msgs.action import PlanLift
 from exo_msgs.msg import LiftTask, Prediction
 from exo_msgs.srv import PredictLift
 from exo_motion_predictor.ros.node_common import LATCHED
-from processes import NodeProcess
+from processes import NodeProcess, node_environment
 from ros_helpers import CONFIG, Client, wait_until
 
 pytestmark = [pytest.mark.ros, pytest.mark.timeout(180)]
@@ -47,9 +47,7 @@ def task_msg(load, waist, knee, **kw):
 
 @pytest.fixture(scope='module')
 def planner(tmp_path_factory, ros_domain_id):
-    import os
-    env = dict(os.environ, ROS_DOMAIN_ID=str(ros_domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
-               RMW_IMPLEMENTATION='rmw_fastrtps_cpp', PYTHONUNBUFFERED='1')
+    env = node_environment(ros_domain_id)
     proc = NodeProcess('exo_motion_predictor.ros.lift_planner_node',
                        ['-r', '__node:=lift_planner', '-r', f'__ns:={NS}', '--params-file', str(CONFIG / 'lift_planner.yaml'), *SMALL],
                        env, tmp_path_factory.mktemp('planner') / 'lift_planner.log')
@@ -219,8 +217,7 @@ def _client_process(load, waist, knee, env, at):
 
 
 def test_two_clients_at_once_get_their_own_answers(core, client, ros_domain_id):
-    import os
-    env = dict(os.environ, ROS_DOMAIN_ID=str(ros_domain_id), PYTHONUNBUFFERED='1')
+    env = node_environment(ros_domain_id)
     at = time.time() + 8.0  # both send their goal at this moment (after their start-up and discovery)
     procs = {TASK_B: _client_process(*TASK_B, env, at), TASK_C: _client_process(*TASK_C, env, at)}
     outs = {}

@@ -1,19 +1,14 @@
 """exo-suite: the whole node suite as separate processes, and its --demo (what `make demo` runs),
 on a small grid."""
-import os
 import re
 import shutil
 import subprocess
 import uuid
 
 import pytest
+from processes import node_environment
 
 pytestmark = pytest.mark.ros
-
-
-def _env(ros_domain_id):
-    return dict(os.environ, ROS_DOMAIN_ID=str(ros_domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
-                RMW_IMPLEMENTATION='rmw_fastrtps_cpp', PYTHONUNBUFFERED='1')
 
 
 @pytest.mark.slow
@@ -24,7 +19,7 @@ def test_suite_demo_plans_plays_and_exits_cleanly(ros_domain_id):
     ns = '/suite_test_' + uuid.uuid4().hex[:8]  # apart from other suites on this domain
     r = subprocess.run([exe, '--demo', '--namespace', ns, '--nodes', 'lift_planner,exo_controller', '-p', 'lift_planner:problem.n_times:=5', '-p', 'lift_planner:solver.max_iter:=8',
                         '-p', 'lift_planner:publish_unconverged:=true', '--demo-arg=--play-time=0.8'],
-                       env=_env(ros_domain_id), capture_output=True, text=True, timeout=170)
+                       env=node_environment(ros_domain_id), capture_output=True, text=True, timeout=170)
     out = r.stdout + r.stderr
     assert r.returncode == 0, out[-5000:]
     assert re.search(r'iteration +\d+ +objective', out), out[-5000:]          # feedback while solving

@@ -192,6 +192,12 @@ def test_resume_computes_only_the_missing_cases(tmp_path, small_study, study_clu
     assert row['attempts'].startswith(f'warm:{source.id}: ' if source is not None else 'cold: ')
     if row['success'] and sequential[cid].success:
         assert row['effort'] <= sequential[cid].effort_objective * 1.02
+    # a smaller grid in the same folder: its stored cases are reused, the table shows that grid, the rest stays
+    sub = run_sweep(StudyGrid((15.0,), (0.0, 20.0), (20.0,), baseline=False), out, problem_options=po,
+                    solver_options=so, scheduler='synchronous', progress=False)
+    assert not sub.computed and sorted(sub.table['case_id']) == ['load15_waist0_knee20', 'load15_waist20_knee20']
+    assert len(list((out / 'cases').glob('*.json'))) == 8
+    assert sorted(load_study(out)['case_id']) == ['load15_waist0_knee20', 'load15_waist20_knee20']
 
 
 def test_load_study_and_bad_folder(tmp_path):

@@ -34,6 +34,7 @@ INTERNAL = PlanLift.Result.INTERNAL
 TIMED_OUT = PlanLift.Result.TIMED_OUT
 ERROR_NAMES = {SUCCESS: "SUCCESS", INVALID_TASK: "INVALID_TASK", SOLVER_FAILED: "SOLVER_FAILED", BUSY: "BUSY",
                CANCELED: "CANCELED", INTERNAL: "INTERNAL", TIMED_OUT: "TIMED_OUT"}
+PREDICTION_CODES = (SUCCESS, SOLVER_FAILED, TIMED_OUT)  # results that carry a prediction
 
 # The flexion DOF whose angle goes with each assist actuator (Prediction.assist_profile positions).
 ASSIST_ANGLE_DOF = {"right_hip": "right_hip_flexion", "left_hip": "left_hip_flexion",

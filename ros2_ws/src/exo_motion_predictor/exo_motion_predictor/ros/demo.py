@@ -104,7 +104,7 @@ def run(node: DemoClient, args) -> int:
     result = wrapped.result
     print(f"demo: result {conv.ERROR_NAMES.get(result.error_code, result.error_code)} after "
           f"{time.monotonic() - t0:.1f} s{': ' + result.error_string if result.error_string else ''}", flush=True)
-    if result.error_code in (conv.SUCCESS, conv.SOLVER_FAILED, conv.TIMED_OUT):
+    if result.error_code in conv.PREDICTION_CODES:
         print(conv.format_prediction(result.prediction), flush=True)
     if result.error_code != conv.SUCCESS:
         print("demo: warning: the prediction did not converge", flush=True)

@@ -9,7 +9,9 @@ no separate Zenoh router is needed) and forwards to the planning node ``lift_pla
   request (byte-identical to a LiftTask or PlanLift goal) and gets a CDR PredictLift response.
   The same, CDR by default, on ``exo/NS/<planner>/predict_lift`` (zenoh-bridge-ros2dds keying).
   Replies with a prediction (SUCCESS, SOLVER_FAILED, TIMED_OUT) are ok replies; anything else is an
-  error reply with the JSON ``{"code", "field", "message", "request_id"}``.
+  error reply with the JSON ``{"code", "field", "message", "request_id"}``, except that a CDR request
+  refused with one of the PredictLift service's own codes (INVALID_TASK, BUSY, CANCELED, INTERNAL) gets, as from
+  the ROS service, an ok reply with a CDR PredictLift response carrying that code and its message.
 * ``exo/NS/plan_lift/feedback``: the goal's feedback as JSON, tagged with the query's request_id.
 * ``exo/NS/prediction`` (JSON) and ``exo/NS/<planner>/prediction`` (CDR): every prediction the planner
   publishes on ``<planner>/prediction``, through zenoh.ext advanced publishers with a history
@@ -68,7 +70,7 @@ JSON = zenoh.Encoding.APPLICATION_JSON
 CDR_RESPONSE = zenoh.Encoding.APPLICATION_CDR.with_schema("exo_msgs/srv/PredictLift_Response")
 CDR_PREDICTION = zenoh.Encoding.APPLICATION_CDR.with_schema("exo_msgs/msg/Prediction")
 CACHED_CODES = (conv.SUCCESS, conv.SOLVER_FAILED)
-PREDICTION_CODES = (conv.SUCCESS, conv.SOLVER_FAILED, conv.TIMED_OUT)
+SERVICE_ERROR_CODES = {name: code for code, name in conv.ERROR_NAMES.items() if code not in conv.PREDICTION_CODES}
 
 # name: (default, description, range or None)
 PARAMETERS = {
@@ -257,7 +259,7 @@ class ZenohBridgeNode(Node):
     # ------------------------------------------------------------------ Zenoh side (Zenoh threads)
     def _on_plan_query(self, query: zenoh.Query, default_cdr: bool) -> None:
         t0 = time.monotonic()
-        rid = None
+        rid, cdr = None, False
         try:
             rid = P.check_request_id(query.parameters.get("request_id")) or _new_id()
             use_cache = P.parse_flag("cache", query.parameters.get("cache"), True)
@@ -299,10 +301,10 @@ class ZenohBridgeNode(Node):
                 self._queue.append(pending)
             self._guard.trigger()
         except P.RequestError as exc:
-            self._reply_error_query(query, exc.code, exc.message, exc.field, rid)
+            self._reply_error_query(query, exc.code, exc.message, exc.field, rid, cdr)
         except Exception as exc:  # noqa: BLE001 - the client gets INTERNAL, the bridge keeps serving
             self.get_logger().error(f"query failed: {exc!r}")
-            self._reply_error_query(query, "INTERNAL", f"{type(exc).__name__}: {exc}", None, rid)
+            self._reply_error_query(query, "INTERNAL", f"{type(exc).__name__}: {exc}", None, rid, cdr)
 
     def _on_info_query(self, query: zenoh.Query) -> None:
         try:
@@ -336,9 +338,14 @@ class ZenohBridgeNode(Node):
             self._pending.pop(p.request_id, None)
             return True
 
-    def _reply_error_query(self, query: zenoh.Query, code: str, message: str, fld, rid) -> None:
+    def _reply_error_query(self, query: zenoh.Query, code: str, message: str, fld, rid, cdr: bool = False) -> None:
         try:
-            query.reply_err(P.error_payload(code, message, fld, rid), encoding=JSON)
+            if cdr and code in SERVICE_ERROR_CODES:
+                payload = serialize_message(PredictLift.Response(error_code=SERVICE_ERROR_CODES[code],
+                                                                 error_string=message))
+                query.reply(query.key_expr, payload, encoding=CDR_RESPONSE)
+            else:
+                query.reply_err(P.error_payload(code, message, fld, rid), encoding=JSON)
         except Exception as exc:  # noqa: BLE001 - the querier is gone
             self.get_logger().warn(f"error reply not sent: {exc!r}")
         finally:
@@ -347,7 +354,7 @@ class ZenohBridgeNode(Node):
     def _reply_error(self, p: _Pending, code: str, message: str, fld=None) -> None:
         if self._claim(p):
             self.get_logger().info(f"request {p.request_id}: {code}: {message}")
-            self._reply_error_query(p.query, code, message, fld, p.request_id)
+            self._reply_error_query(p.query, code, message, fld, p.request_id, p.cdr)
 
     def _reply_prediction(self, p: _Pending, result, pred: dict, cached: bool) -> None:
         if not self._claim(p):
@@ -454,7 +461,7 @@ class ZenohBridgeNode(Node):
             self._reply_error(p, "INTERNAL", f"no result: {exc!r}")
             return
         code = result.error_code
-        if code in PREDICTION_CODES:
+        if code in conv.PREDICTION_CODES:
             pred = prediction_json(result.prediction)
             if code in CACHED_CODES:
                 self._cache_put(p.key, result, pred)
