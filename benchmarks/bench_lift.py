@@ -6,9 +6,10 @@ Prints, for the default 15 kg task without assist on the full 55-DOF model:
 * problem build time and the median cold solve time (build excluded) over --repeats solves;
 * a warm re-solve after a 10 N·m change of the waist assist;
 * peak resident memory of the process;
-* the same NLP solved the way a first CasADi user would write it (the MX graph with CasADi's own
-  derivatives, IPOPT with a limited-memory Hessian, no code generation), capped at --naive-cap seconds,
-  and the ratio of the two times;
+* the same NLP (the same 161 variables, where a first user would more likely keep all 330 control points
+  and 157 equality rows) solved the way a first CasADi user would write it (the
+  MX graph with CasADi's own derivatives, IPOPT with a limited-memory Hessian, no code generation, all
+  constraint rows), capped at --naive-cap seconds, and the ratio of the two times;
 * the problem size next to the chapter's (330 variables, 1,766 constraints).
 """
 

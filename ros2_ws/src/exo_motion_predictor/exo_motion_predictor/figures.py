@@ -149,7 +149,8 @@ def draw_body(ax, pred: Prediction, q: np.ndarray, zmp: np.ndarray | None = None
         color, lw, z = styles[kind]
         out += ax.plot(p[0, idx], p[2, idx], color=color, lw=lw, alpha=alpha, solid_capstyle="round", zorder=z)
     lo, hi = p[:, named["head_low"]], p[:, named["head_top"]]
-    head = Circle(((lo[0] + hi[0]) / 2, (lo[2] + hi[2]) / 2), 0.5 * np.hypot(*(hi - lo)[[0, 2]]) * 0.9,
+    # the radius from the landmarks' 3D distance, so that a tilted head keeps its size in the sagittal view
+    head = Circle(((lo[0] + hi[0]) / 2, (lo[2] + hi[2]) / 2), 0.45 * float(np.linalg.norm(hi - lo)),
                   fc="white", ec=TRUNK, lw=2, alpha=alpha, zorder=3)
     ax.add_patch(head)
     out.append(head)
