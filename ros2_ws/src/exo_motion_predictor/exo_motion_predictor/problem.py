@@ -34,7 +34,8 @@ time point, mapped over the grid. Hessian of the Lagrangian ("quasi-static", def
 the objective (2 Jᵀ W J, the objective being a sum of squares) plus the exact curvature of every
 per-point output at q̇ = q̈ = 0 (gravity, load, assist, contact and the hand constraints, weighted by
 the objective residuals and the multipliers) and of the foot constraints; "exact" uses the full
-second derivatives of the per-point outputs (slower per iteration).
+second derivatives of the per-point outputs (~4× slower per iteration, converges quadratically and ends
+1-3 % lower in effort: README, Solver performance).
 """
 
 from __future__ import annotations

@@ -2,7 +2,8 @@
 
 ``predict_lift(task)`` validates the task, builds (once per subject and discretisation) or re-uses the
 NLP of problem.py, starts from a posture that already reaches the hand targets (a small inverse
-kinematics problem for the start and end postures) or from an earlier prediction, solves, and returns
+kinematics problem for the start and end postures) or from an earlier prediction, solves (first without
+the torque-limit rows, then with them if a limit is exceeded: ``_solve``), and returns
 a results.Prediction. A failed solve returns a Prediction whose status says so and that lists the most
 violated constraints; invalid tasks raise ValueError naming the field before any solving.
 """
