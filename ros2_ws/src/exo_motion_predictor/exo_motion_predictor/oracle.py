@@ -25,19 +25,8 @@ class Oracle:
         p = problem
         self.p = p
         n, nt = p.n, p.nt
-        self.fh = p.FH.map(nt, p.mode, p.options.threads)
-        # the mapped point Jacobian is evaluated through CasADi's buffer interface (no conversion per call)
-        fj = p.FJ.map(nt, p.mode, p.options.threads)
-        self._fj_in = [np.zeros(fj.nnz_in(i)) for i in range(2)]
-        self._fj_out = [np.zeros(fj.nnz_out(i)) for i in range(2)]
-        buf, self._fj_eval = fj.buffer()
-        for i in range(2):
-            buf.set_arg(i, memoryview(self._fj_in[i]))
-            buf.set_res(i, memoryview(self._fj_out[i]))
-        self._fj_buffer = buf
-        r, c = fj.sparsity_out(1).get_triplet()
-        self._fj_jac_idx = (np.array(r, int), np.array(c, int))
-        self._fj_jac = np.zeros(fj.sparsity_out(1).shape)
+        self.fj = _Buffered(p.FJ.map(nt, p.mode, p.options.threads))
+        self.fh = _Buffered(p.FH.map(nt, p.mode, p.options.threads))
         self.key: bytes | None = None
         b = p.basis
         eye = np.eye(n)
@@ -63,13 +52,10 @@ class Oracle:
         Q = p.control_points(x)
         b = p.basis
         X = np.vstack([Q @ b.N.T, Q @ b.dN.T / T, Q @ b.ddN.T / T ** 2])
-        self._fj_in[0][:] = X.ravel(order="F")
-        self._fj_in[1][:] = par[1:1 + N_PRM * nt]
-        self._fj_eval()
-        out = self._fj_out[0].reshape(no, nt, order="F").copy()
-        self._fj_jac[self._fj_jac_idx] = self._fj_out[1]
+        out, jac = self.fj(X, prm)
+        out = out.copy()
         scale = np.repeat([1.0, 1.0 / T, 1.0 / T ** 2], n)
-        J = self._fj_jac.reshape(no, 3 * n, nt, order="F").transpose(2, 0, 1) * scale
+        J = jac.reshape(no, 3 * n, nt, order="F").transpose(2, 0, 1) * scale
         JZ = np.matmul(J, self.M)  # (nt, no, nz)
         tau = out[:nb, :]
         if p.objective == "effort":
@@ -98,10 +84,10 @@ class Oracle:
         sig = lam_g[:no * nt].reshape(no, nt, order="F").copy()
         sig[:nb, :] += lam_f * 2 * self.W * self.tau * self.quad
         if p.options.hessian == "exact":
-            hs = np.asarray(self.fh(self.X, self.prm, sig)).reshape(3 * n, 3 * n, nt, order="F").transpose(2, 0, 1)
+            hs = self.fh(self.X, self.prm, sig)[0].reshape(3 * n, 3 * n, nt, order="F").transpose(2, 0, 1)
             M = self.M * np.repeat([1.0, 1.0 / self.T, 1.0 / self.T ** 2], n)[None, :, None]
         else:
-            hs = np.asarray(self.fh(self.X[:n], self.prm, sig)).reshape(n, n, nt, order="F").transpose(2, 0, 1)
+            hs = self.fh(self.X[:n], self.prm, sig)[0].reshape(n, n, nt, order="F").transpose(2, 0, 1)
             M = self.M[:, :n, :]
         H += np.einsum("kai,kab,kbj->ij", M, hs, M, optimize=True)
         H += self.F0.T @ np.asarray(p.HK_feet(self.X[:n, 0], lam_g[no * nt:no * nt + 12])) @ self.F0
@@ -114,6 +100,30 @@ class Oracle:
         return {"grad_f": _Oracle("nlp_grad_f", self, "grad", rows), "jac_g": _Oracle("nlp_jac_g", self, "jac", rows),
                 "hess_lag": _Oracle("nlp_hess_l", self, "hess", rows),
                 "hess_full": _Oracle("nlp_hess_l", self, "hess", rows, False)}
+
+
+class _Buffered:
+    """A CasADi function evaluated through its buffer interface: its inputs and outputs are bound NumPy arrays,
+    so a call converts nothing; returns the outputs as dense arrays (valid until the next call)."""
+
+    def __init__(self, fn: ca.Function) -> None:
+        self._in = [np.zeros(fn.nnz_in(i)) for i in range(fn.n_in())]
+        self._nz = [np.zeros(fn.nnz_out(i)) for i in range(fn.n_out())]
+        self._buffer, self._eval = fn.buffer()
+        for i, a in enumerate(self._in):
+            self._buffer.set_arg(i, memoryview(a))
+        for i, a in enumerate(self._nz):
+            self._buffer.set_res(i, memoryview(a))
+        self._dense = [np.zeros(fn.sparsity_out(i).shape) for i in range(fn.n_out())]
+        self._idx = [tuple(np.array(v, int) for v in fn.sparsity_out(i).get_triplet()) for i in range(fn.n_out())]
+
+    def __call__(self, *args: np.ndarray) -> list[np.ndarray]:
+        for a, v in zip(self._in, args):
+            a[:] = np.asarray(v).ravel(order="F")
+        self._eval()
+        for d, idx, nz in zip(self._dense, self._idx, self._nz):
+            d[idx] = nz
+        return self._dense
 
 
 def _write(buf, values: np.ndarray) -> None:
