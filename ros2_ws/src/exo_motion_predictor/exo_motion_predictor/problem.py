@@ -254,6 +254,7 @@ class LiftProblem:
         feet = self.K_feet(Q[:, 0])
         self.nlp = {"x": z, "p": par, "f": f, "g": ca.vertcat(ca.vec(OUT), feet, Cz)}
         self.f_eval = ca.Function("f", [z, par], [f])
+        self.g_eval = ca.Function("g", [z, par], [self.nlp["g"]])
         self._bounds_and_names()
         # exact constraint Jacobian: one mapped Jacobian per time point, chained through the spline basis and E
         OUT_J, J = self.FJ.map(nt, self.mode, self.options.threads)(X, PRM)

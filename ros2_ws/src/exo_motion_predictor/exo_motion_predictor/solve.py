@@ -353,8 +353,8 @@ def _solve(task: LiftTask, model: HumanModel, problem: LiftProblem, solver: Solv
         iterations += int(stats.get("iter_count", 0))
         if state["canceled"] or state["timed_out"] or stage == "full" or not success:
             break
-        solver.oracle.update(x, par)
-        tau, lo, hi = (v[problem.torque_rows] for v in (solver.oracle.g, problem.lbg, problem.ubg))
+        g = np.asarray(problem.g_eval(x, par)).ravel()
+        tau, lo, hi = (v[problem.torque_rows] for v in (g, problem.lbg, problem.ubg))
         if np.all((tau >= lo - options.constraint_tol) & (tau <= hi + options.constraint_tol)):
             break
         warm = True  # the full NLP from the screened solution
@@ -367,8 +367,7 @@ def _solve(task: LiftTask, model: HumanModel, problem: LiftProblem, solver: Solv
     # convex-hull property keeps q(t) within them at every instant
     ctrl = np.clip(problem.control_points(x), problem.lbp.reshape(problem.n, problem.nc, order="F"),
                    problem.ubp.reshape(problem.n, problem.nc, order="F"))
-    solver.oracle.update(np.clip(x, problem.lbx, problem.ubx), par)
-    g = solver.oracle.g
+    g = np.asarray(problem.g_eval(np.clip(x, problem.lbx, problem.ubx), par)).ravel()
     viol_g = np.maximum(problem.lbg - g, g - problem.ubg).clip(min=0.0)
     viol_x = np.maximum(problem.lbx - x, x - problem.ubx).clip(min=0.0)
     order = np.argsort(viol_g)[::-1][:5]
