@@ -256,6 +256,13 @@ def test_stop_drops_to_zero(rig):
     assert rig.last_state().state == S.IDLE
 
 
-def test_controller_exits_cleanly_on_sigint(controller, rig):
+def test_controller_commands_zero_and_exits_cleanly_on_sigint_while_playing(controller, rig):
+    rig.publish(*_constant(30.0, 30.0, duration=5.0))
+    t0 = time.monotonic()
+    assert rig.call(rig.start_srv).success
+    assert wait_until(lambda: any(v[0] == 30.0 for _, v in rig.since(t0)), 2.0)
     assert controller.alive(), controller.log()
-    assert controller.stop() == 0, controller.log()[-3000:]
+    code = controller.stop()
+    log = controller.log_path.read_text(errors='replace')
+    assert code == 0, log[-3000:]
+    assert wait_until(lambda: rig.since(0.0)[-1][1] == [0.0] * 4, 2.0), f'last command: {rig.since(0.0)[-1]}'

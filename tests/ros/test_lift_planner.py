@@ -319,6 +319,15 @@ def test_parameters_come_from_the_config_file_and_have_ranges(client):
     assert desc[1].floating_point_range[0].from_value > 0 and desc[1].description
 
 
-def test_planner_exits_cleanly_on_sigint(planner, client):
-    assert planner.alive(), planner.log()
-    assert planner.stop() == 0, planner.log()[-3000:]
+def test_planner_exits_cleanly_on_sigint_canceling_a_running_service_solve(planner, client):
+    plan(client, task_msg(*TASK_B))  # the start-up build is done: the service call is not answered BUSY
+    # a tolerance the solver cannot reach: the solve would run for max_solve_time (60 s) unless canceled
+    client.set_parameters(PLANNER, {'solver.tol': 1e-12, 'solver.constraint_tol': 1e-12, 'solver.max_iter': 100000,
+                                    'max_solve_time': 60.0})
+    future = client.service.call_async(PredictLift.Request(task=task_msg(*TASK_A)))
+    time.sleep(2.0)
+    assert not future.done() and planner.alive(), planner.log()[-3000:]
+    code = planner.stop(timeout=20.0)
+    log = planner.log_path.read_text(errors='replace')
+    assert code == 0, log[-3000:]
+    assert 'shutting down: canceled 1 running solve(s)' in log, log[-3000:]

@@ -13,7 +13,8 @@ Interfaces (default node name ``exo_controller``):
 * publishes ``~/assist_command`` (std_msgs/Float64MultiArray) at ``rate`` Hz: one extension
   moment [N·m] per joint of ``joint_names``, in that order, as a ros2_control
   forward_command_controller (effort interface) takes it: remap to ``/<controller>/commands``.
-  Zero whenever not playing (``publish_when_idle`` false: only while playing or ramping down).
+  Zero whenever not playing (``publish_when_idle`` false: only while playing or ramping down), and
+  once more when the node shuts down.
 * publishes ``~/state`` (exo_msgs/msg/AssistControllerState) at ``state_rate`` Hz and on every
   change of state.
 * services ``~/start`` and ``~/stop`` (std_srvs/srv/Trigger): play the current plan from its
@@ -168,6 +169,14 @@ class ExoControllerNode(Node):
         msg.commands_sent = self._commands_sent
         self._last_state = pb.state
         self._pub_state.publish(msg)
+
+    def destroy_node(self) -> None:
+        """A last zero command before the node goes: a ros2_control forward command controller would hold
+        the last moment it got."""
+        self.playback.stop("shutting down")
+        self._pub_command.publish(Float64MultiArray(layout=self._layout, data=[0.0] * len(self.joints)))
+        self.get_logger().info("shutting down: commanded zero")
+        super().destroy_node()
 
 
 def main(args=None) -> None:

@@ -95,7 +95,7 @@ class LiftPlannerNode(Node):
         self._pub_trajectory = self.create_publisher(JointTrajectory, "~/predicted_trajectory", LATCHED)
         self._pub_assist = self.create_publisher(JointTrajectory, "~/assist_torque_profile", LATCHED)
         self._slot = SolveSlot(self._p("max_queued_goals"))
-        self._jobs: dict[bytes, SolveJob] = {}
+        self._jobs: dict[bytes, SolveJob] = {}  # by goal id, or b"service:<ticket>"
         self._jobs_lock = threading.Lock()
         self._warm: dict[tuple, object] = {}
         self._dof_names = list(subject_model().dof_names)
@@ -321,7 +321,14 @@ class LiftPlannerNode(Node):
             self._slot.release(ticket)
             response.error_code, response.error_string = conv.INTERNAL, f"{type(exc).__name__}: {exc}"
             return response
-        job.start().wait()
+        key = b"service:%d" % ticket  # next to the goal ids, so that shutdown cancels it too
+        with self._jobs_lock:
+            self._jobs[key] = job
+        try:
+            job.start().wait()
+        finally:
+            with self._jobs_lock:
+                self._jobs.pop(key, None)
         self._finish(job, request.task, response)
         return response
 
@@ -331,6 +338,8 @@ class LiftPlannerNode(Node):
             jobs = list(self._jobs.values())
         for job in jobs:
             job.cancel()
+        if jobs:
+            self.get_logger().info(f"shutting down: canceled {len(jobs)} running solve(s)")
         for job in jobs:
             job.wait(5.0)
         self._action.destroy()
