@@ -99,8 +99,8 @@ class LiftTask:
     """A lift to predict. ``load_start``/``load_end``: load centre (m); ``None`` gives the chapter's task
     (0.5 m above the ground, 0.25 m in front of the heels, raised 0.15 m). The hands hold the load
     ``grip_width`` apart along y. ``stature``/``mass`` of the subject (None: default 50th-percentile male).
-    ``joint_weights``: weights w_i of Eq. (12) by DOF name (others 1). ``objective``: "effort" (Σ w τ²)
-    or "normalized" (Σ w (τ/τ_limit)²)."""
+    ``joint_weights``: weights w_i of Eq. (12) by DOF name (others 1; the six global DOF carry reactions, not
+    effort, and their weights are not used). ``objective``: "effort" (Σ w τ²) or "normalized" (Σ w (τ/τ_limit)²)."""
 
     load_mass: float = DEFAULTS["load_mass"]
     load_start: tuple[float, float, float] | None = None

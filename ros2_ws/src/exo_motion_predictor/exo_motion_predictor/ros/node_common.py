@@ -44,8 +44,8 @@ def spin_node(make_node: Callable[[], Node], args: list[str] | None = None,
     """Run one node in its own process until SIGINT or SIGTERM, then ``destroy_node`` and shut down. The node
     cleans up while its context is still valid (rclpy's own signal handler would shut the context down first,
     so a controller could not send its last zero command): the signals raise KeyboardInterrupt in the spin
-    loop, whose waits last at most SPIN_PERIOD. An exception of ``startup_errors`` raised while the node is made is logged as
-    fatal and exits with status 1 (e.g. a bridge that cannot open its port)."""
+    loop, whose waits last at most SPIN_PERIOD. An exception of ``startup_errors`` raised while the node is
+    made is logged as fatal and exits with status 1 (e.g. a bridge that cannot open its port)."""
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     signal.signal(signal.SIGINT, _interrupt)
     signal.signal(signal.SIGTERM, _interrupt)
