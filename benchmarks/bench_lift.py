@@ -4,7 +4,8 @@ Run: scripts/run.sh python benchmarks/bench_lift.py [--repeats 3] [--naive-cap 3
 
 Prints, for the default 15 kg task without assist on the full 55-DOF model:
 * problem build time and the median cold solve time (build excluded) over --repeats solves;
-* a warm re-solve after a 10 N·m change of the waist assist;
+* a warm re-solve after a 10 N·m change of the waist assist, and the spread of twelve such re-solves (+10 N·m
+  waist or knee from six tasks of 15 and 30 kg);
 * peak resident memory of the process;
 * the same NLP (the same 161 variables, where a first user would more likely keep all 330 control points
   and 157 equality rows) solved the way a first CasADi user would write it (the
@@ -28,6 +29,10 @@ from exo_motion_predictor.solve import SolverOptions, _assist_parameters, _initi
 from exo_motion_predictor.tasks import Assist, LiftTask
 
 
+TRANSITION_BASES = ((15.0, 0.0, 0.0), (15.0, 20.0, 20.0), (15.0, 40.0, 10.0), (30.0, 0.0, 0.0), (30.0, 20.0, 20.0),
+                    (30.0, 40.0, 10.0))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--repeats", type=int, default=3)
@@ -48,6 +53,12 @@ def main() -> None:
     ref = cold[0]
     warm = predict_lift(LiftTask(assist=Assist(waist=10.0)), options, warm_start=ref)
     cold_10 = predict_lift(LiftTask(assist=Assist(waist=10.0)), options)
+    transitions = []  # (cold, warm) of +10 N·m waist or knee from neighbouring tasks
+    for load, waist, knee in TRANSITION_BASES:
+        base = predict_lift(LiftTask(load_mass=load, assist=Assist(waist=waist, knee=knee)), options)
+        for dw, dk in ((10.0, 0.0), (0.0, 10.0)):
+            new = LiftTask(load_mass=load, assist=Assist(waist=waist + dw, knee=knee + dk))
+            transitions.append((base, predict_lift(new, options, warm_start=base)))
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
     # the naive formulation: same NLP, CasADi's automatic derivatives of the MX graph, L-BFGS Hessian
@@ -75,6 +86,12 @@ def main() -> None:
     print(f"warm re-solve after +10 N·m waist assist: {warm.solve_time:.2f} s, {warm.iterations} iterations, "
           f"effort {warm.effort_objective:.1f} (cold: {cold_10.solve_time:.2f} s, {cold_10.iterations} iterations, "
           f"effort {cold_10.effort_objective:.1f})")
+    wt = [w.solve_time for _, w in transitions]
+    print(f"warm re-solves after +10 N·m waist or knee from {len(TRANSITION_BASES)} tasks (kg, waist, knee N·m: "
+          f"{', '.join('/'.join(f'{v:g}' for v in b) for b in TRANSITION_BASES)}): median {statistics.median(wt):.2f} s "
+          f"({min(wt):.2f}-{max(wt):.2f} s), iterations {statistics.median([w.iterations for _, w in transitions]):.0f} "
+          f"median, {sum(not w.success for _, w in transitions)} failed; their cold solves: median "
+          f"{statistics.median([c.solve_time for c, _ in transitions[::2]]):.2f} s")
     print(f"peak memory: {peak_mb:.0f} MB")
     print(f"naive (MX graph, CasADi derivatives, limited-memory Hessian): {naive_time:.1f} s, "
           f"{naive_stats.get('iter_count')} iterations, status {naive_stats.get('return_status')}, effort {naive_f:.1f}")

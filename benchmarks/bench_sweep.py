@@ -37,6 +37,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--times", type=int, default=11, help="time-grid points (default 11)")
     ap.add_argument("--control-points", type=int, default=6)
     ap.add_argument("--hessian", choices=HESSIANS, default=ProblemOptions.hessian)
+    ap.add_argument("--gauss-newton-period", type=int, default=ProblemOptions.gauss_newton_period,
+                    help="iterates between evaluations of the Gauss–Newton term's torque Jacobian (quasi-static)")
     ap.add_argument("--max-time", type=float, default=120.0, help="solver wall-time limit per solve (s)")
     ap.add_argument("--max-iter", type=int, default=500)
     ap.add_argument("--warm-start", choices=("auto", "check", "off"), default="auto")
@@ -50,13 +52,14 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as exc:
         print(f"bench_sweep: error: {exc}", file=sys.stderr)
         return 2
-    po = ProblemOptions(n_control=args.control_points, n_times=args.times, threads=1, hessian=args.hessian)
+    po = ProblemOptions(n_control=args.control_points, n_times=args.times, threads=1, hessian=args.hessian,
+                        gauss_newton_period=args.gauss_newton_period)
     so = SolverOptions(max_time=args.max_time, max_iter=args.max_iter)
     root = Path(args.keep) if args.keep else Path(tempfile.mkdtemp(prefix="bench_sweep_"))
     n = len(grid.cases())
     print(f"grid: {n} cases (loads {args.loads}; waist {args.waists}; knee {args.knees}"
           f"{'' if args.no_baseline else '; + no assist'}), n_control {po.n_control}, n_times {po.n_times}, "
-          f"{po.hessian} Hessian, warm start {args.warm_start}", flush=True)
+          f"{po.hessian} Hessian (Gauss–Newton period {po.gauss_newton_period}), warm start {args.warm_start}", flush=True)
     walls: dict[int, float] = {}
     try:
         for w in counts:

@@ -128,7 +128,7 @@ def _add_task_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--control-points", type=int, default=6, help="B-spline control points per DOF")
     p.add_argument("--times", type=int, default=11, help="time-grid points")
     p.add_argument("--hessian", choices=("quasi-static", "exact"), default="quasi-static",
-                   help="Hessian of the Lagrangian: quasi-static (default, fast) or exact (~4x slower per iteration, "
+                   help="Hessian of the Lagrangian: quasi-static (default, fast) or exact (~5x slower per solve, "
                         "ends 1-3 %% lower in effort)")
     p.add_argument("--max-time", type=float, default=120.0, help="solver wall-time limit per solve in s")
 

@@ -7,6 +7,17 @@ in NumPy (BLAS). The formulas are those of problem.py's module docstring; proble
 CasADi graph (``LiftProblem.hess``/``jac_g``), which tests use to check this oracle. The callbacks may
 expose a subset of the constraint rows (the NLP without the torque-limit rows, see solve.py); the
 Jacobian's sparsity is the structural one of the per-point Jacobian chained through the spline basis.
+
+The torque rows are 92 % of the per-point Jacobian's instructions, and without the torque-limit rows only
+the Gauss–Newton term of the quasi-static Hessian needs them. So that term's torque Jacobian is evaluated
+at the first iterate and then every ``gauss_newton_period``-th (ProblemOptions) and kept in between; the
+other iterates use LiftProblem.F_lite (the other rows' Jacobian and the objective gradient by reverse
+mode, a sixth of the instructions): the gradient, the constraints and their Jacobian stay exact at every
+iterate, only the Hessian approximation lags. Measured (README, Solver performance): those iterations cost
+half as much, the solves need about as many iterations and end within the spread of the local optima
+(efforts 1–2 % above the exact Hessian's, as with period 1). Callbacks with the
+torque rows, and the exact Hessian, evaluate the full Jacobian at every iterate. ``reset`` (at the start
+of each solve) makes the next iterate a full evaluation, so a solve does not depend on earlier ones.
 """
 
 from __future__ import annotations
@@ -26,8 +37,10 @@ class Oracle:
         self.p = p
         n, nt = p.n, p.nt
         self.fj = _Buffered(p.FJ.map(nt, p.mode, p.options.threads))
+        self.fl = _Buffered(p.F_lite.map(nt, p.mode, p.options.threads))
         self.fh = _Buffered(p.FH.map(nt, p.mode, p.options.threads))
-        self.key: bytes | None = None
+        self.period = 1 if p.options.hessian == "exact" else p.options.gauss_newton_period
+        self.reset()
         b = p.basis
         eye = np.eye(n)
         # ∂(q, q̇·T, q̈·T²)_k/∂z: (nt, 3n, nz)
@@ -40,10 +53,21 @@ class Oracle:
         self.pattern = np.vstack([*[(sj.astype(float) @ (self.M[k] != 0)) > 0 for k in range(nt)],
                                   (sk.astype(float) @ (self.F0 != 0)) > 0, p.C != 0])
 
-    def update(self, x: np.ndarray, par: np.ndarray) -> None:
+    def reset(self) -> None:
+        """Forget the last iterate: the next evaluation is a full one."""
+        self.key: bytes | None = None
+        self.evaluations = 0
+        self.full = False
+
+    def update(self, x: np.ndarray, par: np.ndarray, torque_rows: bool = False) -> None:
+        """Evaluate at iterate x (once per iterate): fully (with the torque rows' Jacobian) at the first iterate
+        after ``reset``, every ``period``-th one and whenever ``torque_rows`` are asked for; else with F_lite."""
         key = x.tobytes() + par.tobytes()
-        if key == self.key:
+        if key == self.key and (self.full or not torque_rows):
             return
+        if key != self.key:
+            self.evaluations += 1
+        full = torque_rows or (self.evaluations - 1) % self.period == 0
         p = self.p
         n, nt, no, nb = p.n, p.nt, p.n_out, len(p.body)
         T = par[0]
@@ -52,34 +76,45 @@ class Oracle:
         Q = p.control_points(x)
         b = p.basis
         X = np.vstack([Q @ b.N.T, Q @ b.dN.T / T, Q @ b.ddN.T / T ** 2])
-        out, jac = self.fj(X, prm)
-        out = out.copy()
-        scale = np.repeat([1.0, 1.0 / T, 1.0 / T ** 2], n)
-        J = jac.reshape(no, 3 * n, nt, order="F").transpose(2, 0, 1) * scale
-        JZ = np.matmul(J, self.M)  # (nt, no, nz)
-        tau = out[:nb, :]
+        quad = p.quadrature * T / OBJECTIVE_SCALE
         if p.objective == "effort":
-            W = np.repeat(w[:, None], nt, axis=1)
+            w_pos = w_neg = np.repeat(w[:, None], nt, axis=1)
         else:
             tl, tu = p.model.torque_limits()
-            lim = np.where(tau >= 0, tu[p.body][:, None], -tl[p.body][:, None])
-            W = w[:, None] / lim ** 2
-        quad = p.quadrature * T / OBJECTIVE_SCALE
+            w_pos, w_neg = w[:, None] / tu[p.body][:, None] ** 2, w[:, None] / tl[p.body][:, None] ** 2
+            w_pos, w_neg = np.repeat(w_pos, nt, axis=1), np.repeat(w_neg, nt, axis=1)
+        scale = np.repeat([1.0, 1.0 / T, 1.0 / T ** 2], n)
+        if full:
+            out, jac = self.fj(X, prm)
+            J = jac.reshape(no, 3 * n, nt, order="F").transpose(2, 0, 1) * scale
+            JZ = np.matmul(J, self.M)  # (nt, no, nz)
+            self.JZ_tau = JZ[:, :nb, :]
+        else:
+            out, jac, grad = self.fl(X, prm, w_pos * quad, w_neg * quad)
+            J = jac.reshape(no - nb, 3 * n, nt, order="F").transpose(2, 0, 1) * scale
+            # the torque rows are not evaluated: NaN, so that a reader who needs them fails loudly
+            JZ = np.concatenate([np.full((nt, nb, p.nz), np.nan), np.matmul(J, self.M)], axis=1)
+        out = out.copy()
+        tau = out[:nb, :]
+        W = np.where(tau >= 0, w_pos, w_neg)
         eps = p.options.regularization
         qd_body = X[n:2 * n][p.body]
         self.f = float(np.sum(quad * ((W * tau ** 2).sum(axis=0) + eps * (qd_body ** 2).sum(axis=0))))
         reg = (2 * eps / (OBJECTIVE_SCALE * T)) * self.reg0
-        self.grad = np.einsum("ko,koz->z", (2 * W * tau * quad).T, JZ[:, :nb, :]) + reg @ x
+        if full:
+            self.grad = np.einsum("ko,koz->z", (2 * W * tau * quad).T, self.JZ_tau) + reg @ x
+        else:
+            self.grad = np.einsum("ka,kaz->z", grad.reshape(3 * n, nt, order="F").T * scale, self.M) + reg @ x
         feet = np.asarray(p.K_feet(Q[:, 0])).ravel()
         self.g = np.concatenate([out.ravel(order="F"), feet, p.C @ x])
         self.jac = np.vstack([JZ.reshape(nt * no, p.nz), np.asarray(p.JK_feet(Q[:, 0])) @ self.F0, p.C])
-        self.key, self.X, self.prm, self.W, self.quad, self.JZ, self.reg = key, X, prm, W, quad, JZ, reg
+        self.key, self.full, self.X, self.prm, self.W, self.quad, self.reg = key, full, X, prm, W, quad, reg
         self.T, self.tau, self.nb = T, tau, nb
 
     def hessian(self, lam_f: float, lam_g: np.ndarray) -> np.ndarray:
         p = self.p
         n, nt, no, nb = p.n, p.nt, p.n_out, self.nb
-        JZt = (self.JZ[:, :nb, :] * np.sqrt(2 * self.W.T * self.quad[:, None])[:, :, None]).reshape(nt * nb, p.nz)
+        JZt = (self.JZ_tau * np.sqrt(2 * self.W.T * self.quad[:, None])[:, :, None]).reshape(nt * nb, p.nz)
         H = lam_f * (JZt.T @ JZt + self.reg)
         sig = lam_g[:no * nt].reshape(no, nt, order="F").copy()
         sig[:nb, :] += lam_f * 2 * self.W * self.tau * self.quad
@@ -142,6 +177,7 @@ class _Oracle(ca.Callback):
         ca.Callback.__init__(self)
         self.cache, self.kind, self.rows = cache, kind, rows
         p = cache.p
+        self.torque_rows = bool(np.isin(p.torque_rows, rows).any())
         self.nx, self.npar, self.ng = p.nz, p.npar, rows.size
         r, c = np.nonzero(cache.pattern[rows])
         self.jac_sp = ca.Sparsity.triplet(rows.size, p.nz, r.tolist(), c.tolist())
@@ -180,7 +216,7 @@ class _Oracle(ca.Callback):
     def eval_buffer(self, arg, res) -> int:  # noqa: D401 - CasADi API
         c = self.cache
         x = np.frombuffer(arg[0], dtype=np.float64)
-        c.update(x, np.frombuffer(arg[1], dtype=np.float64))
+        c.update(x, np.frombuffer(arg[1], dtype=np.float64), self.torque_rows)
         if self.kind == "grad":
             _write(res[0], np.array([c.f]))
             _write(res[1], c.grad)

@@ -33,9 +33,11 @@ Derivatives: exact first derivatives by automatic differentiation of the SX dyna
 time point, mapped over the grid. Hessian of the Lagrangian ("quasi-static", default): Gauss–Newton for
 the objective (2 Jᵀ W J, the objective being a sum of squares) plus the exact curvature of every
 per-point output at q̇ = q̈ = 0 (gravity, load, assist, contact and the hand constraints, weighted by
-the objective residuals and the multipliers) and of the foot constraints; "exact" uses the full
-second derivatives of the per-point outputs (~4× slower per iteration, converges quadratically and ends
-1-3 % lower in effort: README, Solver performance).
+the objective residuals and the multipliers) and of the foot constraints, with the torque Jacobian of
+the Gauss–Newton term evaluated every ``gauss_newton_period`` iterates (the torque rows are 92 % of the
+per-point Jacobian's cost); "exact" uses the full second derivatives of the per-point outputs (~200 ms per
+iteration against 20–40 ms, converges quadratically and ends 1-3 % lower in effort: README, Solver
+performance).
 """
 
 from __future__ import annotations
@@ -67,13 +69,16 @@ class ProblemOptions:
     the weight ε (N²·m²·s²) of a velocity regularisation ε ∫ Σ q̇_i² dt over the body DOF. The regularisation
     removes the flat directions of the effort (rotations about vertical axes, such as forearm pronation or neck
     rotation, cost almost no torque and would otherwise wander); at ε = 1 it is ~10⁻⁴ of the effort. The
-    reported objective values exclude it."""
+    reported objective values exclude it. ``gauss_newton_period`` n: with the quasi-static Hessian, the torque
+    Jacobian of its Gauss–Newton term is evaluated at every n-th iterate and kept in between (oracle.py; 1: at
+    every iterate); the gradient and the constraint Jacobian are exact at every iterate."""
 
     n_control: int = 6
     n_times: int = 11
     threads: int = 2
     hessian: str = "quasi-static"
     regularization: float = 1.0
+    gauss_newton_period: int = 3
 
     def validate(self) -> None:
         if not isinstance(self.n_control, int) or not 4 <= self.n_control <= 20:
@@ -86,6 +91,8 @@ class ProblemOptions:
             raise ValueError(f"regularization must be within [0, 1e6), got {self.regularization!r}")
         if self.hessian not in HESSIANS:
             raise ValueError(f"hessian must be one of {HESSIANS}, got {self.hessian!r}")
+        if not isinstance(self.gauss_newton_period, int) or not 1 <= self.gauss_newton_period <= 100:
+            raise ValueError(f"gauss_newton_period must be an integer within [1, 100], got {self.gauss_newton_period!r}")
 
 
 def _orientation_error(r: ca.SX, r0: np.ndarray) -> ca.SX:
@@ -124,6 +131,14 @@ class LiftProblem:
         self.n_out = out.shape[0]
         self.F = ca.Function("point", [x, prm], [out])
         self.FJ = ca.Function("point_jac", [x, prm], [out, ca.jacobian(out, x)])
+        # the same outputs with the Jacobian of the rows but the torques, and the gradient of the point's effort
+        # Σ w τ² (w = w_pos where τ ≥ 0, else w_neg): a sixth of FJ's instructions (oracle.py)
+        nb = len(self.body)
+        w_pos, w_neg = ca.SX.sym("w_pos", nb), ca.SX.sym("w_neg", nb)
+        tau = out[:nb]
+        effort = ca.dot(ca.if_else(tau >= 0, w_pos, w_neg), tau ** 2)
+        self.F_lite = ca.Function("point_lite", [x, prm, w_pos, w_neg],
+                                  [out, ca.jacobian(out[nb:], x), ca.gradient(effort, x)])
         sigma = ca.SX.sym("sigma", self.n_out)
         static = self._point_outputs(q, ca.SX.zeros(n), ca.SX.zeros(n), prm)
         self.F_static = ca.Function("point_static", [q, prm], [static])

@@ -337,6 +337,7 @@ def _solve(task: LiftTask, model: HumanModel, problem: LiftProblem, solver: Solv
         fn = solver.fns[stage, warm]
         args = {"lam_g0": lam_g[rows], "lam_x0": lam_x} if warm else {}
         solver.hooks[stage].fn = hook
+        solver.oracle.reset()
         try:
             res = fn(x0=x, p=par, lbx=problem.lbx, ubx=problem.ubx, lbg=problem.lbg[rows], ubg=problem.ubg[rows],
                      **args)

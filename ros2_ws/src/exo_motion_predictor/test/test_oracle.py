@@ -68,3 +68,37 @@ def test_callbacks_of_a_row_subset_equal_those_rows_of_the_graphs(setup):
     h = np.asarray(orc["hess_lag"](x, par, 0.7, lam[rows]).full())
     h_ref = np.asarray(problem.hess(x, par, 0.7, full).full())
     np.testing.assert_allclose(h, h_ref, rtol=1e-9, atol=1e-9 * np.abs(h_ref).max())
+
+
+def test_between_gauss_newton_refreshes_the_first_derivatives_stay_exact(setup):
+    """gauss_newton_period 3: iterates 2 and 3 after a reset skip the torque rows' Jacobian, yet f, the gradient, g
+    and the other rows' Jacobian equal the graphs (and a fresh oracle); only the Hessian's Gauss–Newton term keeps
+    iterate 1's torque Jacobian. Iterate 4 is a full evaluation again; callbacks with the torque rows always are."""
+    problem, _, x, par, lam = setup
+    assert problem.options.gauss_newton_period == 3
+    rows = np.setdiff1d(np.arange(problem.lbg.size), problem.torque_rows)
+    full_lam = np.zeros(problem.lbg.size)
+    full_lam[rows] = lam[rows]
+    rng = np.random.default_rng(5)
+    xs = [np.clip(x + rng.uniform(-0.05, 0.05, x.size), problem.lbx, problem.ubx) for _ in range(4)]
+    lagging = Oracle(problem).callbacks(rows)
+    with_torques = Oracle(problem).callbacks()
+    for i, xi in enumerate(xs):
+        fresh = Oracle(problem).callbacks(rows)
+        f, grad = lagging["grad_f"](xi, par)
+        f_ref, grad_ref = fresh["grad_f"](xi, par)
+        assert float(f) == pytest.approx(float(problem.f_eval(xi, par)), rel=1e-12)
+        np.testing.assert_allclose(np.asarray(grad), np.asarray(grad_ref), rtol=1e-9, atol=1e-12)
+        g, jac = lagging["jac_g"](xi, par)
+        g_ref, jac_ref = problem.jac_g(xi, par)
+        np.testing.assert_allclose(np.asarray(g).ravel(), np.asarray(g_ref).ravel()[rows], rtol=1e-10, atol=1e-10)
+        np.testing.assert_allclose(np.asarray(jac.full()), np.asarray(jac_ref.full())[rows], rtol=1e-9, atol=1e-9)
+        _, jac_all = with_torques["jac_g"](xi, par)
+        np.testing.assert_allclose(np.asarray(jac_all.full()), np.asarray(jac_ref.full()), rtol=1e-9, atol=1e-9)
+        h = np.asarray(lagging["hess_lag"](xi, par, 0.7, lam[rows]).full())
+        h_ref = np.asarray(problem.hess(xi, par, 0.7, full_lam).full())
+        gap = np.abs(h - h_ref).max() / np.abs(h_ref).max()
+        if i in (0, 3):
+            assert gap < 1e-9, i
+        else:
+            assert gap > 1e-6, (i, gap)  # the lag is on
