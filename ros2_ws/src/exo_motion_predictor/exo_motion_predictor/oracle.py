@@ -40,6 +40,13 @@ class Oracle:
         self.fl = _Buffered(p.F_lite.map(nt, p.mode, p.options.threads))
         self.fh = _Buffered(p.FH.map(nt, p.mode, p.options.threads))
         self.period = 1 if p.options.hessian == "exact" else p.options.gauss_newton_period
+        # the effort weight w_i is divided by these where τ_i ≥ 0 and where τ_i < 0 (the normalized objective's
+        # squared torque limits)
+        if p.objective == "effort":
+            self.limits2 = (np.ones(len(p.body)), np.ones(len(p.body)))
+        else:
+            tl, tu = p.model.torque_limits()
+            self.limits2 = (tu[p.body] ** 2, tl[p.body] ** 2)
         self.reset()
         b = p.basis
         eye = np.eye(n)
@@ -77,12 +84,7 @@ class Oracle:
         b = p.basis
         X = np.vstack([Q @ b.N.T, Q @ b.dN.T / T, Q @ b.ddN.T / T ** 2])
         quad = p.quadrature * T / OBJECTIVE_SCALE
-        if p.objective == "effort":
-            w_pos = w_neg = np.repeat(w[:, None], nt, axis=1)
-        else:
-            tl, tu = p.model.torque_limits()
-            w_pos, w_neg = w[:, None] / tu[p.body][:, None] ** 2, w[:, None] / tl[p.body][:, None] ** 2
-            w_pos, w_neg = np.repeat(w_pos, nt, axis=1), np.repeat(w_neg, nt, axis=1)
+        w_pos, w_neg = (np.repeat((w / lim2)[:, None], nt, axis=1) for lim2 in self.limits2)
         scale = np.repeat([1.0, 1.0 / T, 1.0 / T ** 2], n)
         if full:
             out, jac = self.fj(X, prm)
