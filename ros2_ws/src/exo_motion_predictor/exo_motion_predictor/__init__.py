@@ -9,7 +9,9 @@ Module map, lowest layer first; a module imports only modules above it in this l
     kinematics, dynamics                  forward kinematics (Eq. 3-4); recursive Lagrangian dynamics (Eq. 5-10)
     tasks, strategy, results              LiftTask and the assist law; lift strategy (SSI); Prediction, evaluation
     problem, oracle, solve                the NLP (Eq. 11-16); its derivatives; predict_lift
-    studies, assist_optimization          Dask sweeps over load x assist; the optimal assist
+    study_grid, study_store               a study's grid (warm-start tree, neighbours); its folder of results
+    study_policy, study_cluster           the starts each case takes; where cases run (Dask, or this process)
+    studies, assist_optimization          the sweep over load x assist (run_sweep); the optimal assist
     recording, figures, cli               rosbag2/MCAP files; figures; the exo-predict command
     remote.protocol, remote.client, remote.cli    Zenoh access without ROS (exo-remote)
     ros.config, ros.cdr, ros.node_common, ros.solve_worker, ros.conversions, ros.prediction_player,

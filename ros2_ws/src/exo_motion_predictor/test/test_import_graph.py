@@ -74,3 +74,7 @@ def test_the_check_sees_imports():
     assert "ros.conversions" in _runtime_imports("ros.exo_controller_node", modules["ros.exo_controller_node"],
                                                  set(modules))
     assert "results" not in _runtime_imports("strategy", modules["strategy"], set(modules))  # TYPE_CHECKING only
+    # the study's parts: the orchestrator over the cluster, the policy and the store over the grid
+    assert {"study_cluster", "study_policy", "study_store", "study_grid"} <= _runtime_imports(
+        "studies", modules["studies"], set(modules))
+    assert "study_grid" in _runtime_imports("study_store", modules["study_store"], set(modules))
