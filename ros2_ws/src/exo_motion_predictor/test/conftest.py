@@ -1,8 +1,9 @@
 """Shared fixtures of the predictor package's tests.
 
-Study fixtures (test_studies.py, test_figures.py): one local Dask cluster of 2 worker processes, one small
-sweep (2 loads x 2 waist x 2 knee assist values) on it, solved on a tiny discretisation, and the same 8 cases
-solved by plain sequential ``predict_lift`` calls in this process. Built once per session, on first use.
+Study fixtures (test_studies.py, test_assist_optimization.py, test_figures.py): one local Dask cluster of 2
+worker processes, one small sweep (2 loads x 2 waist x 2 knee assist values) on it, solved on a tiny
+discretisation, and the same 8 cases solved by plain sequential ``predict_lift`` calls in this process. Built
+once per session, on first use.
 Body-model fixtures (test_body_model.py, test_kinematics.py, test_dynamics.py): the default model, its Pinocchio
 reference (pinocchio_reference.PinRef) and a CasADi function of the grips' accelerations.
 """

@@ -1,22 +1,16 @@
-"""Assist-design studies (studies.py, assist_optimization.py): grid validation, the parallel sweep on Dask
-against sequential predict_lift calls, failed cases, resuming, bad input, and the optimal assist.
+"""Assist-design studies (studies.py): the parallel sweep on Dask against sequential predict_lift calls, failed
+cases and multi-start, resuming, and bad input.
 
 The solves use a tiny discretisation (conftest.STUDY_PROBLEM) and an iteration cap, so they are quick and
 repeatable; the 8-case sweep and its sequential reference are shared fixtures (conftest.py)."""
-import dataclasses
 import json
-import math
 import shutil
 
 import numpy as np
 import pandas as pd
 import pytest
 
-from exo_motion_predictor.assist_optimization import (AssistBounds, best_grid_case, box_quadratic_step,
-                                                      fixed_motion_model, optimize_assist)
-from exo_motion_predictor.results import fixed_motion_objective
-from exo_motion_predictor.studies import (Case, StudyError, StudyGrid, StudyStore, load_study, neighbour_bound,
-                                          run_sweep)
+from exo_motion_predictor.studies import Case, StudyError, StudyGrid, StudyStore, load_study, run_sweep
 from exo_motion_predictor.tasks import LiftTask
 
 pytestmark = pytest.mark.timeout(900)
@@ -26,52 +20,6 @@ pytestmark = pytest.mark.timeout(900)
 def sequential(small_study_and_reference):
     """The cases of the small sweep, each solved by a plain predict_lift call in this process."""
     return small_study_and_reference[2]
-
-
-# ---------------------------------------------------------------------------------------------- the grid
-def test_chapter_grid_has_52_cases_in_warm_start_order():
-    grid = StudyGrid()
-    cases = grid.cases()
-    assert len(cases) == 52 and len({c.id for c in cases}) == 52
-    assert {c.load for c in cases} == {15.0, 30.0}
-    assert Case(15, 0, 0) in cases and Case(30, 50, 50) in cases and Case(15, 0, 10) not in cases
-    seen = set()
-    for c in cases:  # every case's warm-start parent comes before it, within the same load
-        p = grid.parent(c)
-        assert p is None or (p.id in seen and p.load == c.load)
-        seen.add(c.id)
-    assert grid.parent(Case(15, 10, 10)) == Case(15, 0, 0)
-    assert grid.parent(Case(15, 20, 10)) == Case(15, 10, 10)
-    assert grid.parent(Case(15, 20, 30)) == Case(15, 20, 20)
-    assert sum(grid.parent(c) is None for c in cases) == 2
-    # neighbours: along waist and knee both ways, the baseline next to the first pair, across the loads
-    assert set(grid.neighbours(Case(15, 20, 30))) == {Case(15, 10, 30), Case(15, 30, 30), Case(15, 20, 20),
-                                                      Case(15, 20, 40), Case(30, 20, 30)}
-    assert set(grid.neighbours(Case(15, 10, 10))) == {Case(15, 20, 10), Case(15, 10, 20), Case(15, 0, 0),
-                                                      Case(30, 10, 10)}
-    assert set(grid.neighbours(Case(30, 0, 0))) == {Case(30, 10, 10), Case(15, 0, 0)}
-    assert all(c in grid.neighbours(n) for c in cases for n in grid.neighbours(c))  # symmetric
-
-
-@pytest.mark.parametrize('kwargs, message', [
-    (dict(loads=()), 'grid loads is empty'),
-    (dict(waists=(10, 20, 10)), 'grid waists has duplicate values: 10'),
-    (dict(knees=(10, float('nan'))), 'grid knees: nan is not a finite number'),
-    (dict(knees='10,20'), 'grid knees must be a list of numbers'),
-    (dict(loads=(15, 'a')), "grid loads: 'a' is not a finite number"),
-    (dict(loads=(-1,)), 'grid loads: -1 kg is outside'),
-    (dict(waists=(500,)), 'grid waists: 500 N·m is outside'),
-])
-def test_bad_grids_are_rejected_with_one_message(kwargs, message):
-    with pytest.raises(StudyError, match=message.replace('(', r'\(')):
-        StudyGrid(**kwargs)
-
-
-def test_grid_from_text():
-    assert StudyGrid.parse('30, 15', '10', '20,10').cases()[0] == Case(15, 0, 0)
-    for text, message in (('15,,30', "'' is not a number"), ('', 'grid loads is empty'), ('15;30', 'not a number')):
-        with pytest.raises(StudyError, match=message):
-            StudyGrid.parse(text, '10', '10')
 
 
 def test_bad_input_fails_before_any_work(tmp_path):
@@ -208,78 +156,3 @@ def test_resume_computes_only_the_missing_cases(tmp_path, small_study, study_clu
     assert not sub.computed and sorted(sub.table['case_id']) == ['load15_waist0_knee20', 'load15_waist20_knee20']
     assert len(list((out / 'cases').glob('*.json'))) == 8
     assert sorted(load_study(out)['case_id']) == ['load15_waist0_knee20', 'load15_waist20_knee20']
-
-
-@pytest.mark.slow
-@pytest.mark.timeout(400)
-def test_neighbour_pass_leaves_a_local_optimum(tmp_path):
-    """On the default discretisation the cold 30 kg lift ends in a round-back stoop (spine flexed, hips
-    little) that costs more than the hip hinge the 15 kg lift finds; the neighbour pass's start from the 15 kg
-    motion reaches the cheaper optimum. Afterwards no neighbour's motion costs less under a case's own load and
-    assist than the case's optimum (beyond NEIGHBOUR_GAIN) without that start having been tried."""
-    from exo_motion_predictor.studies import NEIGHBOUR_GAIN
-
-    grid = StudyGrid((15.0, 30.0), (20.0,), (0.0,), baseline=True)
-    result = run_sweep(grid, tmp_path / 's', scheduler='synchronous', progress=False)
-    t = result.table.set_index('case_id')
-    assert t['success'].all() and result.neighbour_starts >= 2
-    root = t.loc['load30_waist0_knee0']
-    log = {a.split(': ')[0]: float(a.split(' ')[-3]) for a in root['attempts'].split('; ')}
-    assert 'cold' in log and 'neighbour:load15_waist0_knee0' in log
-    assert root['minimised'] == pytest.approx(min(log.values()), rel=1e-5)
-    assert root['minimised'] < log['cold'] * 0.98 and root['spread'] > 2.0  # the cold optimum was 2 % worse
-    store = StudyStore(tmp_path / 's')
-    for c in grid.cases():
-        row, tried = t.loc[c.id], t.loc[c.id, 'attempts']
-        assert row['minimised'] == pytest.approx(row['objective_value'] + row['discomfort'], rel=1e-12)
-        for n in grid.neighbours(c):
-            bound = neighbour_bound(store.prediction(n.id), c.task(LiftTask()))
-            assert bound >= row['minimised'] * (1 - NEIGHBOUR_GAIN) or f'neighbour:{n.id}: ' in tried, (c, n)
-    # the strategy columns: the hip hinge at 15 kg is a stoop-like mixed lift (SSI 60-95), knee work 0 without
-    # knee assist
-    assert 60 < t.loc['load15_waist0_knee0', 'stoop_squat_index'] < 95
-    assert (t['knee_assist_work'] == 0).all() and (t.loc['load15_waist20_knee0', 'hip_assist_work'] > 0)
-
-
-def test_load_study_and_bad_folder(tmp_path):
-    with pytest.raises(StudyError, match='holds no study'):
-        load_study(tmp_path)
-
-
-# ---------------------------------------------------------------------------------------------- optimal assist
-def test_box_quadratic_step():
-    b = np.diag([4.0, 4.0])
-    lo, hi = np.zeros(2), np.full(2, 50.0)
-    np.testing.assert_allclose(box_quadratic_step(np.array([-40.0, -80.0]), b, np.zeros(2), lo, hi), [10, 20])
-    np.testing.assert_allclose(box_quadratic_step(np.array([-400.0, 40.0]), b, np.full(2, 10.0), lo, hi), [40, -10])
-    d = box_quadratic_step(np.array([-400.0, -10.0]), np.array([[4.0, 1.0], [1.0, 4.0]]), np.zeros(2), lo, hi)
-    assert d[0] == pytest.approx(50.0) and d[1] == pytest.approx(0.0)
-
-
-@pytest.mark.slow
-def test_fixed_motion_model_is_exact_and_optimum_beats_the_grid(small_study, study_options):
-    po, so = study_options
-    out, result = small_study
-    best = best_grid_case(out, 15.0)
-    task = LiftTask.from_dict(best.task)
-    # the fixed-motion objective reproduces the prediction's own effort, and is quadratic in the assist
-    assert fixed_motion_objective(best, task) == pytest.approx(best.effort_objective, rel=1e-9)
-    a = np.array([task.assist.waist, task.assist.knee])
-    f, g, h = fixed_motion_model(best, task, a)
-    d = np.array([7.0, -3.0])
-    moved = LiftTask.from_dict({**best.task, 'assist': {**best.task['assist'], 'waist': a[0] + 7, 'knee': a[1] - 3}})
-    assert fixed_motion_objective(best, moved) == pytest.approx(f + g @ d + 0.5 * d @ h @ d, rel=1e-9)
-    # within device limits beyond the grid (0-40 N·m against the grid's 0-20), the optimiser leaves the best grid
-    # case and finds an assist with a lower effort, confirmed by a converged solve at that assist
-    opt = optimize_assist(task, AssistBounds((0.0, 40.0), (0.0, 40.0)), best, po, so, max_evals=2)
-    grid_best = result.table[(result.table['load'] == 15.0) & result.table['success']]['effort'].min()
-    assert math.isclose(opt.start[2], best.effort_objective) and best.effort_objective == pytest.approx(grid_best)
-    assert (opt.waist, opt.knee) != (task.assist.waist, task.assist.knee)
-    assert 0.0 <= opt.waist <= 40.0 and 0.0 <= opt.knee <= 40.0
-    assert opt.prediction.success and opt.objective == pytest.approx(opt.prediction.effort_objective)
-    assert opt.objective < grid_best
-    assert opt.prediction.task['assist']['waist'] == opt.waist and opt.prediction.task['assist']['knee'] == opt.knee
-    # a start prediction of another task (here another box) is refused before any solve
-    with pytest.raises(ValueError, match=r'another task \(box_size'):
-        optimize_assist(dataclasses.replace(task, box_size=(0.3, 0.26, 0.2)), AssistBounds((0.0, 40.0), (0.0, 40.0)),
-                        best, po, so, max_evals=1)

@@ -1,0 +1,38 @@
+"""The case policy of a study (study_policy.py): the neighbour pass leaves the local optimum a cold start falls
+into."""
+import pytest
+
+from exo_motion_predictor.study_grid import StudyGrid
+from exo_motion_predictor.study_policy import NEIGHBOUR_GAIN, neighbour_bound
+from exo_motion_predictor.study_store import StudyStore
+from exo_motion_predictor.studies import run_sweep
+from exo_motion_predictor.tasks import LiftTask
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(400)
+def test_neighbour_pass_leaves_a_local_optimum(tmp_path):
+    """On the default discretisation the cold 30 kg lift ends in a round-back stoop (spine flexed, hips
+    little) that costs more than the hip hinge the 15 kg lift finds; the neighbour pass's start from the 15 kg
+    motion reaches the cheaper optimum. Afterwards no neighbour's motion costs less under a case's own load and
+    assist than the case's optimum (beyond NEIGHBOUR_GAIN) without that start having been tried."""
+    grid = StudyGrid((15.0, 30.0), (20.0,), (0.0,), baseline=True)
+    result = run_sweep(grid, tmp_path / 's', scheduler='synchronous', progress=False)
+    t = result.table.set_index('case_id')
+    assert t['success'].all() and result.neighbour_starts >= 2
+    root = t.loc['load30_waist0_knee0']
+    log = {a.split(': ')[0]: float(a.split(' ')[-3]) for a in root['attempts'].split('; ')}
+    assert 'cold' in log and 'neighbour:load15_waist0_knee0' in log
+    assert root['minimised'] == pytest.approx(min(log.values()), rel=1e-5)
+    assert root['minimised'] < log['cold'] * 0.98 and root['spread'] > 2.0  # the cold optimum was 2 % worse
+    store = StudyStore(tmp_path / 's')
+    for c in grid.cases():
+        row, tried = t.loc[c.id], t.loc[c.id, 'attempts']
+        assert row['minimised'] == pytest.approx(row['objective_value'] + row['discomfort'], rel=1e-12)
+        for n in grid.neighbours(c):
+            bound = neighbour_bound(store.prediction(n.id), c.task(LiftTask()))
+            assert bound >= row['minimised'] * (1 - NEIGHBOUR_GAIN) or f'neighbour:{n.id}: ' in tried, (c, n)
+    # the strategy columns: the hip hinge at 15 kg is a stoop-like mixed lift (SSI 60-95), knee work 0 without
+    # knee assist
+    assert 60 < t.loc['load15_waist0_knee0', 'stoop_squat_index'] < 95
+    assert (t['knee_assist_work'] == 0).all() and (t.loc['load15_waist20_knee0', 'hip_assist_work'] > 0)

@@ -1,0 +1,42 @@
+"""The store of a study (study_store.py): case files round-trip, a damaged one counts as not done, other
+settings are refused, overwrite empties the folder, and a folder without a study is named as such."""
+import math
+
+import pytest
+
+from exo_motion_predictor.problem import ProblemOptions
+from exo_motion_predictor.solve import SolverOptions
+from exo_motion_predictor.study_grid import StudyError, StudyGrid
+from exo_motion_predictor.study_store import CaseOutcome, StudyStore, load_study, study_settings, sweep_settings
+from exo_motion_predictor.tasks import LiftTask
+
+
+def test_store_keeps_cases_and_refuses_other_settings(tmp_path):
+    grid = StudyGrid((15.0,), (10.0, 20.0), (10.0,), baseline=False)
+    settings = sweep_settings(grid, LiftTask(), ProblemOptions(threads=1), SolverOptions(), 'auto', 1)
+    store = StudyStore(tmp_path / 's')
+    store.prepare(settings)
+    case, other = grid.cases()
+    record = {'case_id': case.id, 'load': case.load, 'waist': case.waist, 'knee': case.knee, 'success': False,
+              'status': 'error', 'effort': math.nan, 'log': []}
+    store.save(CaseOutcome(case, record))
+    assert store.records() == {case.id: {**record, 'effort': None}}  # NaN is stored as null
+    assert store.outcome(case) == CaseOutcome(case, {**record, 'effort': None})
+    assert store.outcome(other) is None and store.prediction(case.id) is None
+    table = store.table(grid.cases())
+    assert list(table['status']) == ['error', 'not_run'] and not table['success'].any()
+    assert list(load_study(store.path)['case_id']) == [case.id, other.id]
+    base, po, so = study_settings(store.path)
+    assert (base, so) == (LiftTask(), SolverOptions()) and po.n_times == ProblemOptions().n_times
+    store.case_file(case.id).write_text('{damaged', encoding='utf-8')
+    assert store.records() == {}  # a damaged case file: the case is not done
+    changed = sweep_settings(grid, LiftTask(), ProblemOptions(n_times=5), SolverOptions(), 'auto', 1)
+    with pytest.raises(StudyError, match=r'holds a study with other settings: problem_options \(n_times: 11 -> 5\)'):
+        store.check(changed)
+    store.prepare(changed, overwrite=True)
+    assert not list(store.cases_dir.glob('*.json')) and store.settings()['problem_options']['n_times'] == 5
+
+
+def test_load_study_and_bad_folder(tmp_path):
+    with pytest.raises(StudyError, match='holds no study'):
+        load_study(tmp_path)
