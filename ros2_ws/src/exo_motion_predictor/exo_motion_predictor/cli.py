@@ -185,11 +185,12 @@ def _add_task_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--control-points", type=int, default=6, help="B-spline control points per DOF")
     p.add_argument("--times", type=int, default=11, help="time-grid points")
     p.add_argument("--hessian", choices=("quasi-static", "exact"), default="quasi-static",
-                   help="Hessian of the Lagrangian: quasi-static (default, fast) or exact (~5x slower per solve, "
-                        "ends 1-3 %% lower in effort)")
+                   help="Hessian of the Lagrangian: quasi-static (default, fast) or exact (several times the cost "
+                        "per iteration, slightly lower efforts; README, Solver performance)")
     p.add_argument("--compiled", action="store_true",
-                   help="evaluate the per-point functions compiled with gcc (same results, ~2.4x faster per "
-                        "evaluation; the first use per subject and mode compiles for several minutes, then cached)")
+                   help="evaluate the per-point functions compiled with gcc (same results, faster per evaluation; "
+                        "the first use per subject and mode compiles for minutes, then cached; README, Solver "
+                        "performance)")
     p.add_argument("--max-time", type=float, default=120.0, help="solver wall-time limit per solve in s")
 
 

@@ -45,7 +45,7 @@ class SolverOptions:
     wall-time caps. IPOPT also stops ("Solved_To_Acceptable_Level") once, for 5 iterations in a row, the scaled KKT
     error is below ``acceptable_tol``, the constraints hold to ``constraint_tol`` and the objective changes by less
     than ``objective_change_tol`` (relative): the effort is then settled while IPOPT would still drift along the
-    nearly flat redundant directions of the arms (forearm pronation, shoulder rotation) for ~100 iterations."""
+    nearly flat redundant directions of the arms (forearm pronation, shoulder rotation) for many iterations."""
 
     solver: str = "ipopt"
     tol: float = 1e-4
@@ -292,7 +292,7 @@ def predict_lift(task: LiftTask, problem_options: ProblemOptions = ProblemOption
     task.check_path(model)
     task.check_reach(model)
     # One BLAS thread (NumPy's and the OpenBLAS of CasADi's MUMPS, loaded with the solver, hence the second
-    # block): the oracle's small dense products and the factorisations run ~2× slower with OpenBLAS's thread pool
+    # block): the oracle's small dense products and the factorisations run slower with OpenBLAS's thread pool
     # on top of the time-point map, which already uses the cores; and the rounding, which the non-convex solve
     # amplifies into a different local optimum, must not depend on the machine's or the process's thread settings.
     t_build = time.perf_counter()
