@@ -178,7 +178,7 @@ class StudyStore:
             df[col] = pd.to_numeric(df[col], errors="coerce").fillna(0).astype(int)
         df["success"] = df["success"].fillna(False).astype(bool)
         for col in ("objective", "status", "start", "worker", "error", "attempts"):
-            df[col] = df[col].fillna("").astype(str)
+            df[col] = df[col].astype(object).fillna("").astype(str)  # an all-missing column is float
         df["best"] = False
         df["percent_change"] = math.nan
         for load, idx in df.groupby("load").groups.items():
