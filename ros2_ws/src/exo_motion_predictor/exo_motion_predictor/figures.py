@@ -9,7 +9,7 @@
 * ``animate``: a predicted lift, side and front views side by side, as a GIF (Pillow), and as an MP4 when
   ffmpeg is on the PATH.
 * ``torque_figure``: joint torques with and without assist, and the assist moments.
-* ``study_figures``: all of them for a study folder (see studies.py).
+* ``study_figures``: all of them for a study folder (study_store.py).
 
 Motions are re-evaluated from the B-spline control points on a fine time grid with the core's own kinematics
 and inverse dynamics (results.evaluate), so curves and frames are smooth even on a coarse NLP grid; the NLP
