@@ -1,24 +1,34 @@
 """The package's import graph (run-time imports, not those under TYPE_CHECKING) follows the module map of
 ``exo_motion_predictor/__init__.py``: every module is on the map and imports only modules listed before it,
-so there is no import loop and no arrow from a lower layer to a higher one."""
+so there is no import loop and no arrow from a lower layer to a higher one; the README's Layout shows the same
+map."""
 import ast
 import re
 from pathlib import Path
 
+import pytest
+
 import exo_motion_predictor
 
 PACKAGE = Path(exo_motion_predictor.__file__).parent
+README = Path(__file__).resolve().parents[4] / "README.md"
+
+
+def _layers(block: str) -> list[list[str]]:
+    """The module names of each line of a map (names, then a description after three or more spaces)."""
+    return [[n.strip() for n in re.split(r"\s{3,}", line.strip())[0].split(",") if n.strip()]
+            for line in block.strip().splitlines()]
+
+
+def _doc_layers() -> list[list[str]]:
+    """The lines of the package docstring's map."""
+    doc = exo_motion_predictor.__doc__
+    return _layers(doc[doc.index("Module map"):].split("\n\n", 1)[1])
 
 
 def _map() -> list[str]:
     """The modules of the docstring's map, in order."""
-    doc = exo_motion_predictor.__doc__
-    block = doc[doc.index("Module map"):].split("\n\n", 1)[1]
-    names = []
-    for line in block.splitlines():
-        head = re.split(r"\s{3,}", line.strip())[0]
-        names += [n.strip() for n in head.split(",") if n.strip()]
-    return names
+    return [n for layer in _doc_layers() for n in layer]
 
 
 def _modules() -> dict[str, Path]:
@@ -78,3 +88,16 @@ def test_the_check_sees_imports():
     assert {"study_cluster", "study_policy", "study_store", "study_grid"} <= _runtime_imports(
         "studies", modules["studies"], set(modules))
     assert "study_grid" in _runtime_imports("study_store", modules["study_store"], set(modules))
+
+
+@pytest.mark.skipif(not README.is_file(), reason="the package outside its repository")
+def test_the_readme_shows_the_same_map():
+    """The README's copy lists the core's layers line for line, and the subpackages as ``remote.*``, ``ros.*``."""
+    text = README.read_text(encoding="utf-8")
+    readme = _layers(text[text.index("Modules of `exo_motion_predictor`"):].split("```")[1])
+    expected: list[list[str]] = []
+    for layer in _doc_layers():
+        entry = sorted({n.split(".")[0] + ".*" for n in layer if "." in n}) or layer
+        if not expected or entry != expected[-1]:  # a subpackage's lines are one line in the README
+            expected.append(entry)
+    assert readme == expected
