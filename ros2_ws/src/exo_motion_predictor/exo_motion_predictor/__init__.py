@@ -6,7 +6,7 @@ Module map, lowest layer first; a module imports only modules above it in this l
     splines, compiled, simulated_wearer   B-spline basis (Eq. 11); C code cache; a wearer script for tests, demo
     assist_phase, assist_playback         the controller's logic: phase estimation; playback, limits, watchdog
     body_model                            the 55-DOF model: segments, DH frames, limits, strength, URDF
-    kinematics, dynamics                  forward kinematics (Eq. 3-4); recursive Lagrangian dynamics (Eq. 5-10)
+    kinematics, dynamics                  forward kinematics (Eq. 3-4); Newton–Euler and recursive Lagrangian dynamics (Eq. 5-10)
     tasks, strategy, results              LiftTask and the assist law; lift strategy (SSI); Prediction, evaluation
     problem, oracle, solve                the NLP (Eq. 11-16); its derivatives; predict_lift
     studies, assist_optimization          Dask sweeps over load x assist; the optimal assist

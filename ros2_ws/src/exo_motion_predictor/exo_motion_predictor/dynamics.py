@@ -1,6 +1,7 @@
-"""Recursive Lagrangian dynamics with external loads (chapter section 3.2, Eq. (7)-(10)).
+"""Inverse dynamics with external loads (chapter section 3.2, Eq. (7)-(10)): the chapter's recursive
+Lagrangian form, and a recursive Newton–Euler form of the same torques, the fast path (``DYNAMICS``).
 
-Joint torques follow Eq. (10):
+Recursive Lagrangian (the reference): joint torques follow Eq. (10):
 
     τ_i = tr(∂A_i/∂q_i · D_i) − gᵀ ∂A_i/∂q_i · e_i − Σ_k f_kᵀ ∂A_i/∂q_i · ⁱT_k ᵏr_f − G_i · A_{i-1} z₀
 
@@ -8,6 +9,21 @@ with the backward recursions D_i = J_i C_iᵀ + Σ_children ⁱT_c D_c and e_i =
 (the sums over j ≥ i of Eq. (10) taken over the subtree of i). The external-force term is evaluated as
 f·(∂A_i/∂q_i A_i⁻¹ ⁰r) = f·(z_{i-1} × (⁰r − o_{i-1})) for a revolute DOF (f·z_{i-1} for a prismatic one),
 which is the same quantity written with the force's world point.
+
+Recursive Newton–Euler (``newton_euler_torques``, the default): the same torques by Featherstone's recursive
+Newton–Euler algorithm (RNEA; Rigid Body Dynamics Algorithms, Springer 2008, ch. 5) with spatial vectors in
+world coordinates, which needs only
+the position matrices A_i of Eq. (4) (not B_i, C_i of Eq. (5)-(6), nor the 4×4 products D_i of Eq. (10)). A
+motion vector is [ω; v_O], a force [n_O; f], both about the inertial origin O. Joint i turns about (slides
+along) the z-axis z_i of the frame in front of it, through its origin o_i: its screw is s_i = [z_i; o_i × z_i]
+(prismatic: [0; z_i]). Forward pass from the root: v_i = v_p + s_i q̇_i, a_i = a_p + s_i q̈_i + q̇_i v_p × s_i,
+with the base's acceleration [0; −g] standing for gravity. Per segment (mass m, centre of mass c, inertia
+I_c about it): F = m a_c with a_c the classical acceleration of c, and n_O = c × F + I_c α + ω × I_c ω.
+Eq. (10) is Lagrange's equation of the energies of Eq. (8)-(9), and these are Newton's and Euler's equations
+of the same bodies, so both give the same generalised forces. Backward pass:
+f_i = the segment's force − the external wrenches [p × f; f], [m; 0] on it + Σ_children f_c, and
+τ_i = s_iᵀ f_i. The root's f is the ground wrench the hanging body asks of the six global DOF, so
+``ground_wrench`` needs no pass of its own; the feet's split forces then only add to their ancestors.
 
 Ground reaction ("global force transformation"): the wrench the ground must supply is the generalised
 force of Eq. (10) along six world-fixed virtual axes through the inertial frame (translations along and
@@ -33,8 +49,11 @@ from typing import Sequence
 import casadi as ca
 import numpy as np
 
-from .body_model import ASSIST_JOINTS, HumanModel, check_state
+from .body_model import ASSIST_JOINTS, HumanModel, Segment, check_state
 from .kinematics import Frames, hand_points, point, recursion
+
+DYNAMICS = ("newton-euler", "lagrangian")
+"""The two forms of the same torques: recursive Newton–Euler (fast path, default) and Eq. (10) (reference)."""
 
 
 _ASSIST_SEGMENTS = {  # (proximal, distal, sign of the moment on the distal segment along world +y)
@@ -101,6 +120,107 @@ def lagrangian_torques(model: HumanModel, fr: Frames, loads: Loads) -> ca.SX:
     return tau - ca.vertcat(*ext)
 
 
+def check_method(method: str) -> None:
+    if method not in DYNAMICS:
+        raise ValueError(f"dynamics must be one of {DYNAMICS}, got {method!r}")
+
+
+def frames_for(model: HumanModel, q: ca.SX, qd: ca.SX, qdd: ca.SX, method: str) -> Frames:
+    """The frames a method needs: positions only for Newton–Euler; with B, C (Eq. (5)-(6)) for Eq. (10)."""
+    check_method(method)
+    return recursion(model, q, qd, qdd) if method == "lagrangian" else recursion(model, q)
+
+
+@dataclass
+class Motion:
+    """Spatial velocity [ω; v_O] and acceleration [α; a_O] (world coordinates, about the inertial origin, the
+    base accelerating by −g) of every DOF's frame, and the joint screws s_i."""
+
+    v: list[ca.SX]
+    a: list[ca.SX]
+    s: list[ca.SX]
+
+
+def _cross_motion(v: ca.SX, m: ca.SX) -> ca.SX:
+    """Spatial cross product v × m of two motion vectors [ω; v]."""
+    return ca.vertcat(ca.cross(v[:3], m[:3]), ca.cross(v[:3], m[3:]) + ca.cross(v[3:], m[:3]))
+
+
+def spatial_motion(model: HumanModel, fr: Frames, qd: ca.SX, qdd: ca.SX) -> Motion:
+    """The RNEA's forward pass (module docstring) over the DOF tree."""
+    g = ca.DM(model.gravity)
+    base_v, base_a = ca.SX.zeros(6), ca.vertcat(ca.SX.zeros(3), -g)
+    v, a, s = [], [], []
+    for dof in model.dofs:
+        i, p = dof.index, dof.parent
+        z, o = fr.pre[i][:3, 2], fr.pre[i][:3, 3]
+        si = ca.vertcat(ca.SX.zeros(3), z) if dof.prismatic else ca.vertcat(z, ca.cross(o, z))
+        vp, ap = (v[p], a[p]) if p >= 0 else (base_v, base_a)
+        v.append(vp + si * qd[i])
+        a.append(ap + si * qdd[i] + _cross_motion(vp, si) * qd[i])
+        s.append(si)
+    return Motion(v, a, s)
+
+
+def apparent_acceleration(motion: Motion, i: int, p: ca.SX) -> ca.SX:
+    """a − g (m/s²) of world point p fixed in DOF i's frame: its classical acceleration a less gravity."""
+    w, vo = motion.v[i][:3], motion.v[i][3:]
+    return motion.a[i][3:] + ca.cross(motion.a[i][:3], p) + ca.cross(w, vo + ca.cross(w, p))
+
+
+def _segment_wrench(fr: Frames, motion: Motion, seg: Segment) -> ca.SX:
+    """[n_O; F] a segment needs for its motion and against gravity (module docstring)."""
+    k = seg.dof
+    r, pos = fr.A[k][:3, :3], fr.A[k][:3, 3]
+    c = pos + ca.mtimes(r, ca.DM(seg.com))
+    w, vo = motion.v[k][:3], motion.v[k][3:]
+    al, ao = motion.a[k][:3], motion.a[k][3:]
+    force = seg.mass * (ao + ca.cross(al, c) + ca.cross(w, vo + ca.cross(w, c)))
+    inertia = ca.DM(seg.inertia)
+    wb, ab = ca.mtimes(r.T, w), ca.mtimes(r.T, al)
+    moment = ca.mtimes(r, ca.mtimes(inertia, ab) + ca.cross(wb, ca.mtimes(inertia, wb)))
+    return ca.vertcat(moment + ca.cross(c, force), force)
+
+
+def _external_wrenches(model: HumanModel, loads: Loads) -> list[ca.SX]:
+    """Per DOF, the sum of the external wrenches [p × f + m; f] on its segment (moment pairs: +m on the
+    distal segment, −m on the proximal one)."""
+    ext = [ca.SX.zeros(6) for _ in range(model.ndof)]
+    for k, p, f in loads.forces:
+        ext[k] = ext[k] + ca.vertcat(ca.cross(p, f), f)
+    for k, m in loads.moments:
+        ext[k] = ext[k] + ca.vertcat(m, ca.SX.zeros(3))
+    for prox, dist, m in loads.pairs:
+        ext[dist] = ext[dist] + ca.vertcat(m, ca.SX.zeros(3))
+        ext[prox] = ext[prox] - ca.vertcat(m, ca.SX.zeros(3))
+    return ext
+
+
+def newton_euler_forces(model: HumanModel, fr: Frames, motion: Motion, loads: Loads) -> list[ca.SX]:
+    """The RNEA's backward pass: per DOF, the world wrench [n_O; f] its joint transmits to the subtree."""
+    by_dof = {s.dof: s for s in model.segments}
+    ext = _external_wrenches(model, loads)
+    f: list[ca.SX] = [None] * model.ndof  # type: ignore[list-item]
+    for dof in reversed(model.dofs):
+        i = dof.index
+        fi = -ext[i]
+        if i in by_dof:
+            fi = fi + _segment_wrench(fr, motion, by_dof[i])
+        f[i] = fi
+    for dof in reversed(model.dofs):
+        if dof.parent >= 0:
+            f[dof.parent] = f[dof.parent] + f[dof.index]
+    return f
+
+
+def newton_euler_torques(model: HumanModel, fr: Frames, qd: ca.SX, qdd: ca.SX, loads: Loads) -> ca.SX:
+    """The torques of Eq. (10) (N·m, or N for the prismatic global DOF) by the RNEA (module docstring);
+    `fr` needs only the positions (``recursion(model, q)``)."""
+    motion = spatial_motion(model, fr, qd, qdd)
+    f = newton_euler_forces(model, fr, motion, loads)
+    return ca.vertcat(*[ca.dot(motion.s[i], f[i]) for i in range(model.ndof)])
+
+
 def ground_wrench(model: HumanModel, fr: Frames, loads: Loads) -> tuple[ca.SX, ca.SX]:
     """Force (N) and moment about the inertial origin (N·m) the ground must apply: Eq. (10) along six
     world-fixed virtual axes (moment pairs are internal and cancel)."""
@@ -147,16 +267,19 @@ def split_contact(model: HumanModel, fr: Frames, force: ca.SX, moment: ca.SX) ->
     return Contact(ca.vertcat(x, y), w, w * force, (1 - w) * force, cop_r, cop_l, free, force)
 
 
-def load_forces(model: HumanModel, fr: Frames, load_mass: ca.SX) -> list[tuple[int, ca.SX, ca.SX]]:
+def load_forces(model: HumanModel, fr: Frames, load_mass: ca.SX,
+                motion: Motion | None = None) -> list[tuple[int, ca.SX, ca.SX]]:
     """The load held in both hands: a point mass shared equally by the grip points, so each hand takes
-    (m/2)(g − a_grip) (its weight and its inertia when it accelerates)."""
+    (m/2)(g − a_grip) (its weight and its inertia when it accelerates); a_grip from the C matrices (Eq. (6)),
+    or from the RNEA's spatial accelerations when `motion` is given."""
     grips = hand_points(model, fr, "A")
-    accels = hand_points(model, fr, "C")
+    segs = ("right_hand", "left_hand")
+    if motion is not None:
+        return [(model.segment_dof(seg), p, -0.5 * load_mass * apparent_acceleration(motion, model.segment_dof(seg), p))
+                for seg, p in zip(segs, grips)]
     g = ca.DM(model.gravity)
-    out = []
-    for seg, p, a in zip(("right_hand", "left_hand"), grips, accels):
-        out.append((model.segment_dof(seg), p, 0.5 * load_mass * (g - a)))
-    return out
+    return [(model.segment_dof(seg), p, 0.5 * load_mass * (g - a))
+            for seg, p, a in zip(segs, grips, hand_points(model, fr, "C"))]
 
 
 def assist_pairs(model: HumanModel, assist: ca.SX) -> list[tuple[int, int, ca.SX]]:
@@ -168,18 +291,36 @@ def assist_pairs(model: HumanModel, assist: ca.SX) -> list[tuple[int, int, ca.SX
     return out
 
 
-def standing_dynamics(model: HumanModel, fr: Frames, load_mass: ca.SX, assist: ca.SX) -> tuple[ca.SX, Contact]:
+def standing_dynamics(model: HumanModel, fr: Frames, qd: ca.SX, qdd: ca.SX, load_mass: ca.SX, assist: ca.SX,
+                      method: str = DYNAMICS[0]) -> tuple[ca.SX, Contact]:
     """Torques of a person standing on both feet holding the load, with exo assist: the ground reaction is
-    applied at the feet, so the global DOF residual vanishes (returned τ includes it for checking)."""
-    loads = Loads(load_forces(model, fr, load_mass), [], assist_pairs(model, assist))
-    force, moment = ground_wrench(model, fr, loads)
+    applied at the feet, so the global DOF residual vanishes (returned τ includes it for checking). `fr`:
+    ``frames_for(model, q, qd, qdd, method)``."""
+    check_method(method)
+    pairs = assist_pairs(model, assist)
+    if method == "lagrangian":
+        if not fr.C:
+            raise ValueError("the Lagrangian form needs the frames of recursion(model, q, qd, qdd)")
+        loads = Loads(load_forces(model, fr, load_mass), [], pairs)
+        force, moment = ground_wrench(model, fr, loads)
+    else:
+        motion = spatial_motion(model, fr, qd, qdd)
+        f = newton_euler_forces(model, fr, motion, Loads(load_forces(model, fr, load_mass, motion), [], pairs))
+        root = sum(f[d.index] for d in model.dofs if d.parent < 0)
+        force, moment = root[3:], root[:3]
     contact = split_contact(model, fr, force, moment)
-    feet = [(model.segment_dof("right_hindfoot"), contact.cop_right, contact.force_right),
-            (model.segment_dof("left_hindfoot"), contact.cop_left, contact.force_left)]
-    free = [(model.segment_dof("right_hindfoot"), ca.vertcat(0, 0, contact.weight_right * contact.free_moment)),
-            (model.segment_dof("left_hindfoot"), ca.vertcat(0, 0, (1 - contact.weight_right) * contact.free_moment))]
-    loads = Loads(loads.forces + feet, free, loads.pairs)
-    return lagrangian_torques(model, fr, loads), contact
+    shares = (contact.weight_right, 1 - contact.weight_right)
+    feet = [(model.segment_dof(seg), cop, grf, ca.vertcat(0, 0, share * contact.free_moment))
+            for seg, cop, grf, share in (("right_hindfoot", contact.cop_right, contact.force_right, shares[0]),
+                                         ("left_hindfoot", contact.cop_left, contact.force_left, shares[1]))]
+    if method == "lagrangian":
+        loads = Loads(loads.forces + [ft[:3] for ft in feet], [(k, m) for k, _, _, m in feet], pairs)
+        return lagrangian_torques(model, fr, loads), contact
+    for k, cop, grf, m in feet:  # the feet's wrenches, on every DOF between the ground and the foot
+        w = ca.vertcat(ca.cross(cop, grf) + m, grf)
+        for i in model.ancestors(k):
+            f[i] = f[i] - w
+    return ca.vertcat(*[ca.dot(motion.s[i], f[i]) for i in range(model.ndof)]), contact
 
 
 def energy(model: HumanModel, fr: Frames) -> tuple[ca.SX, ca.SX]:
@@ -196,25 +337,25 @@ def _sym(model: HumanModel) -> tuple[ca.SX, ca.SX, ca.SX]:
 
 
 @lru_cache(maxsize=None)
-def _free_function(model: HumanModel, force_dofs: tuple[int, ...], moment_dofs: tuple[int, ...]) -> ca.Function:
+def _free_function(model: HumanModel, force_dofs: tuple[int, ...], moment_dofs: tuple[int, ...],
+                   method: str = DYNAMICS[0]) -> ca.Function:
     q, qd, qdd = _sym(model)
-    fr = recursion(model, q, qd, qdd)
+    fr = frames_for(model, q, qd, qdd, method)
     nf, nm = len(force_dofs), len(moment_dofs)
     pts, fs, ms = ca.SX.sym("points", 3, nf), ca.SX.sym("forces", 3, nf), ca.SX.sym("moments", 3, nm)
     loads = Loads([(k, point(fr.A[k], pts[:, j]), fs[:, j]) for j, k in enumerate(force_dofs)],
                   [(k, ms[:, j]) for j, k in enumerate(moment_dofs)], [])
-    tau = lagrangian_torques(model, fr, loads)
+    tau = lagrangian_torques(model, fr, loads) if method == "lagrangian" else newton_euler_torques(model, fr, qd, qdd, loads)
     return ca.Function("inverse_dynamics", [q, qd, qdd, pts, fs, ms], [tau],
                        ["q", "qd", "qdd", "points", "forces", "moments"], ["tau"])
 
 
 @lru_cache(maxsize=None)
-def standing_function(model: HumanModel) -> ca.Function:
+def standing_function(model: HumanModel, method: str = DYNAMICS[0]) -> ca.Function:
     """(q, q̇, q̈, load mass, assist[4]) ↦ (τ, ZMP, right-foot force, left-foot force, right share, free moment)."""
     q, qd, qdd = _sym(model)
     load, assist = ca.SX.sym("load_mass"), ca.SX.sym("assist", 4)
-    fr = recursion(model, q, qd, qdd)
-    tau, c = standing_dynamics(model, fr, load, assist)
+    tau, c = standing_dynamics(model, frames_for(model, q, qd, qdd, method), qd, qdd, load, assist, method)
     return ca.Function("standing_dynamics", [q, qd, qdd, load, assist],
                        [tau, c.zmp, c.force_right, c.force_left, c.weight_right, c.free_moment],
                        ["q", "qd", "qdd", "load_mass", "assist"],
@@ -256,16 +397,18 @@ class ExternalMoment:
 
 
 def inverse_dynamics(model: HumanModel, q, qd, qdd, forces: Sequence[ExternalForce] = (),
-                     moments: Sequence[ExternalMoment] = ()) -> np.ndarray:
+                     moments: Sequence[ExternalMoment] = (), method: str = DYNAMICS[0]) -> np.ndarray:
     """Joint torques (N·m; N for prismatic DOF) of Eq. (10) with the body hanging from the virtual global
-    DOF (no ground contact): the global DOF torques are then the reaction the ground would have to give."""
+    DOF (no ground contact): the global DOF torques are then the reaction the ground would have to give.
+    `method`: one of ``DYNAMICS``."""
+    check_method(method)
     q, qd, qdd = (check_state(model, n, v) for n, v in (("q", q), ("qd", qd), ("qdd", qdd)))
     f_dofs = tuple(model.segment_dof(f.segment) for f in forces)
     m_dofs = tuple(model.segment_dof(m.segment) for m in moments)
     pts = np.array([check_state(model, "force point", f.point, 3) for f in forces]).reshape(-1, 3).T
     fs = np.array([check_state(model, "force", f.force, 3) for f in forces]).reshape(-1, 3).T
     ms = np.array([check_state(model, "moment", m.moment, 3) for m in moments]).reshape(-1, 3).T
-    fn = _free_function(model, f_dofs, m_dofs)
+    fn = _free_function(model, f_dofs, m_dofs, method)
     return np.asarray(fn(q, qd, qdd, pts, fs, ms)).ravel()
 
 
@@ -282,12 +425,15 @@ class StandingResult:
 
 
 def standing_inverse_dynamics(model: HumanModel, q, qd, qdd, load_mass: float = 0.0,
-                              assist: Sequence[float] = (0.0, 0.0, 0.0, 0.0)) -> StandingResult:
-    """Eq. (10) with the load in the hands, exo assist (ASSIST_JOINTS order, N·m) and the ground reaction at the feet."""
+                              assist: Sequence[float] = (0.0, 0.0, 0.0, 0.0),
+                              method: str = DYNAMICS[0]) -> StandingResult:
+    """Eq. (10) with the load in the hands, exo assist (ASSIST_JOINTS order, N·m) and the ground reaction at the
+    feet; `method`: one of ``DYNAMICS``."""
+    check_method(method)
     q, qd, qdd = (check_state(model, n, v) for n, v in (("q", q), ("qd", qd), ("qdd", qdd)))
     if not (np.isfinite(load_mass) and load_mass >= 0):
         raise ValueError(f"load_mass must be finite and >= 0 kg, got {load_mass}")
     assist = check_state(model, "assist", assist, 4)
-    out = standing_function(model)(q, qd, qdd, load_mass, assist)
+    out = standing_function(model, method)(q, qd, qdd, load_mass, assist)
     tau, zmp, fr, fl, w, free = (np.asarray(o).ravel() for o in out)
     return StandingResult(tau, zmp, fr, fl, float(w[0]), float(free[0]))

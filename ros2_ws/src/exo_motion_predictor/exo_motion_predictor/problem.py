@@ -53,8 +53,8 @@ import casadi as ca
 import numpy as np
 
 from .body_model import ASSIST_DOF, ASSIST_JOINTS, HumanModel
-from .dynamics import standing_dynamics
-from .kinematics import foot_frames, hand_points, point, recursion
+from .dynamics import DYNAMICS, check_method, frames_for, standing_dynamics
+from .kinematics import foot_frames, hand_points, point
 from .splines import SplineBasis, basis
 from .tasks import DEFAULTS, assist_law
 
@@ -82,7 +82,8 @@ class ProblemOptions:
     every iterate); the gradient and the constraint Jacobian are exact at every iterate. ``compiled``: the
     oracle evaluates the per-point functions compiled to machine code (compiled.py: built once per subject,
     symmetry mode and Hessian kind, then cached; the same values bit for bit), else in CasADi's virtual
-    machine."""
+    machine. ``dynamics``: the form of the torques (``dynamics.DYNAMICS``): recursive Newton–Euler (default,
+    the smaller graph) or the chapter's Eq. (10) (the reference); the same values to rounding."""
 
     n_control: int = 6
     n_times: int = 11
@@ -91,6 +92,7 @@ class ProblemOptions:
     regularization: float = 1.0
     gauss_newton_period: int = 3
     compiled: bool = False
+    dynamics: str = DYNAMICS[0]
 
     def validate(self) -> None:
         if not isinstance(self.n_control, int) or not 4 <= self.n_control <= 20:
@@ -107,6 +109,7 @@ class ProblemOptions:
             raise ValueError(f"gauss_newton_period must be an integer within [1, 100], got {self.gauss_newton_period!r}")
         if not isinstance(self.compiled, bool):
             raise ValueError(f"compiled must be a bool, got {self.compiled!r}")
+        check_method(self.dynamics)
 
 
 def _orientation_error(r: ca.SX, r0: np.ndarray) -> ca.SX:
@@ -202,17 +205,19 @@ class LiftProblem:
         self.F_limit = ca.Function("limit", [q], [phi, grad, ca.diag(hess)])
 
     def point_key(self) -> str:
-        """What the per-point functions depend on besides the code: subject, symmetry mode, Hessian kind."""
+        """What the per-point functions depend on besides the code: subject, symmetry mode, Hessian kind, form
+        of the dynamics."""
         m = self.model
         return (f"stature={m.stature!r} mass={m.mass_parameter!r} symmetric={self.symmetric} "
-                f"hessian={self.options.hessian}")
+                f"hessian={self.options.hessian} dynamics={self.options.dynamics}")
 
     def _point_outputs(self, q: ca.SX, qd: ca.SX, qdd: ca.SX, prm: ca.SX) -> ca.SX:
-        """The kept rows of: body-DOF torques (Eq. (10)), vertical ground reaction, ZMP, friction-cone margin,
+        """The kept rows of: body-DOF torques (Eq. (10), in the form ``options.dynamics``), vertical ground reaction, ZMP, friction-cone margin,
         hand rows, foot rows and box clearances (module docstring), in the order of ``point_names``."""
         m = self.model
-        fr = recursion(m, q, qd, qdd)
-        tau, contact = standing_dynamics(m, fr, prm[PRM["load_mass"]], self.assist_moments(q, prm))
+        method = self.options.dynamics
+        fr = frames_for(m, q, qd, qdd, method)
+        tau, contact = standing_dynamics(m, fr, qd, qdd, prm[PRM["load_mass"]], self.assist_moments(q, prm), method)
         f = contact.total_force
         mu = DEFAULTS["friction_coefficient"]
         weight = m.total_mass * -m.gravity[2]

@@ -1,5 +1,6 @@
 """Inverse dynamics (chapter section 3.2, Eq. 5-10) against Pinocchio's RNEA and CRBA on the model's URDF, with
-external forces and moments, standing on the feet with load and assist, energy conservation, and bad input."""
+external forces and moments, standing on the feet with load and assist, energy conservation, and bad input; the
+recursive Newton–Euler fast path against the Eq. (10) reference and Pinocchio, values and every derivative block."""
 
 from __future__ import annotations
 
@@ -17,9 +18,10 @@ from exo_motion_predictor.dynamics import ExternalForce, ExternalMoment
 from pinocchio_reference import G, LOADED_SEGMENTS, N_STATES, PinRef, assert_torques_close, grips_local, random_motion
 
 
-def test_inverse_dynamics_matches_rnea_without_external_loads(model: HumanModel, ref: PinRef) -> None:
+@pytest.mark.parametrize("method", dynamics.DYNAMICS)
+def test_inverse_dynamics_matches_rnea_without_external_loads(model: HumanModel, ref: PinRef, method: str) -> None:
     rng = np.random.default_rng(1)
-    fn = dynamics._free_function(model, (), ()).map(N_STATES)
+    fn = dynamics._free_function(model, (), (), method).map(N_STATES)
     states = [random_motion(model, rng) for _ in range(N_STATES)]
     q, qd, qdd = (np.column_stack([s[k] for s in states]) for k in range(3))
     empty = np.zeros((3, 0))
@@ -29,7 +31,7 @@ def test_inverse_dynamics_matches_rnea_without_external_loads(model: HumanModel,
         assert_torques_close(batch[:, n], expected, f"state {n}")
     # the public numeric API gives the same numbers as the batched Function
     for n in range(3):
-        assert np.array_equal(dynamics.inverse_dynamics(model, *states[n]), batch[:, n])
+        assert np.array_equal(dynamics.inverse_dynamics(model, *states[n], method=method), batch[:, n])
 
 
 def _random_loads(model, ref, rng, force_segments, moment_segments):
@@ -46,7 +48,9 @@ def _random_loads(model, ref, rng, force_segments, moment_segments):
     return forces, moments, pin_forces, pin_moments
 
 
-def test_inverse_dynamics_matches_rnea_with_external_forces_and_moments(model: HumanModel, ref: PinRef) -> None:
+@pytest.mark.parametrize("method", dynamics.DYNAMICS)
+def test_inverse_dynamics_matches_rnea_with_external_forces_and_moments(model: HumanModel, ref: PinRef,
+                                                                         method: str) -> None:
     rng = np.random.default_rng(2)
     force_segments = LOADED_SEGMENTS + ("right_hand", "left_hindfoot")  # two forces on some segments
     moment_segments = ("right_hand", "left_hand", "right_hindfoot", "head", "pelvis", "pelvis")
@@ -54,7 +58,7 @@ def test_inverse_dynamics_matches_rnea_with_external_forces_and_moments(model: H
         q, qd, qdd = random_motion(model, rng)
         ref.fk(q)
         forces, moments, pin_forces, pin_moments = _random_loads(model, ref, rng, force_segments, moment_segments)
-        ours = dynamics.inverse_dynamics(model, q, qd, qdd, forces=forces, moments=moments)
+        ours = dynamics.inverse_dynamics(model, q, qd, qdd, forces=forces, moments=moments, method=method)
         expected = ref.rnea(q, qd, qdd, pin_forces, pin_moments)
         assert_torques_close(ours, expected, f"state {n}")
     for n in range(6):  # other combinations of loaded segments (each builds its own Function)
@@ -63,7 +67,7 @@ def test_inverse_dynamics_matches_rnea_with_external_forces_and_moments(model: H
         fsegs = rng.choice(LOADED_SEGMENTS, size=rng.integers(1, 4), replace=True)
         msegs = rng.choice(LOADED_SEGMENTS, size=rng.integers(0, 3), replace=True)
         forces, moments, pin_forces, pin_moments = _random_loads(model, ref, rng, fsegs, msegs)
-        ours = dynamics.inverse_dynamics(model, q, qd, qdd, forces=forces, moments=moments)
+        ours = dynamics.inverse_dynamics(model, q, qd, qdd, forces=forces, moments=moments, method=method)
         assert_torques_close(ours, ref.rnea(q, qd, qdd, pin_forces, pin_moments), f"combination {n}: {fsegs} {msegs}")
 
 
@@ -102,21 +106,115 @@ def test_mass_matrix_spd_and_equal_to_crba(model: HumanModel, ref: PinRef) -> No
         assert np.allclose(tau, m_ours @ qdd + h.ravel(), rtol=1e-10, atol=1e-9)
 
 
-def test_torque_jacobian_matches_rnea_derivatives(model: HumanModel, ref: PinRef) -> None:
-    """The exact derivatives the optimiser gets by AD of Eq. (10) equal Pinocchio's analytical RNEA derivatives."""
+def _hanging_with_load(model: HumanModel, method: str) -> ca.Function:
+    """(q, q̇, q̈, load mass) ↦ (τ, ∂τ/∂(q, q̇, q̈)) of the hanging body holding the load in its grips."""
     q, qd, qdd = (ca.SX.sym(n, model.ndof) for n in ("q", "qd", "qdd"))
-    fr = kinematics.recursion(model, q, qd, qdd)
-    tau = dynamics.lagrangian_torques(model, fr, dynamics.Loads([], [], []))
-    jac = ca.Function("dtau", [q, qd, qdd], [ca.jacobian(tau, ca.vertcat(q, qd, qdd))])
+    load = ca.SX.sym("load")
+    fr = dynamics.frames_for(model, q, qd, qdd, method)
+    if method == "lagrangian":
+        tau = dynamics.lagrangian_torques(model, fr, dynamics.Loads(dynamics.load_forces(model, fr, load), [], []))
+    else:
+        motion = dynamics.spatial_motion(model, fr, qd, qdd)
+        loads = dynamics.Loads(dynamics.load_forces(model, fr, load, motion), [], [])
+        tau = dynamics.newton_euler_torques(model, fr, qd, qdd, loads)
+    return ca.Function("dtau", [q, qd, qdd, load], [tau, ca.jacobian(tau, ca.vertcat(q, qd, qdd))])
+
+
+@pytest.mark.parametrize("method", dynamics.DYNAMICS)
+def test_torque_jacobian_matches_rnea_derivatives(model: HumanModel, ref: PinRef, method: str) -> None:
+    """The exact derivatives the optimiser gets by AD of either form equal Pinocchio's analytical RNEA derivatives
+    at N_STATES random states, without and with the load (in Pinocchio: point masses at the grips)."""
+    grips = grips_local(model)
+    loaded = pin.buildModelFromXML(model.to_urdf())
+    loaded_data = loaded.createData()
     rng = np.random.default_rng(11)
-    for n in range(10):
-        x = random_motion(model, rng)
-        ours = np.asarray(jac(*x))
-        dq, dv, da = (np.asarray(d) for d in pin.computeRNEADerivatives(ref.pm, ref.pd, *(ref.to_pin(v) for v in x)))
-        da = np.triu(da) + np.triu(da, 1).T
-        theirs = np.hstack([d[np.ix_(ref.idx, ref.idx)] for d in (dq, dv, da)])
-        err = np.abs(ours - theirs) / np.maximum(np.abs(theirs), 1.0)
-        assert np.max(err) < 1e-8, f"state {n}: ∂τ differs by {np.max(err):.3g}"
+    load = 24.0
+    for seg, local in grips.items():
+        i = model.segment_dof(seg)
+        loaded.inertias[ref.jid[i]] += pin.Inertia(load / 2, ref.dh[i].act(local), np.zeros((3, 3)))
+    states = [random_motion(model, rng) for _ in range(N_STATES)]
+    q, qd, qdd = (np.column_stack([s[k] for s in states]) for k in range(3))
+    fn = _hanging_with_load(model, method).map(N_STATES)
+    for mass, pm, pd in ((0.0, ref.pm, ref.pd), (load, loaded, loaded_data)):
+        tau_all, jac_all = (np.asarray(v) for v in fn(q, qd, qdd, mass))
+        for n, x in enumerate(states):
+            xp = [ref.to_pin(v) for v in x]
+            assert_torques_close(tau_all[:, n], ref.from_pin(pin.rnea(pm, pd, *xp)), f"load {mass} kg, state {n}")
+            dq, dv, da = (np.asarray(d) for d in pin.computeRNEADerivatives(pm, pd, *xp))
+            da = np.triu(da) + np.triu(da, 1).T
+            ours = jac_all[:, 3 * model.ndof * n:3 * model.ndof * (n + 1)]
+            for b, (name, theirs) in enumerate(zip(("q", "q̇", "q̈"), (dq, dv, da))):
+                theirs = theirs[np.ix_(ref.idx, ref.idx)]
+                block = ours[:, b * model.ndof:(b + 1) * model.ndof]
+                err = np.abs(block - theirs) / np.maximum(np.abs(theirs), 1.0)
+                assert np.max(err) < 1e-8, f"load {mass} kg, state {n}: ∂τ/∂{name} differs by {np.max(err):.3g}"
+
+
+def _standing_jacobian(model: HumanModel, method: str) -> ca.Function:
+    """(q, q̇, q̈, load, assist) ↦ the standing outputs, each with its Jacobian w.r.t. (q, q̇, q̈)."""
+    q, qd, qdd = (ca.SX.sym(n, model.ndof) for n in ("q", "qd", "qdd"))
+    load, assist = ca.SX.sym("load"), ca.SX.sym("assist", 4)
+    fr = dynamics.frames_for(model, q, qd, qdd, method)
+    tau, c = dynamics.standing_dynamics(model, fr, qd, qdd, load, assist, method)
+    outs = [tau, c.zmp, c.force_right, c.force_left, c.weight_right, c.free_moment]
+    x = ca.vertcat(q, qd, qdd)
+    return ca.Function("standing_jac", [q, qd, qdd, load, assist], outs + [ca.jacobian(o, x) for o in outs])
+
+
+def test_newton_euler_equals_the_lagrangian_reference_standing_with_load_and_exo(model: HumanModel) -> None:
+    """Standing on the feet with the load and exo moment pairs, at N_STATES random states: every output of the
+    fast path (torques, ZMP, both feet's ground reaction, the split, the free moment) and every block of its
+    Jacobian (∂/∂q, ∂/∂q̇, ∂/∂q̈) equal those of Eq. (10) to 1e-8 relative."""
+    rng = np.random.default_rng(21)
+    n = model.ndof
+    q = np.column_stack([0.2 * random_state(model, rng) for _ in range(N_STATES)])
+    qd, qdd = rng.uniform(-1.0, 1.0, (n, N_STATES)), rng.uniform(-3.0, 3.0, (n, N_STATES))
+    load, assist = rng.uniform(0.0, 25.0, N_STATES), rng.uniform(-30.0, 30.0, (4, N_STATES))
+    fast, ref = ([np.asarray(v) for v in _standing_jacobian(model, m).map(N_STATES)(q, qd, qdd, load, assist)]
+                 for m in dynamics.DYNAMICS)
+    names = ("tau", "zmp", "grf_right", "grf_left", "weight_right", "free_moment")
+    for k, name in enumerate(names):
+        err = np.abs(fast[k] - ref[k]) / np.maximum(np.abs(ref[k]), 1.0)
+        assert np.max(err) < 1e-8, f"{name} differs by {np.max(err):.3g}"
+        jf, jr = (j.reshape(j.shape[0], N_STATES, 3, n) for j in (fast[6 + k], ref[6 + k]))
+        assert np.max(np.abs(jr)) > 0.1, f"∂{name} should not vanish"
+        for b, block in enumerate(("q", "q̇", "q̈")):
+            err = np.abs(jf[:, :, b] - jr[:, :, b]) / np.maximum(np.abs(jr[:, :, b]), 1.0)
+            assert np.max(err) < 1e-8, f"∂{name}/∂{block} differs by {np.max(err):.3g}"
+    assert np.max(np.abs(fast[0][:6])) < 1e-8  # the ground reaction leaves no residual at the global DOF
+
+
+def test_newton_euler_standing_matches_pinocchio(model: HumanModel, ref: PinRef) -> None:
+    """At N_STATES random standing states with load and exo: Pinocchio's RNEA, given the load as (m/2)(g − a) at
+    the grips with Pinocchio's own grip accelerations, the exo pairs and the fast path's foot forces, equals the
+    fast path's torques and needs nothing of the six global DOF (so the ground wrench is Pinocchio's too)."""
+    rng = np.random.default_rng(22)
+    n = model.ndof
+    q = np.column_stack([0.2 * random_state(model, rng) for _ in range(N_STATES)])
+    qd, qdd = rng.uniform(-1.0, 1.0, (n, N_STATES)), rng.uniform(-3.0, 3.0, (n, N_STATES))
+    load, assist = rng.uniform(0.0, 25.0, N_STATES), rng.uniform(-30.0, 30.0, (4, N_STATES))
+    out = [np.asarray(v) for v in dynamics.standing_function(model).map(N_STATES)(q, qd, qdd, load, assist)]
+    tau, zmp, grf_r, grf_l, w, free = out
+    grips = grips_local(model)
+    for k in range(N_STATES):
+        args = (q[:, k], qd[:, k], qdd[:, k])
+        ref.fk(q[:, k])
+        forces = [(seg, ref.world_point(seg, local),
+                   0.5 * load[k] * (model.gravity - ref.point_acceleration(seg, local, *args)))
+                  for seg, local in grips.items()]
+        moments = []
+        for seg, grf, share in (("right_hindfoot", grf_r[:, k], w[0, k]), ("left_hindfoot", grf_l[:, k], 1 - w[0, k])):
+            ref.fk(q[:, k])
+            y = ref.dh_frame(model.segment_dof(seg))[1, 3]
+            forces.append((seg, np.array([zmp[0, k], y, 0.0]), grf))
+            moments.append((seg, np.array([0.0, 0.0, share * free[0, k]])))
+        for j, name in enumerate(dynamics.ASSIST_JOINTS):
+            prox, dist, sign = dynamics._ASSIST_SEGMENTS[name]
+            m = np.array([0.0, sign * assist[j, k], 0.0])
+            moments += [(dist, m), (prox, -m)]
+        expected = ref.rnea(*args, forces, moments)
+        assert_torques_close(tau[:, k], expected, f"state {k}")
+        assert np.max(np.abs(expected[:6])) < 1e-8, f"state {k}: global residual {expected[:6]}"
 
 
 def test_mass_matrix_positive_definite_at_zero_posture(model: HumanModel) -> None:
@@ -336,6 +434,13 @@ def test_bad_state_input(model: HumanModel) -> None:
         dynamics.standing_inverse_dynamics(model, z, z, z, 0.0, (1.0, 2.0))
     with pytest.raises(ValueError, match="assist"):
         dynamics.standing_inverse_dynamics(model, z, z, z, 0.0, (1.0, 2.0, np.inf, 0.0))
+    with pytest.raises(ValueError, match="dynamics must be one of"):
+        dynamics.standing_inverse_dynamics(model, z, z, z, 0.0, method="euler")
+    with pytest.raises(ValueError, match="dynamics must be one of"):
+        dynamics.inverse_dynamics(model, z, z, z, method="rnea")
+    q = ca.SX.sym("q", model.ndof)
+    with pytest.raises(ValueError, match="Lagrangian form needs"):  # positions-only frames lack B, C
+        dynamics.standing_dynamics(model, kinematics.recursion(model, q), q, q, ca.SX(0), ca.SX.zeros(4), "lagrangian")
 
 
 def test_bad_load_input(model: HumanModel) -> None:

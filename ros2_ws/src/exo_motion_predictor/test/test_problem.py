@@ -1,15 +1,17 @@
 """The NLP's change of variables P = E z (problem.LiftProblem._reduction) in both modes, the mirror map of the
-body model it rests on, and the per-point rows the symmetry mode leaves out."""
+body model it rests on, the per-point rows the symmetry mode leaves out, and the two forms of the dynamics
+(Newton–Euler, Eq. (10)): the same per-point functions and the same optimum."""
 
 from __future__ import annotations
 
+import casadi as ca
 import numpy as np
 import pytest
 
 from exo_motion_predictor.body_model import random_state, subject_model
 from exo_motion_predictor.kinematics import forward_kinematics
 from exo_motion_predictor.problem import LiftProblem, ProblemOptions
-from exo_motion_predictor.solve import task_parameters
+from exo_motion_predictor.solve import predict_lift, task_parameters
 from exo_motion_predictor.tasks import LiftTask
 
 OPTIONS = ProblemOptions(n_control=6, n_times=3, threads=1)
@@ -87,3 +89,47 @@ def test_symmetry_mode_leaves_out_the_rows_it_satisfies_identically():
     assert abs(row["grip_separation_x"]) < 1e-12 and abs(row["grip_separation_z"]) < 1e-12
     assert abs(row["grips_across_path_2"]) < 1e-12
     assert abs(row["clearance:left_thigh_3"] - row["clearance:right_thigh_3"]) < 1e-12
+
+
+def test_both_forms_of_the_dynamics_give_the_same_per_point_functions():
+    """Newton–Euler (default) and Eq. (10): the same per-point outputs and derivatives (FJ, F_lite, FH)."""
+    task = LiftTask(load_mass=18.0)
+    model = subject_model()
+    small = dict(n_control=4, n_times=3, threads=1)
+    fast, ref = (LiftProblem(model, ProblemOptions(**small, dynamics=m), task.objective, True)
+                 for m in ("newton-euler", "lagrangian"))
+    assert fast.options.dynamics == ProblemOptions().dynamics == "newton-euler"
+    assert fast.point_key() != ref.point_key()
+    assert fast.FJ.n_instructions() < ref.FJ.n_instructions()
+    prm, _ = task_parameters(ref, task, model)
+    rng = np.random.default_rng(8)
+    n = model.ndof
+    for _ in range(5):
+        x = np.concatenate([0.5 * random_state(model, rng), rng.normal(size=n), rng.normal(scale=3.0, size=n)])
+        w = rng.uniform(0.5, 2.0, fast.nb)
+        sigma = rng.normal(size=fast.n_out)
+        for name, args in (("FJ", (x, prm[:, 1])), ("F_lite", (x, prm[:, 1], w, 2 * w)),
+                           ("FH", (x[:n], prm[:, 1], sigma))):
+            a, b = (getattr(p, name)(*args) for p in (fast, ref))
+            for va, vb in zip(a if isinstance(a, tuple) else [a], b if isinstance(b, tuple) else [b]):
+                va, vb = np.asarray(ca.densify(va)), np.asarray(ca.densify(vb))
+                scale = np.max(np.abs(vb))
+                assert scale > 1.0
+                np.testing.assert_allclose(va, vb, rtol=1e-8, atol=1e-8 * scale, err_msg=name)
+
+
+def test_both_forms_of_the_dynamics_reach_the_same_optimum():
+    """A small-grid solve with the fast path and with the reference path: the same optimum (effort to the
+    solver's relative objective tolerance, motions alike)."""
+    task = LiftTask()
+    preds = [predict_lift(task, ProblemOptions(n_control=5, n_times=5, threads=1, dynamics=m))
+             for m in ("newton-euler", "lagrangian")]
+    assert all(p.success for p in preds), [p.status for p in preds]
+    fast, ref = preds
+    assert fast.effort_objective == pytest.approx(ref.effort_objective, rel=1e-4)
+    np.testing.assert_allclose(fast.control_points, ref.control_points, atol=1e-3)
+
+
+def test_dynamics_option_is_validated():
+    with pytest.raises(ValueError, match="dynamics must be one of"):
+        ProblemOptions(dynamics="featherstone").validate()
