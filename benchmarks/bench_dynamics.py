@@ -7,11 +7,12 @@ At one random state of the default model this measures, per call from Python (me
   reaction) in the CasADi virtual machine, the same torques compiled to C, and the full Python-level
   ``model.inverse_dynamics`` / ``model.standing_inverse_dynamics`` calls (input checks included);
 * torques + Jacobian w.r.t. (q, q̇, q̈) — the derivative information an optimiser needs — as one SX
-  Function built from ``kinematics.recursion`` and ``dynamics.lagrangian_torques``, in the VM and compiled
-  (CasADi code generation, ``gcc -shared -fPIC``, loaded with ``casadi.external``);
+  Function built from ``kinematics.recursion`` and ``dynamics.lagrangian_torques`` (Eq. (10)), and the same
+  from ``dynamics.newton_euler_torques`` (the fast path), in the VM and compiled (CasADi code generation,
+  ``gcc -shared -fPIC``, loaded with ``casadi.external``);
 * Pinocchio on the model's URDF: ``pin.rnea`` and ``pin.computeRNEADerivatives``.
 
-The tau + Jacobian Function has ~640k SX instructions in one C function (~17 MB of C); gcc -O2 needs
+The Eq. (10) tau + Jacobian Function has ~640k SX instructions in one C function (~17 MB of C); gcc -O2 needs
 several minutes for it (register allocation), so it compiles in the background while the rest is
 measured, and is skipped with a note if it does not finish within ``--compile-timeout`` seconds (default
 300). An unoptimised -O0 build (about a minute) is measured as well unless ``--no-fallback``. Usage::
@@ -130,7 +131,7 @@ def main(argv: list[str] | None = None) -> int:
 
     # ---------------------------------------------------------------- our functions
     t0 = time.perf_counter()
-    free = dynamics._free_function(model, (), ())
+    free = dynamics._free_function(model, (), (), "lagrangian")
     standing = dynamics.standing_function(model)
     build_ours = time.perf_counter() - t0
     qs, qds, qdds = dynamics._sym(model)
@@ -141,12 +142,18 @@ def main(argv: list[str] | None = None) -> int:
     jac_sx = ca.jacobian(tau_sx, ca.vertcat(qs, qds, qdds))
     jac_fn = ca.Function("tau_jac", [qs, qds, qdds], [tau_sx, jac_sx], ["q", "qd", "qdd"], ["tau", "jac"])
     build_jac = time.perf_counter() - t0
+    fr_pos = kinematics.recursion(model, qs)
+    ne_sx = dynamics.newton_euler_torques(model, fr_pos, qds, qdds, dynamics.Loads([], [], []))
+    ne_tau_fn = ca.Function("ne_tau", [qs, qds, qdds], [ne_sx], ["q", "qd", "qdd"], ["tau"])
+    ne_jac_fn = ca.Function("ne_tau_jac", [qs, qds, qdds], [ne_sx, ca.jacobian(ne_sx, ca.vertcat(qs, qds, qdds))],
+                            ["q", "qd", "qdd"], ["tau", "jac"])
 
     # the long compile starts first and runs in the background while everything else is measured
     workdir = Path(tempfile.mkdtemp(prefix="bench_dynamics_"))
     cflags = args.cflags.split()
     job_jac = Compile(jac_fn, workdir, cflags, {})
     job_tau = Compile(tau_fn, workdir, cflags, {})
+    job_ne = Compile(ne_jac_fn, workdir, cflags, {})
 
     # ---------------------------------------------------------------- Pinocchio
     pm = pin.buildModelFromXML(model.to_urdf())
@@ -170,6 +177,9 @@ def main(argv: list[str] | None = None) -> int:
     jac_pin = np.hstack([d[np.ix_(idx, idx)] for d in (dq, dv, da)])
     err_tau = np.max(np.abs(tau_ours - tau_pin)) / np.max(np.abs(tau_pin))
     err_jac = np.max(np.abs(jac - jac_pin)) / np.max(np.abs(jac_pin))
+    tau_ne, jac_ne = (np.asarray(v) for v in ne_jac_fn(q, qd, qdd))
+    err_ne = max(np.max(np.abs(tau_ne.ravel() - tau_pin)) / np.max(np.abs(tau_pin)),
+                 np.max(np.abs(jac_ne - jac_pin)) / np.max(np.abs(jac_pin)))
 
     def compiled_check(ext: ca.Function, reference: list[np.ndarray]) -> float:
         outs = [np.asarray(v) for v in ext.call([q, qd, qdd])]
@@ -185,15 +195,16 @@ def main(argv: list[str] | None = None) -> int:
     tau_rows: list[tuple[str, float | None, str]] = []
     jac_rows: list[tuple[str, float | None, str]] = []
     checks: list[str] = []
-    tau_rows.append(("ours: inverse_dynamics Function (CasADi VM)", per_call(lambda: free(q, qd, qdd, e, e, e), sec), ""))
+    tau_rows.append(("ours, Eq. (10): inverse_dynamics Function (VM)", per_call(lambda: free(q, qd, qdd, e, e, e), sec), ""))
     ext_tau = job_tau.wait(args.compile_timeout)
-    label = f"ours: torques compiled (gcc {args.cflags})"
+    label = f"ours, Eq. (10): torques compiled (gcc {args.cflags})"
     if ext_tau is not None:
         checks.append(f"compiled tau vs VM: {compiled_check(ext_tau, [tau_ours]):.1e}")
         tau_rows.append((label, per_call(lambda: ext_tau(q, qd, qdd), sec), ""))
     else:
         tau_rows.append((label, None, job_tau.note))
-    tau_rows.append(("ours: standing_function (VM, ground reaction + load)",
+    tau_rows.append(("ours, N-E: torques (VM)", per_call(lambda: ne_tau_fn(q, qd, qdd), sec), ""))
+    tau_rows.append(("ours, N-E: standing_function (VM, ground + load)",
                      per_call(lambda: standing(q, qd, qdd, 15.0, np.zeros(4)), sec), ""))
     tau_rows.append(("ours: dynamics.inverse_dynamics(model, ...) Python API",
                      per_call(lambda: dynamics.inverse_dynamics(model, q, qd, qdd), sec), ""))
@@ -203,14 +214,22 @@ def main(argv: list[str] | None = None) -> int:
                      per_call(lambda: dynamics.standing_inverse_dynamics(model, q, qd, qdd, 15.0), sec), ""))
     t_pin_rnea = per_call(lambda: pin.rnea(pm, pd, qp, vp, ap), sec)
     tau_rows.append(("Pinocchio: pin.rnea", t_pin_rnea, ""))
-    jac_rows.append(("ours: tau + Jacobian (CasADi VM)", per_call(lambda: jac_fn(q, qd, qdd), max(sec, 2.0), 7), ""))
-    jobs = [("tau", job_tau), ("tau_jac", job_jac)]
+    jac_rows.append(("ours, Eq. (10): tau + Jacobian (VM)", per_call(lambda: jac_fn(q, qd, qdd), max(sec, 2.0), 7), ""))
+    jac_rows.append(("ours, N-E: tau + Jacobian (VM)", per_call(lambda: ne_jac_fn(q, qd, qdd), max(sec, 2.0), 7), ""))
+    ext_ne = job_ne.wait(args.compile_timeout)
+    label = f"ours, N-E: tau + Jacobian compiled (gcc {args.cflags})"
+    if ext_ne is not None:
+        checks.append(f"compiled Newton–Euler tau + Jacobian vs VM: {compiled_check(ext_ne, [tau_ne, jac_ne]):.1e}")
+        jac_rows.append((label, per_call(lambda: ext_ne(q, qd, qdd), sec), ""))
+    else:
+        jac_rows.append((label, None, job_ne.note))
+    jobs = [("tau", job_tau), ("tau_jac", job_jac), ("ne_tau_jac", job_ne)]
     if not args.no_fallback:  # unoptimised build: compiles in about a minute
         fb_dir = workdir / "O0"
         fb_dir.mkdir()
         job_fb = Compile(jac_fn, fb_dir, ["-O0"], {})
         ext_fb = job_fb.wait(args.compile_timeout)
-        label = "ours: tau + Jacobian compiled (gcc -O0)"
+        label = "ours, Eq. (10): tau + Jacobian compiled (gcc -O0)"
         if ext_fb is not None:
             checks.append(f"compiled (-O0) tau + Jacobian vs VM: {compiled_check(ext_fb, [tau_j, jac]):.1e}")
             jac_rows.append((label, per_call(lambda: ext_fb(q, qd, qdd), sec), ""))
@@ -218,7 +237,7 @@ def main(argv: list[str] | None = None) -> int:
             jac_rows.append((label, None, job_fb.note))
         jobs.append(("tau_jac -O0", job_fb))
     ext_jac = job_jac.wait(args.compile_timeout)
-    label = f"ours: tau + Jacobian compiled (gcc {args.cflags})"
+    label = f"ours, Eq. (10): tau + Jacobian compiled (gcc {args.cflags})"
     if ext_jac is not None:
         checks.append(f"compiled ({args.cflags}) tau + Jacobian vs VM: {compiled_check(ext_jac, [tau_j, jac]):.1e}")
         jac_rows.append((label, per_call(lambda: ext_jac(q, qd, qdd), sec), ""))
@@ -231,17 +250,19 @@ def main(argv: list[str] | None = None) -> int:
     print(f"model: {model.summary()}")
     print(f"state: random within the joint limits (seed {args.seed}); |qd| <= 2, |qdd| <= 10; "
           f"{os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f}")
-    print(f"check: tau vs pin.rnea {err_tau:.1e}; Jacobian vs computeRNEADerivatives {err_jac:.1e} "
-          "(max abs difference / max abs value)")
+    print(f"check: tau vs pin.rnea {err_tau:.1e}; Jacobian vs computeRNEADerivatives {err_jac:.1e}; Newton–Euler "
+          f"tau and Jacobian {err_ne:.1e} (max abs difference / max abs value)")
     for c in checks:
         print(f"check: {c}")
     print()
     print("SX instructions:")
-    print(f"  inverse_dynamics (no loads)   {free.n_instructions():>9,d}   (built with standing in {build_ours:.2f} s)")
-    print(f"  standing_function             {standing.n_instructions():>9,d}")
+    print(f"  Eq. (10) inverse_dynamics     {free.n_instructions():>9,d}   (built with standing in {build_ours:.2f} s)")
+    print(f"  Newton–Euler standing_function {standing.n_instructions():>8,d}")
     print(f"  tau (script)                  {tau_fn.n_instructions():>9,d}")
     print(f"  tau + Jacobian (55 x 165)     {jac_fn.n_instructions():>9,d}   (built in {build_jac:.2f} s; "
           f"Jacobian nonzeros {jac_sx.nnz()} of {55 * 165})")
+    print(f"  Newton–Euler tau              {ne_tau_fn.n_instructions():>9,d}")
+    print(f"  Newton–Euler tau + Jacobian   {ne_jac_fn.n_instructions():>9,d}")
     print()
     print("compile (CasADi codegen, then gcc FLAGS -shared -fPIC; the tau + Jacobian build runs in the "
           "background during the measurements):")

@@ -1,26 +1,31 @@
 #!/usr/bin/env python3
 """Where a lift solve's time goes, and the fast paths of issue 14 against the reference paths, side by side.
 
-Run: scripts/run.sh python benchmarks/bench_oracle.py [--repeats 3] [--seconds 0.3] [--chapter]
+Run: scripts/run.sh python benchmarks/bench_oracle.py [--repeats 3] [--seconds 0.3] [--chapter] [--no-compiled]
 
-Prints, for the default 15 kg task (its symmetric problem), in one run:
-* the per-point functions of the oracle (FJ: outputs + Jacobian, F_lite, FH: quasi-static Hessian) per call
-  in CasADi's virtual machine and compiled (compiled.py; the compile time, or "cached", apart), next to
+Three configurations of the same problem: the torques by Eq. (10) (``ProblemOptions(dynamics="lagrangian")``,
+the reference) and by recursive Newton–Euler (the default), both in CasADi's virtual machine, and Newton–Euler
+compiled (compiled.py; left out with --no-compiled: its first compilation takes minutes). Prints, for the
+default 15 kg task (its symmetric problem), in one run:
+* the per-point functions of the oracle (FJ: outputs + Jacobian, F_lite, FH: quasi-static Hessian): SX
+  instructions and time per call in each configuration (the compile time, or "cached", apart), next to
   Pinocchio's rnea and computeRNEADerivatives at the same state (free body, no load: the dynamics core
-  only); biorbd-casadi if installed; and the largest difference compiled − VM over 200 random states;
+  only); biorbd-casadi if installed; the largest difference Newton–Euler − Eq. (10) and compiled − VM over
+  200 random states;
 * the initial guess's path projection: CasADi's derivatives of the MX graph (the former evaluation, rebuilt
   here) against oracle.PathOracle, same inputs: time, iterations, largest difference of the solutions;
-* cold solves of the default task, VM and compiled alternately (--repeats each): medians, iterations, effort,
-  and the part of each solve spent in the initial guess;
-* warm re-plans after +10 N·m waist or knee from six tasks (bench_lift's twelve transitions), both paths
-  from the same cold bases: median and range;
-* with --chapter, one cold solve at the chapter's size (10 control points, 31 grid points), both paths;
+* cold solves of the default task, the configurations alternately (--repeats each): medians, iterations,
+  effort, and the part of each solve spent in the initial guess;
+* warm re-plans after +10 N·m waist or knee from six tasks (bench_lift's twelve transitions), every
+  configuration from the same cold bases: median and range;
+* with --chapter, one cold solve at the chapter's size (10 control points, 31 grid points), each configuration;
 * peak resident memory.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import resource
 import statistics
 import sys
@@ -62,20 +67,30 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--seconds", type=float, default=0.3, help="measuring time per per-call figure, s")
     ap.add_argument("--chapter", action="store_true", help="also solve at the chapter's size (slow)")
+    ap.add_argument("--no-compiled", action="store_true", help="leave out the compiled configuration")
     args = ap.parse_args()
     task = LiftTask()
     model = task.model()
-    vm_opts, fast_opts = ProblemOptions(), ProblemOptions(compiled=True)
-    t0 = time.perf_counter()
-    problem = cached_problem(model, vm_opts, task.objective, task.solve_symmetric(model))
-    build = time.perf_counter() - t0
-    fns = (problem.FJ, problem.F_lite, problem.FH)
-    t0 = time.perf_counter()
-    compiled = compile_functions(fns, problem.point_key())
-    t_compile = time.perf_counter() - t0
-    print(f"problem: {problem.nz} variables, {problem.lbg.size} constraints, {problem.nt} grid points; build "
-          f"{build:.2f} s; compiling FJ, F_lite, FH: {t_compile:.1f} s "
-          f"({'from the cache' if t_compile < 1 else 'first use, then cached'})")
+    configs = {"Eq. (10) VM": ProblemOptions(dynamics="lagrangian"), "N-E VM": ProblemOptions()}
+    if not args.no_compiled:
+        configs["N-E compiled"] = ProblemOptions(compiled=True)
+    problems, fns = {}, {}
+    for key, opts in configs.items():
+        t0 = time.perf_counter()
+        problems[key] = p = cached_problem(model, opts, task.objective, task.solve_symmetric(model))
+        build = time.perf_counter() - t0
+        fns[key] = (p.FJ, p.F_lite, p.FH)
+        if opts.compiled:
+            t0 = time.perf_counter()
+            fns[key] = compile_functions(fns[key], p.point_key())
+            t_compile = time.perf_counter() - t0
+            print(f"{key}: compiling FJ, F_lite, FH: {t_compile:.1f} s "
+                  f"({'from the cache' if t_compile < 1 else 'first use, then cached'})")
+        else:
+            print(f"{key}: build {build:.2f} s; SX instructions: F {p.F.n_instructions():,}, FJ "
+                  f"{p.FJ.n_instructions():,}, F_lite {p.F_lite.n_instructions():,}, FH {p.FH.n_instructions():,}")
+    problem = problems["N-E VM"]
+    print(f"problem: {problem.nz} variables, {problem.lbg.size} constraints, {problem.nt} grid points")
 
     # ---------------------------------------------------------------- per point
     rng = np.random.default_rng(14)
@@ -89,15 +104,20 @@ def main() -> None:
     xs = np.vstack([np.concatenate([random_state(model, rng, 0.1), rng.normal(size=2 * n)]) for _ in range(200)]).T
     batch = {"FJ": (xs, prm[:, :1]), "F_lite": (xs, prm[:, :1], w, w),
              "FH": (xs[:n], prm[:, :1], rng.normal(size=(problem.n_out, 200)))}
-    print("per call from Python, one grid point (median):")
-    for (name, args_), fn, c in zip(inputs.items(), fns, compiled):
-        t_vm = per_call(lambda: fn(*args_), args.seconds, 7)
-        t_c = per_call(lambda: c(*args_), args.seconds, 7)
-        ref, val = (m(*batch[name]) for m in (fn.map(200), c.map(200)))
-        ref, val = ([ref] if isinstance(ref, ca.DM) else ref), ([val] if isinstance(val, ca.DM) else val)
-        diff = max(float(np.max(np.abs(np.asarray(a) - np.asarray(b)))) for a, b in zip(ref, val))
-        print(f"  {name:7s} {fn.n_instructions():>7,} instructions: VM {t_vm * 1e3:7.3f} ms, compiled "
-              f"{t_c * 1e3:7.3f} ms ({t_vm / t_c:.1f}x); max |compiled - VM| over 200 states {diff:.1e}")
+    print("per call from Python, one grid point (median), ms:")
+    per_point = {}
+    for k, (name, args_) in enumerate(inputs.items()):
+        row = {key: per_call(lambda: fns[key][k](*args_), args.seconds, 7) for key in configs}
+        per_point[name] = row
+        outs = {}
+        for key in configs:
+            out = fns[key][k].map(200)(*batch[name])
+            outs[key] = [np.asarray(ca.densify(v)) for v in ([out] if isinstance(out, ca.DM) else out)]
+        diffs = [f"N-E - Eq. (10) {max(float(np.max(np.abs(a - b)) / np.max(np.abs(b))) for a, b in zip(outs['N-E VM'], outs['Eq. (10) VM'])):.1e} (relative)"]
+        if "N-E compiled" in configs:
+            diffs.append(f"compiled - VM {max(float(np.max(np.abs(a - b))) for a, b in zip(outs['N-E compiled'], outs['N-E VM'])):.1e}")
+        print(f"  {name:7s} " + ", ".join(f"{key} {t * 1e3:7.3f}" for key, t in row.items())
+              + f" (Eq. (10) / N-E VM {row['Eq. (10) VM'] / row['N-E VM']:.2f}x); over 200 states max |" + ", ".join(diffs))
     pm = pin.buildModelFromXML(model.to_urdf())
     pd = pm.createData()
     idx = np.array([pm.joints[pm.getJointId(nm)].idx_q for nm in model.dof_names])
@@ -105,9 +125,8 @@ def main() -> None:
     qp[idx], vp[idx], ap_[idx] = x[:n], x[n:2 * n], x[2 * n:]
     t_rnea = per_call(lambda: pin.rnea(pm, pd, qp, vp, ap_), args.seconds, 7)
     t_der = per_call(lambda: pin.computeRNEADerivatives(pm, pd, qp, vp, ap_), args.seconds, 7)
-    t_fj = per_call(lambda: compiled[0](*inputs["FJ"]), args.seconds, 7)
-    print(f"  Pinocchio rnea {t_rnea * 1e6:.1f} µs, computeRNEADerivatives {t_der * 1e6:.1f} µs (free body: FJ "
-          f"compiled / computeRNEADerivatives = {t_fj / t_der:.0f}x)")
+    print(f"  Pinocchio rnea {t_rnea * 1e6:.1f} µs, computeRNEADerivatives {t_der * 1e6:.1f} µs (free body); FJ / "
+          "computeRNEADerivatives: " + ", ".join(f"{key} {t / t_der:.0f}x" for key, t in per_point["FJ"].items()))
     try:
         import biorbd_casadi  # noqa: F401
         print("  biorbd-casadi is installed but not wired into this benchmark")
@@ -156,45 +175,47 @@ def main() -> None:
         return out
 
     solve._initial_guess = timed_guess
-    cold = {"VM": [], "compiled": []}
-    for opts in (vm_opts, fast_opts):  # build both first
+    cold = {key: [] for key in configs}
+    for opts in configs.values():  # build every solver first
         predict_lift(task, opts)
     for _ in range(args.repeats):
-        for key, opts in (("VM", vm_opts), ("compiled", fast_opts)):
+        for key, opts in configs.items():
             guess["t"] = 0.0
             p = predict_lift(task, opts)
             cold[key].append((p.solve_time, guess["t"], p))
     solve._initial_guess = inner
     for key, runs in cold.items():
         p = runs[0][2]
-        print(f"cold solve, {key:8s}: median {statistics.median(r[0] for r in runs):.2f} s "
+        print(f"cold solve, {key:12s}: median {statistics.median(r[0] for r in runs):.2f} s "
               f"({', '.join(f'{r[0]:.2f}' for r in runs)}), of which initial guess median "
               f"{statistics.median(r[1] for r in runs):.2f} s; {p.iterations} iterations, effort "
               f"{p.effort_objective:.1f}, status {p.status}")
-    e_vm, e_c = cold["VM"][0][2].effort_objective, cold["compiled"][0][2].effort_objective
-    print(f"  same optimum: effort difference {abs(e_vm - e_c) / e_vm:.1e} (relative), max |control point "
-          f"difference| {np.abs(cold['VM'][0][2].control_points - cold['compiled'][0][2].control_points).max():.1e}")
+    ref_p = cold["Eq. (10) VM"][0][2]
+    for key in list(configs)[1:]:
+        p = cold[key][0][2]
+        print(f"  same optimum, {key} vs Eq. (10) VM: effort difference "
+              f"{abs(p.effort_objective - ref_p.effort_objective) / ref_p.effort_objective:.1e} (relative), max "
+              f"|control point difference| {np.abs(p.control_points - ref_p.control_points).max():.1e}")
 
     # ---------------------------------------------------------------- warm re-plans
-    warm = {"VM": [], "compiled": []}
+    warm = {key: [] for key in configs}
     for load, waist, knee in TRANSITION_BASES:
-        base = predict_lift(LiftTask(load_mass=load, assist=Assist(waist=waist, knee=knee)), vm_opts)
+        base = predict_lift(LiftTask(load_mass=load, assist=Assist(waist=waist, knee=knee)), configs["Eq. (10) VM"])
         for dw, dk in ((10.0, 0.0), (0.0, 10.0)):
             new = LiftTask(load_mass=load, assist=Assist(waist=waist + dw, knee=knee + dk))
-            for key, opts in (("VM", vm_opts), ("compiled", fast_opts)):
+            for key, opts in configs.items():
                 warm[key].append(predict_lift(new, opts, warm_start=base))
     for key, ps in warm.items():
         t = [p.solve_time for p in ps]
-        print(f"warm re-plan after +10 N·m ({len(ps)} transitions), {key:8s}: median {statistics.median(t):.2f} s "
+        print(f"warm re-plan after +10 N·m ({len(ps)} transitions), {key:12s}: median {statistics.median(t):.2f} s "
               f"({min(t):.2f}-{max(t):.2f} s), iterations median {statistics.median(p.iterations for p in ps):.0f}, "
-              f"{sum(not p.success for p in ps)} failed")
+              f"{sum(not p.success for p in ps)} failed, efforts median {statistics.median(p.effort_objective for p in ps):.1f}")
 
     if args.chapter:
-        for key, compiled_ in (("VM", False), ("compiled", True)):
-            opts = ProblemOptions(n_control=10, n_times=31, compiled=compiled_)
-            p = predict_lift(task, opts)
+        for key, opts in configs.items():
+            p = predict_lift(task, dataclasses.replace(opts, n_control=10, n_times=31))
             print(f"chapter size (10 control points, 31 grid points: {p.n_variables} variables, {p.n_constraints} "
-                  f"constraints), {key:8s}: cold {p.solve_time:.2f} s (build {p.build_time:.2f} s), "
+                  f"constraints), {key:12s}: cold {p.solve_time:.2f} s (build {p.build_time:.2f} s), "
                   f"{p.iterations} iterations, effort {p.effort_objective:.1f}, status {p.status}")
     print(f"peak memory: {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MB")
 
