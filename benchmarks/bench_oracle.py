@@ -97,14 +97,21 @@ def main() -> None:
     prm, par = task_parameters(problem, task, model)
     n = problem.n
     q = random_state(model, rng, 0.1)
-    x = np.concatenate([q, rng.normal(size=n), rng.normal(scale=3.0, size=n)])
+    S, ns = problem.S, problem.ns  # the point functions' free coordinates y: x = (I₃ ⊗ S) y
+
+    def free(qv: np.ndarray) -> np.ndarray:
+        return S.T @ qv / S.sum(axis=0)
+
+    y = np.concatenate([free(q), rng.normal(size=ns), rng.normal(scale=3.0, size=ns)])
+    x = np.kron(np.eye(3), S) @ y
     sigma = rng.normal(size=problem.n_out)
     w = np.ones(problem.nb)
-    inputs = {"FJ": (x, prm[:, 0]), "F_lite": (x, prm[:, 0], w, w), "FH": (x[:n], prm[:, 0], sigma)}
-    xs = np.vstack([np.concatenate([random_state(model, rng, 0.1), rng.normal(size=2 * n)]) for _ in range(200)]).T
-    batch = {"FJ": (xs, prm[:, :1]), "F_lite": (xs, prm[:, :1], w, w),
-             "FH": (xs[:n], prm[:, :1], rng.normal(size=(problem.n_out, 200)))}
-    print("per call from Python, one grid point (median), ms:")
+    inputs = {"FJ": (y, prm[:, 0]), "F_lite": (y, prm[:, 0], w, w), "FH": (y[:ns], prm[:, 0], sigma)}
+    ys = np.vstack([np.concatenate([free(random_state(model, rng, 0.1)), rng.normal(size=2 * ns)])
+                    for _ in range(200)]).T
+    batch = {"FJ": (ys, prm[:, :1]), "F_lite": (ys, prm[:, :1], w, w),
+             "FH": (ys[:ns], prm[:, :1], rng.normal(size=(problem.n_out, 200)))}
+    print(f"per call from Python, one grid point (median), ms; derivatives w.r.t. the {3 * ns} free coordinates:")
     per_point = {}
     for k, (name, args_) in enumerate(inputs.items()):
         row = {key: per_call(lambda: fns[key][k](*args_), args.seconds, 7) for key in configs}

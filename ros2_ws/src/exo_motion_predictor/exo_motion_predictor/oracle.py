@@ -1,21 +1,19 @@
 """Derivative oracle of the lift NLP: objective gradient, constraint Jacobian and Lagrangian Hessian.
 
-One mapped evaluation of the per-time-point outputs and their Jacobian (problem.LiftProblem.FJ) serves
-the gradient, the Jacobian and the Hessian at the same iterate (the solver asks for them separately);
-the chain rule through the B-spline basis and the reduction P = E z, and the Gauss–Newton products, run
-in NumPy (BLAS). The formulas are those of problem.py's module docstring; problem.py also keeps them as a
+One mapped evaluation of the per-time-point outputs and their Jacobian (problem.LiftProblem.FJ, w.r.t. the
+point's free coordinates y) serves the gradient, the Jacobian and the Hessian at the same iterate (the
+solver asks for them separately); the chain rule through the B-spline basis (∂y_k/∂z, ``LiftProblem.My``),
+and the Gauss–Newton products, run in NumPy (BLAS). The formulas are those of problem.py's module docstring; problem.py also keeps them as a
 CasADi graph (``LiftProblem.hess``/``jac_g``), which tests use to check this oracle. The callbacks may
 expose a subset of the constraint rows (the NLP without the torque-limit rows, see solve.py); the
 Jacobian's sparsity is the structural one of the per-point Jacobian chained through the spline basis.
 
-The torque rows are 92 % of the per-point Jacobian's instructions, and without the torque-limit rows only
+The torque rows are most of the per-point Jacobian's instructions, and without the torque-limit rows only
 the Gauss–Newton term of the quasi-static Hessian needs them. So that term's torque Jacobian is evaluated
 at the first iterate and then every ``gauss_newton_period``-th (ProblemOptions) and kept in between; the
 other iterates use LiftProblem.F_lite (the other rows' Jacobian and the objective gradient by reverse
-mode, a sixth of the instructions): the gradient, the constraints and their Jacobian stay exact at every
-iterate, only the Hessian approximation lags. Measured (README, Solver performance): those iterations cost
-half as much, the solves need about as many iterations and end within the spread of the local optima
-(efforts 1–2 % above the exact Hessian's, as with period 1). Callbacks with the
+mode, fewer instructions): the gradient, the constraints and their Jacobian stay exact at every iterate,
+only the Hessian approximation lags (README, Solver performance, for what that saves). Callbacks with the
 torque rows, and the exact Hessian, evaluate the full Jacobian at every iterate. ``reset`` (at the start
 of each solve) makes the next iterate a full evaluation, so a solve does not depend on earlier ones.
 
@@ -54,15 +52,13 @@ class Oracle:
             tl, tu = p.model.torque_limits()
             self.limits2 = (tu[p.body] ** 2, tl[p.body] ** 2)
         self.reset()
-        b = p.basis
-        eye = np.eye(n)
-        # ∂(q, q̇·T, q̈·T²)_k/∂z: (nt, 3n, nz)
-        self.M = np.stack([np.vstack([np.kron(mat[k][None, :], eye) @ p.E for mat in (b.N, b.dN, b.ddN)])
-                           for k in range(nt)])
+        # ∂q_k/∂z: (nt, n, nz); ∂(y, ẏ·T, ÿ·T²)_k/∂z of the point coordinates y (problem.py): (nt, 3 ns, nz)
+        self.Mq = np.stack([np.kron(p.basis.N[k][None, :], np.eye(n)) @ p.E for k in range(nt)])
+        self.My = p.My
         self.reg0 = p.E.T @ p.regularization_matrix() @ p.E
         self.limit = p.F_limit.map(nt)
         sj = np.asarray(ca.DM(p.FJ.sparsity_out(1), 1.0).full()) != 0
-        self.pattern = np.vstack([(sj.astype(float) @ (self.M[k] != 0)) > 0 for k in range(nt)])
+        self.pattern = np.vstack([(sj.astype(float) @ (self.My[k] != 0)) > 0 for k in range(nt)])
 
     def reset(self) -> None:
         """Forget the last iterate: the next evaluation is a full one."""
@@ -80,7 +76,7 @@ class Oracle:
             self.evaluations += 1
         full = torque_rows or (self.evaluations - 1) % self.period == 0
         p = self.p
-        n, nt, no, nb = p.n, p.nt, p.n_out, p.nb
+        n, ns, nt, no, nb = p.n, p.ns, p.nt, p.n_out, p.nb
         T = par[0]
         # a copy: par may be a view of the solver's buffer, which is gone when the Hessian is asked for
         prm = par[1:1 + N_PRM * nt].reshape(N_PRM, nt, order="F").copy()
@@ -89,19 +85,21 @@ class Oracle:
         Q = p.control_points(x)
         b = p.basis
         X = np.vstack([Q @ b.N.T, Q @ b.dN.T / T, Q @ b.ddN.T / T ** 2])
+        Z = np.asarray(x, float).reshape(ns, p.nc - 2, order="F")
+        Y = np.vstack([Z @ m.T * f for m, f in zip(p.basis_z, (1.0, 1.0 / T, 1.0 / T ** 2))])
         quad = p.quadrature * T / OBJECTIVE_SCALE
         w_pos, w_neg = (np.repeat((w / lim2)[:, None], nt, axis=1) for lim2 in self.limits2)
-        scale = np.repeat([1.0, 1.0 / T, 1.0 / T ** 2], n)
+        scale = np.repeat([1.0, 1.0 / T, 1.0 / T ** 2], ns)
         if full:
-            out, jac = self.fj(X, prm)
-            J = jac.reshape(no, 3 * n, nt, order="F").transpose(2, 0, 1) * scale
-            JZ = np.matmul(J, self.M)  # (nt, no, nz)
+            out, jac = self.fj(Y, prm)
+            J = jac.reshape(no, 3 * ns, nt, order="F").transpose(2, 0, 1) * scale
+            JZ = np.matmul(J, self.My)  # (nt, no, nz)
             self.JZ_tau = JZ[:, :nb, :]
         else:
-            out, jac, grad = self.fl(X, prm, w_pos * quad, w_neg * quad)
-            J = jac.reshape(no - nb, 3 * n, nt, order="F").transpose(2, 0, 1) * scale
+            out, jac, grad = self.fl(Y, prm, w_pos * quad, w_neg * quad)
+            J = jac.reshape(no - nb, 3 * ns, nt, order="F").transpose(2, 0, 1) * scale
             # the torque rows are not evaluated: NaN, so that a reader who needs them fails loudly
-            JZ = np.concatenate([np.full((nt, nb, p.nz), np.nan), np.matmul(J, self.M)], axis=1)
+            JZ = np.concatenate([np.full((nt, nb, p.nz), np.nan), np.matmul(J, self.My)], axis=1)
         out = out.copy()
         tau = out[:nb, :]
         W = np.where(tau >= 0, w_pos, w_neg)
@@ -111,33 +109,32 @@ class Oracle:
         self.f = float(np.sum(quad * ((W * tau ** 2).sum(axis=0) + eps * (qd_body ** 2).sum(axis=0)
                                       + c_limit * phi.ravel())))
         reg = (2 * eps / (OBJECTIVE_SCALE * T)) * self.reg0
-        limit_grad = np.einsum("kq,kqz->z", (c_limit * quad * phi_g).T, self.M[:, :n, :])
+        limit_grad = np.einsum("kq,kqz->z", (c_limit * quad * phi_g).T, self.Mq)
         if full:
             self.grad = np.einsum("ko,koz->z", (2 * W * tau * quad).T, self.JZ_tau) + reg @ x + limit_grad
         else:
-            self.grad = (np.einsum("ka,kaz->z", grad.reshape(3 * n, nt, order="F").T * scale, self.M) + reg @ x
+            self.grad = (np.einsum("ka,kaz->z", grad.reshape(3 * ns, nt, order="F").T * scale, self.My) + reg @ x
                          + limit_grad)
         self.g = out.ravel(order="F")
         self.jac = JZ.reshape(nt * no, p.nz)
-        self.key, self.full, self.X, self.prm, self.W, self.quad, self.reg = key, full, X, prm, W, quad, reg
+        self.key, self.full, self.Y, self.prm, self.W, self.quad, self.reg = key, full, Y, prm, W, quad, reg
         self.T, self.tau, self.limit_h = T, tau, c_limit * quad * phi_h
 
     def hessian(self, lam_f: float, lam_g: np.ndarray) -> np.ndarray:
         p = self.p
-        n, nt, no, nb = p.n, p.nt, p.n_out, p.nb
+        ns, nt, no, nb = p.ns, p.nt, p.n_out, p.nb
         JZt = (self.JZ_tau * np.sqrt(2 * self.W.T * self.quad[:, None])[:, :, None]).reshape(nt * nb, p.nz)
         H = lam_f * (JZt.T @ JZt + self.reg)
         sig = lam_g.reshape(no, nt, order="F").copy()
         sig[:nb, :] += lam_f * 2 * self.W * self.tau * self.quad
         if p.options.hessian == "exact":
-            hs = self.fh(self.X, self.prm, sig)[0].reshape(3 * n, 3 * n, nt, order="F").transpose(2, 0, 1)
-            M = self.M * np.repeat([1.0, 1.0 / self.T, 1.0 / self.T ** 2], n)[None, :, None]
+            hs = self.fh(self.Y, self.prm, sig)[0].reshape(3 * ns, 3 * ns, nt, order="F").transpose(2, 0, 1)
+            M = self.My * np.repeat([1.0, 1.0 / self.T, 1.0 / self.T ** 2], ns)[None, :, None]
         else:
-            hs = self.fh(self.X[:n], self.prm, sig)[0].reshape(n, n, nt, order="F").transpose(2, 0, 1)
-            M = self.M[:, :n, :]
+            hs = self.fh(self.Y[:ns], self.prm, sig)[0].reshape(ns, ns, nt, order="F").transpose(2, 0, 1)
+            M = self.My[:, :ns, :]
         H += np.einsum("kai,kab,kbj->ij", M, hs, M, optimize=True)
-        Mq = self.M[:, :n, :]
-        H += lam_f * np.einsum("kai,ka,kaj->ij", Mq, self.limit_h.T, Mq, optimize=True)
+        H += lam_f * np.einsum("kai,ka,kaj->ij", self.Mq, self.limit_h.T, self.Mq, optimize=True)
         return H
 
     def callbacks(self, rows: np.ndarray | None = None) -> dict[str, ca.Callback]:

@@ -35,8 +35,11 @@ Constraints on the time grid t_k:
 In the symmetry mode the rows the mirror relations satisfy identically (the left foot, the left spheres,
 the grips' sideways offset and their separation along x and z) are left out.
 
-Derivatives: exact first derivatives by automatic differentiation of the SX dynamics, one Jacobian per
-time point, mapped over the grid. Hessian of the Lagrangian ("quasi-static", default): Gauss–Newton for
+Derivatives: exact first derivatives by automatic differentiation of the SX dynamics (recursive
+Newton–Euler by default, ``ProblemOptions.dynamics``), one Jacobian per time point, mapped over the grid,
+taken w.r.t. the point's free coordinates y (q = S y, ``posture_basis``: the mirror relations and the flat
+toes hold inside the point functions, so each differentiates along only the directions this mode can move)
+and chained to z through the spline basis. Hessian of the Lagrangian ("quasi-static", default): Gauss–Newton for
 the effort (2 Jᵀ W J, the effort being a sum of squares) plus the exact curvature of every per-point
 output at q̇ = q̈ = 0 (gravity, load, assist, contact, hands, feet, clearance; weighted by the objective
 residuals and the multipliers) and of the joint-limit term, with the torque Jacobian of the Gauss–Newton
@@ -126,6 +129,13 @@ def box_distance(p: ca.SX, centre: ca.SX, half: ca.SX) -> ca.SX:
     return outside + ca.fmin(ca.fmax(d[0], ca.fmax(d[1], d[2])), 0)
 
 
+def reverse_jacobian(ex: ca.SX, x: ca.SX, p: ca.SX) -> ca.SX:
+    """∂ex/∂x of ex(x, p) by reverse-mode AD: for F_lite's rows, fewer instructions than the forward mode
+    CasADi's heuristic picks."""
+    fn = ca.Function("rows", [x, p], [ex], {"ad_weight": 1.0, "ad_weight_sp": 1.0})
+    return fn.factory("rows_jac", fn.name_in(), ["jac:o0:i0"])(x, p)
+
+
 def limit_discomfort(q: ca.SX, lo: np.ndarray, hi: np.ndarray, zone: float) -> ca.SX:
     """Σ φ_i(q_i) of the module docstring: (1 − u)³ within `zone` × range of either limit, else 0."""
     width = zone * (hi - lo)
@@ -154,8 +164,8 @@ class LiftProblem:
         self.spheres = model.surface()
         self.foot_targets = [model.frame_zero(model.segment_dof(s + "_hindfoot")) for s in ("right", "left")]
         self._rows()
-        self._point_functions()
         self._reduction()
+        self._point_functions()
         self._assemble()
 
     # ---------------------------------------------------------------- per-time-point outputs
@@ -175,29 +185,37 @@ class LiftProblem:
         self.kinematic_rows = np.arange(first, self.n_out)  # hands, feet, clearance: functions of q only
 
     def _point_functions(self) -> None:
-        n, nb = self.n, self.nb
+        """F, F_static, F_kinematic of x = (q, q̇, q̈); the derivative functions FJ, F_lite, FH of the point's free
+        coordinates y = (y_q, y_q̇, y_q̈), x = (I₃ ⊗ S) y (``posture_basis``): as many directions as the mode
+        has free DOF (24 symmetric, 53 full) instead of 55."""
+        n, nb, ns = self.n, self.nb, self.ns
         x = ca.SX.sym("x", 3 * n)
         prm = ca.SX.sym("prm", N_PRM)
         q = x[:n]
-        out = self._point_outputs(q, x[n:2 * n], x[2 * n:], prm)
-        self.F = ca.Function("point", [x, prm], [out])
-        self.FJ = ca.Function("point_jac", [x, prm], [out, ca.jacobian(out, x)])
-        # the same outputs with the Jacobian of the rows but the torques, and the gradient of the point's effort
-        # Σ w τ² (w = w_pos where τ ≥ 0, else w_neg): a sixth of FJ's instructions (oracle.py)
-        w_pos, w_neg = ca.SX.sym("w_pos", nb), ca.SX.sym("w_neg", nb)
-        tau = out[:nb]
-        effort = ca.dot(ca.if_else(tau >= 0, w_pos, w_neg), tau ** 2)
-        self.F_lite = ca.Function("point_lite", [x, prm, w_pos, w_neg],
-                                  [out, ca.jacobian(out[nb:], x), ca.gradient(effort, x)])
-        sigma = ca.SX.sym("sigma", self.n_out)
+        self.F = ca.Function("point", [x, prm], [self._point_outputs(q, x[n:2 * n], x[2 * n:], prm)])
         static = self._point_outputs(q, ca.SX.zeros(n), ca.SX.zeros(n), prm)
         self.F_static = ca.Function("point_static", [q, prm], [static])
         kin = static[self.kinematic_rows.tolist()]
         self.F_kinematic = ca.Function("point_kinematic", [q, prm], [kin])
+        y = ca.SX.sym("y", 3 * ns)
+        S = ca.sparsify(ca.DM(self.S))
+        qy, qdy, qddy = (ca.mtimes(S, y[k * ns:(k + 1) * ns]) for k in range(3))
+        out = self._point_outputs(qy, qdy, qddy, prm)
+        self.FJ = ca.Function("point_jac", [y, prm], [out, ca.jacobian(out, y)])
+        # the same outputs with the Jacobian of the rows but the torques, and the gradient of the point's effort
+        # Σ w τ² (w = w_pos where τ ≥ 0, else w_neg): a fraction of FJ's instructions (oracle.py)
+        w_pos, w_neg = ca.SX.sym("w_pos", nb), ca.SX.sym("w_neg", nb)
+        tau = out[:nb]
+        effort = ca.dot(ca.if_else(tau >= 0, w_pos, w_neg), tau ** 2)
+        self.F_lite = ca.Function("point_lite", [y, prm, w_pos, w_neg],
+                                  [out, reverse_jacobian(out[nb:], y, prm), ca.gradient(effort, y)])
+        sigma = ca.SX.sym("sigma", self.n_out)
         if self.options.hessian == "exact":
-            self.FH = ca.Function("point_hess", [x, prm, sigma], [ca.hessian(ca.dot(sigma, out), x)[0]])
+            self.FH = ca.Function("point_hess", [y, prm, sigma], [ca.hessian(ca.dot(sigma, out), y)[0]])
         else:
-            self.FH = ca.Function("point_static_hess", [q, prm, sigma], [ca.hessian(ca.dot(sigma, static), q)[0]])
+            yq = y[:ns]
+            static_y = self._point_outputs(ca.mtimes(S, yq), ca.SX.zeros(n), ca.SX.zeros(n), prm)
+            self.FH = ca.Function("point_static_hess", [yq, prm, sigma], [ca.hessian(ca.dot(sigma, static_y), yq)[0]])
         lo, hi = self.model.limits()
         body_q = q[self.body.tolist()]
         phi = limit_discomfort(body_q, lo[self.body], hi[self.body], DEFAULTS["joint_limit_zone"])
@@ -268,8 +286,13 @@ class LiftProblem:
         C[0, 0] = 1.0
         C[1:nc - 1, :] = np.eye(nc - 2)
         C[nc - 1, nc - 3] = 1.0
-        self.S, self.E = S, np.kron(C, S)
+        self.S, self.E, self.ns = S, np.kron(C, S), S.shape[1]
         self.nz = self.E.shape[1]
+        b = self.basis
+        # ∂y_k/∂z for the point coordinates y_k = (Z Cᵀ N_kᵀ, Z Cᵀ Ṅ_kᵀ, Z Cᵀ N̈_kᵀ), z = vec(Z): (nt, 3 ns, nz)
+        self.basis_z = [b.N @ C, b.dN @ C, b.ddN @ C]
+        eye = np.eye(self.ns)
+        self.My = np.stack([np.vstack([np.kron(m[k][None, :], eye) for m in self.basis_z]) for k in range(self.nt)])
         lo, hi = self.model.limits()
         owner = np.argmax(S, axis=0)  # a DOF of each column (partners share their limits)
         self.lbx, self.ubx = np.tile(lo[owner], nc - 2), np.tile(hi[owner], nc - 2)
@@ -314,39 +337,47 @@ class LiftProblem:
         self.f_eval = ca.Function("f", [z, par], [f])
         self.g_eval = ca.Function("g", [z, par], [self.nlp["g"]])
         self._bounds_and_names()
-        # exact constraint Jacobian: one mapped Jacobian per time point, chained through the spline basis and E
-        OUT_J, J = self.FJ.map(nt, self.mode, self.options.threads)(X, PRMS)
+        # exact constraint Jacobian: one mapped Jacobian per time point in the point coordinates y, chained through
+        # ∂y_k/∂z (the spline basis)
+        ns = self.ns
+        Z = ca.reshape(z, ns, nc - 2)
+        Nq, Nd, Ndd = (ca.DM(m.T) for m in self.basis_z)
+        Y = ca.vertcat(ca.mtimes(Z, Nq), ca.mtimes(Z, Nd) / T, ca.mtimes(Z, Ndd) / T ** 2)
+        OUT_J, J = self.FJ.map(nt, self.mode, self.options.threads)(Y, PRMS)
         eye = np.eye(n)
         bmats, blocks = [], []
         for k in range(nt):
-            bq, bd, bdd = (ca.sparsify(ca.DM(np.kron(mat[k][None, :], eye))) for mat in (b.N, b.dN, b.ddN))
-            bmats.append((bq, bd, bdd))
-            Jk = J[:, 3 * n * k:3 * n * (k + 1)]
-            blocks.append(ca.mtimes(Jk[:, :n], bq) + ca.mtimes(Jk[:, n:2 * n], bd) / T
-                          + ca.mtimes(Jk[:, 2 * n:], bdd) / T ** 2)
-        jac = ca.mtimes(ca.vertcat(*blocks), E)
+            bq = ca.sparsify(ca.DM(np.kron(b.N[k][None, :], eye)))
+            by = [ca.sparsify(ca.DM(self.My[k, j * ns:(j + 1) * ns])) for j in range(3)]
+            bmats.append((bq, by))
+            Jk = J[:, 3 * ns * k:3 * ns * (k + 1)]
+            blocks.append(ca.mtimes(Jk[:, :ns], by[0]) + ca.mtimes(Jk[:, ns:2 * ns], by[1]) / T
+                          + ca.mtimes(Jk[:, 2 * ns:], by[2]) / T ** 2)
+        jac = ca.vertcat(*blocks)
         self.jac_g = ca.Function("nlp_jac_g", [z, par], [ca.vec(OUT_J), jac], ["x", "p"], ["g", "jac_g_x"])
-        # Hessian of the Lagrangian (module docstring), in the control points P, then Eᵀ H E
+        # Hessian of the Lagrangian (module docstring): the joint-limit and regularisation terms in the control
+        # points P (then Eᵀ H_P E), the Gauss–Newton and per-point terms in z
         lam_f = ca.MX.sym("lam_f")
         lam_g = ca.MX.sym("lam_g", self.lbg.shape[0])
         W = self._objective_weights(OUT_J[:nb, :], wb)
         sig = ca.reshape(lam_g, no, nt)
         sig = ca.vertcat(sig[:nb, :] + lam_f * 2 * W * OUT_J[:nb, :] * ca.repmat(quad, nb, 1), sig[nb:, :])
         exact = self.options.hessian == "exact"
-        HS = self.FH.map(nt, self.mode, self.options.threads)(X if exact else X[:n, :], PRMS, sig)
+        HS = self.FH.map(nt, self.mode, self.options.threads)(Y if exact else Y[:ns, :], PRMS, sig)
         H = ca.MX(n * nc, n * nc)
+        Hz = ca.MX(self.nz, self.nz)
         for k in range(nt):
-            Jw = blocks[k][:nb, :] * ca.repmat(ca.sqrt(W[:, k] * (2 * quad[k])), 1, n * nc)
-            H = H + lam_f * ca.mtimes(Jw.T, Jw)
-            bq, bd, bdd = bmats[k]
+            Jw = blocks[k][:nb, :] * ca.repmat(ca.sqrt(W[:, k] * (2 * quad[k])), 1, self.nz)
+            Hz = Hz + lam_f * ca.mtimes(Jw.T, Jw)
+            bq, by = bmats[k]
             H = H + lam_f * c_limit * quad[k] * ca.mtimes([bq.T, ca.diag(PHI_H[:, k]), bq])
             if exact:
-                bk = ca.vertcat(bq, bd / T, bdd / T ** 2)
-                H = H + ca.mtimes([bk.T, HS[:, 3 * n * k:3 * n * (k + 1)], bk])
+                bk = ca.vertcat(by[0], by[1] / T, by[2] / T ** 2)
+                Hz = Hz + ca.mtimes([bk.T, HS[:, 3 * ns * k:3 * ns * (k + 1)], bk])
             else:
-                H = H + ca.mtimes([bq.T, HS[:, n * k:n * (k + 1)], bq])
+                Hz = Hz + ca.mtimes([by[0].T, HS[:, ns * k:ns * (k + 1)], by[0]])
         H = H + lam_f * (2 * eps / (OBJECTIVE_SCALE * T)) * ca.sparsify(ca.DM(self.regularization_matrix()))
-        self.hess = ca.Function("nlp_hess_l", [z, par, lam_f, lam_g], [ca.triu(ca.mtimes([E.T, H, E]))],
+        self.hess = ca.Function("nlp_hess_l", [z, par, lam_f, lam_g], [ca.triu(ca.mtimes([E.T, H, E]) + Hz)],
                                 ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"])
 
     def regularization_matrix(self) -> np.ndarray:

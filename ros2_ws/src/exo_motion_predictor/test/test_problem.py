@@ -103,13 +103,14 @@ def test_both_forms_of_the_dynamics_give_the_same_per_point_functions():
     assert fast.FJ.n_instructions() < ref.FJ.n_instructions()
     prm, _ = task_parameters(ref, task, model)
     rng = np.random.default_rng(8)
-    n = model.ndof
+    ns = fast.ns
     for _ in range(5):
-        x = np.concatenate([0.5 * random_state(model, rng), rng.normal(size=n), rng.normal(scale=3.0, size=n)])
+        y = np.concatenate([fast.S.T @ (0.5 * random_state(model, rng)) / fast.S.sum(axis=0), rng.normal(size=ns),
+                            rng.normal(scale=3.0, size=ns)])
         w = rng.uniform(0.5, 2.0, fast.nb)
         sigma = rng.normal(size=fast.n_out)
-        for name, args in (("FJ", (x, prm[:, 1])), ("F_lite", (x, prm[:, 1], w, 2 * w)),
-                           ("FH", (x[:n], prm[:, 1], sigma))):
+        for name, args in (("FJ", (y, prm[:, 1])), ("F_lite", (y, prm[:, 1], w, 2 * w)),
+                           ("FH", (y[:ns], prm[:, 1], sigma))):
             a, b = (getattr(p, name)(*args) for p in (fast, ref))
             for va, vb in zip(a if isinstance(a, tuple) else [a], b if isinstance(b, tuple) else [b]):
                 va, vb = np.asarray(ca.densify(va)), np.asarray(ca.densify(vb))
@@ -133,3 +134,35 @@ def test_both_forms_of_the_dynamics_reach_the_same_optimum():
 def test_dynamics_option_is_validated():
     with pytest.raises(ValueError, match="dynamics must be one of"):
         ProblemOptions(dynamics="featherstone").validate()
+
+
+@pytest.mark.parametrize("hessian", ["quasi-static", "exact"])
+def test_point_derivatives_are_those_of_the_free_coordinates(problem, hessian):
+    """FJ, F_lite and FH differentiate w.r.t. the point's free coordinates y, x = (I₃ ⊗ S) y: their Jacobian and
+    Hessian equal those of F (in x = (q, q̇, q̈)) chained through S."""
+    p = problem if hessian == "quasi-static" else LiftProblem(subject_model(), ProblemOptions(
+        n_control=4, n_times=3, threads=1, hessian="exact"), symmetric=problem.symmetric)
+    n, ns, nb = p.n, p.ns, p.nb
+    task = LiftTask(load_mass=12.0)
+    prm = task_parameters(p, task, p.model)[0][:, 1]
+    xs, prm_s, sig_s = ca.SX.sym("x", 3 * n), ca.SX.sym("prm", prm.size), ca.SX.sym("sigma", p.n_out)
+    out = p.F(xs, prm_s)
+    static = p.F_static(xs[:n], prm_s)
+    exact = hessian == "exact"
+    h = ca.hessian(ca.dot(sig_s, out), xs)[0] if exact else ca.hessian(ca.dot(sig_s, static), xs[:n])[0]
+    ref = ca.Function("ref", [xs, prm_s, sig_s], [ca.jacobian(out, xs), h])
+    big = np.kron(np.eye(3), p.S)
+    rng = np.random.default_rng(4)
+    y = np.concatenate([p.S.T @ (0.5 * random_state(p.model, rng)) / p.S.sum(axis=0), rng.normal(size=2 * ns)])
+    sigma = rng.normal(size=p.n_out)
+    jx, h = (np.asarray(ca.densify(v)) for v in ref(big @ y, prm, sigma))
+    out_y, jy = (np.asarray(ca.densify(v)) for v in p.FJ(y, prm))
+    np.testing.assert_allclose(out_y.ravel(), np.asarray(p.F(big @ y, prm)).ravel(), rtol=1e-12, atol=1e-9)
+    np.testing.assert_allclose(jy, jx @ big, rtol=1e-9, atol=1e-9 * np.abs(jx).max())
+    w = np.ones(nb)
+    _, jl, grad = (np.asarray(ca.densify(v)) for v in p.F_lite(y, prm, w, w))
+    np.testing.assert_allclose(jl, jy[nb:], rtol=1e-9, atol=1e-9 * np.abs(jx).max())
+    np.testing.assert_allclose(grad.ravel(), 2 * out_y[:nb].ravel() @ jy[:nb], rtol=1e-9, atol=1e-9 * np.abs(grad).max())
+    chain = big if exact else p.S
+    hy = np.asarray(ca.densify(p.FH(y if exact else y[:ns], prm, sigma)))
+    np.testing.assert_allclose(hy, chain.T @ h @ chain, rtol=1e-9, atol=1e-9 * np.abs(h).max())
