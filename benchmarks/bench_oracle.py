@@ -133,7 +133,7 @@ def main() -> None:
     t_rnea = per_call(lambda: pin.rnea(pm, pd, qp, vp, ap_), args.seconds, 7)
     t_der = per_call(lambda: pin.computeRNEADerivatives(pm, pd, qp, vp, ap_), args.seconds, 7)
     print(f"  Pinocchio rnea {t_rnea * 1e6:.1f} µs, computeRNEADerivatives {t_der * 1e6:.1f} µs (free body); FJ / "
-          "computeRNEADerivatives: " + ", ".join(f"{key} {t / t_der:.0f}x" for key, t in per_point["FJ"].items()))
+          "computeRNEADerivatives: " + ", ".join(f"{key} {t / t_der:.1f}x" for key, t in per_point["FJ"].items()))
     try:
         import biorbd_casadi  # noqa: F401
         print("  biorbd-casadi is installed but not wired into this benchmark")

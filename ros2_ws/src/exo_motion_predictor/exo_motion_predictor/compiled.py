@@ -7,7 +7,7 @@ CasADi's virtual machine in the same order (no -ffast-math, no contraction into 
 compiled functions return the same values bit for bit and a solve takes the same iterates. A library is named
 by a hash of what determines its source (the modules that build the graphs and the body data, the CasADi
 version, the function name and the problem's ``key``) and of the compiler command, so it is built once per
-subject, symmetry mode and Hessian kind. Without a compiler, or when a compilation fails, the functions stay
+subject, symmetry mode, Hessian kind and form of the dynamics. Without a compiler, or when a compilation fails, the functions stay
 in the virtual machine (same results, slower) and a warning says why.
 """
 
@@ -25,8 +25,7 @@ from typing import Sequence
 import casadi as ca
 
 FLAGS = ("-O1", "-ffp-contract=off", "-fPIC", "-shared")
-"""-O1, measured on the lift's functions: 2.3-3.2x the virtual machine's speed; -O0 compiles 3x faster but
-runs only 1.1x faster than the virtual machine."""
+"""-O1; -O0 compiles faster but runs little faster than the virtual machine (README, Solver performance)."""
 JOBS = 2
 _LOG = logging.getLogger(__name__)
 _PACKAGE = Path(__file__).resolve().parent

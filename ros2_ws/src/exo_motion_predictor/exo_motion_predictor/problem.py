@@ -84,7 +84,7 @@ class ProblemOptions:
     Jacobian of its Gauss–Newton term is evaluated at every n-th iterate and kept in between (oracle.py; 1: at
     every iterate); the gradient and the constraint Jacobian are exact at every iterate. ``compiled``: the
     oracle evaluates the per-point functions compiled to machine code (compiled.py: built once per subject,
-    symmetry mode and Hessian kind, then cached; the same values bit for bit), else in CasADi's virtual
+    symmetry mode, Hessian kind and form of the dynamics, then cached; the same values bit for bit), else in CasADi's virtual
     machine. ``dynamics``: the form of the torques (``dynamics.DYNAMICS``): recursive Newton–Euler (default,
     the smaller graph) or the chapter's Eq. (10) (the reference); the same values to rounding."""
 
