@@ -121,6 +121,7 @@ def lagrangian_torques(model: HumanModel, fr: Frames, loads: Loads) -> ca.SX:
 
 
 def check_method(method: str) -> None:
+    """ValueError unless `method` is one of ``DYNAMICS``."""
     if method not in DYNAMICS:
         raise ValueError(f"dynamics must be one of {DYNAMICS}, got {method!r}")
 
@@ -200,14 +201,8 @@ def newton_euler_forces(model: HumanModel, fr: Frames, motion: Motion, loads: Lo
     """The RNEA's backward pass: per DOF, the world wrench [n_O; f] its joint transmits to the subtree."""
     by_dof = {s.dof: s for s in model.segments}
     ext = _external_wrenches(model, loads)
-    f: list[ca.SX] = [None] * model.ndof  # type: ignore[list-item]
-    for dof in reversed(model.dofs):
-        i = dof.index
-        fi = -ext[i]
-        if i in by_dof:
-            fi = fi + _segment_wrench(fr, motion, by_dof[i])
-        f[i] = fi
-    for dof in reversed(model.dofs):
+    f = [(_segment_wrench(fr, motion, by_dof[i]) if i in by_dof else 0) - ext[i] for i in range(model.ndof)]
+    for dof in reversed(model.dofs):  # children after their parents in model.dofs: subtrees sum up
         if dof.parent >= 0:
             f[dof.parent] = f[dof.parent] + f[dof.index]
     return f
@@ -223,7 +218,8 @@ def newton_euler_torques(model: HumanModel, fr: Frames, qd: ca.SX, qdd: ca.SX, l
 
 def ground_wrench(model: HumanModel, fr: Frames, loads: Loads) -> tuple[ca.SX, ca.SX]:
     """Force (N) and moment about the inertial origin (N·m) the ground must apply: Eq. (10) along six
-    world-fixed virtual axes (moment pairs are internal and cancel)."""
+    world-fixed virtual axes (moment pairs are internal and cancel). The Newton–Euler path reads the same
+    wrench off the root's force (``standing_dynamics``)."""
     w = ca.SX.zeros(4, 4)
     mc = ca.SX.zeros(3, 1)
     for s in model.segments:
