@@ -1,15 +1,17 @@
 """The NLP's change of variables P = E z (problem.LiftProblem._reduction) in both modes, the mirror map of the
-body model it rests on, and the per-point rows the symmetry mode leaves out."""
+body model it rests on, the per-point rows the symmetry mode leaves out, and the two forms of the dynamics
+(Newton–Euler, Eq. (10)): the same per-point functions and the same optimum."""
 
 from __future__ import annotations
 
+import casadi as ca
 import numpy as np
 import pytest
 
 from exo_motion_predictor.body_model import random_state, subject_model
 from exo_motion_predictor.kinematics import forward_kinematics
 from exo_motion_predictor.problem import LiftProblem, ProblemOptions
-from exo_motion_predictor.solve import task_parameters
+from exo_motion_predictor.solve import predict_lift, task_parameters
 from exo_motion_predictor.tasks import LiftTask
 
 OPTIONS = ProblemOptions(n_control=6, n_times=3, threads=1)
@@ -87,3 +89,80 @@ def test_symmetry_mode_leaves_out_the_rows_it_satisfies_identically():
     assert abs(row["grip_separation_x"]) < 1e-12 and abs(row["grip_separation_z"]) < 1e-12
     assert abs(row["grips_across_path_2"]) < 1e-12
     assert abs(row["clearance:left_thigh_3"] - row["clearance:right_thigh_3"]) < 1e-12
+
+
+def test_both_forms_of_the_dynamics_give_the_same_per_point_functions():
+    """Newton–Euler (default) and Eq. (10): the same per-point outputs and derivatives (FJ, F_lite, FH)."""
+    task = LiftTask(load_mass=18.0)
+    model = subject_model()
+    small = dict(n_control=4, n_times=3, threads=1)
+    fast, ref = (LiftProblem(model, ProblemOptions(**small, dynamics=m), task.objective, True)
+                 for m in ("newton-euler", "lagrangian"))
+    assert fast.options.dynamics == ProblemOptions().dynamics == "newton-euler"
+    assert fast.point_key() != ref.point_key()
+    assert fast.FJ.n_instructions() < ref.FJ.n_instructions()
+    prm, _ = task_parameters(ref, task, model)
+    rng = np.random.default_rng(8)
+    ns = fast.ns
+    for _ in range(5):
+        y = np.concatenate([fast.S.T @ (0.5 * random_state(model, rng)) / fast.S.sum(axis=0), rng.normal(size=ns),
+                            rng.normal(scale=3.0, size=ns)])
+        w = rng.uniform(0.5, 2.0, fast.nb)
+        sigma = rng.normal(size=fast.n_out)
+        for name, args in (("FJ", (y, prm[:, 1])), ("F_lite", (y, prm[:, 1], w, 2 * w)),
+                           ("FH", (y[:ns], prm[:, 1], sigma))):
+            a, b = (getattr(p, name)(*args) for p in (fast, ref))
+            for va, vb in zip(a if isinstance(a, tuple) else [a], b if isinstance(b, tuple) else [b]):
+                va, vb = np.asarray(ca.densify(va)), np.asarray(ca.densify(vb))
+                scale = np.max(np.abs(vb))
+                assert scale > 1.0
+                np.testing.assert_allclose(va, vb, rtol=1e-8, atol=1e-8 * scale, err_msg=name)
+
+
+def test_both_forms_of_the_dynamics_reach_the_same_optimum():
+    """A small-grid solve with the fast path and with the reference path: the same optimum (effort to the
+    solver's relative objective tolerance, motions alike)."""
+    task = LiftTask()
+    preds = [predict_lift(task, ProblemOptions(n_control=5, n_times=5, threads=1, dynamics=m))
+             for m in ("newton-euler", "lagrangian")]
+    assert all(p.success for p in preds), [p.status for p in preds]
+    fast, ref = preds
+    assert fast.effort_objective == pytest.approx(ref.effort_objective, rel=1e-4)
+    np.testing.assert_allclose(fast.control_points, ref.control_points, atol=1e-3)
+
+
+def test_dynamics_option_is_validated():
+    with pytest.raises(ValueError, match="dynamics must be one of"):
+        ProblemOptions(dynamics="featherstone").validate()
+
+
+@pytest.mark.parametrize("hessian", ["quasi-static", "exact"])
+def test_point_derivatives_are_those_of_the_free_coordinates(problem, hessian):
+    """FJ, F_lite and FH differentiate w.r.t. the point's free coordinates y, x = (I₃ ⊗ S) y: their Jacobian and
+    Hessian equal those of F (in x = (q, q̇, q̈)) chained through S."""
+    p = problem if hessian == "quasi-static" else LiftProblem(subject_model(), ProblemOptions(
+        n_control=4, n_times=3, threads=1, hessian="exact"), symmetric=problem.symmetric)
+    n, ns, nb = p.n, p.ns, p.nb
+    task = LiftTask(load_mass=12.0)
+    prm = task_parameters(p, task, p.model)[0][:, 1]
+    xs, prm_s, sig_s = ca.SX.sym("x", 3 * n), ca.SX.sym("prm", prm.size), ca.SX.sym("sigma", p.n_out)
+    out = p.F(xs, prm_s)
+    static = p.F_static(xs[:n], prm_s)
+    exact = hessian == "exact"
+    h = ca.hessian(ca.dot(sig_s, out), xs)[0] if exact else ca.hessian(ca.dot(sig_s, static), xs[:n])[0]
+    ref = ca.Function("ref", [xs, prm_s, sig_s], [ca.jacobian(out, xs), h])
+    big = np.kron(np.eye(3), p.S)
+    rng = np.random.default_rng(4)
+    y = np.concatenate([p.S.T @ (0.5 * random_state(p.model, rng)) / p.S.sum(axis=0), rng.normal(size=2 * ns)])
+    sigma = rng.normal(size=p.n_out)
+    jx, h = (np.asarray(ca.densify(v)) for v in ref(big @ y, prm, sigma))
+    out_y, jy = (np.asarray(ca.densify(v)) for v in p.FJ(y, prm))
+    np.testing.assert_allclose(out_y.ravel(), np.asarray(p.F(big @ y, prm)).ravel(), rtol=1e-12, atol=1e-9)
+    np.testing.assert_allclose(jy, jx @ big, rtol=1e-9, atol=1e-9 * np.abs(jx).max())
+    w = np.ones(nb)
+    _, jl, grad = (np.asarray(ca.densify(v)) for v in p.F_lite(y, prm, w, w))
+    np.testing.assert_allclose(jl, jy[nb:], rtol=1e-9, atol=1e-9 * np.abs(jx).max())
+    np.testing.assert_allclose(grad.ravel(), 2 * out_y[:nb].ravel() @ jy[:nb], rtol=1e-9, atol=1e-9 * np.abs(grad).max())
+    chain = big if exact else p.S
+    hy = np.asarray(ca.densify(p.FH(y if exact else y[:ns], prm, sigma)))
+    np.testing.assert_allclose(hy, chain.T @ h @ chain, rtol=1e-9, atol=1e-9 * np.abs(h).max())
