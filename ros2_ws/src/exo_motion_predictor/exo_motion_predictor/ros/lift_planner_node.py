@@ -29,10 +29,15 @@ next solve): ``subject.stature``/``subject.mass`` (default subject for tasks tha
 Views and recording (ros/prediction_player.py): ``robot_description`` (latched URDF), ``~/predicted_joint_states``,
 ``~/markers``, service ``~/replay``, parameter ``record_dir``.
 Health: ``/diagnostics`` (diagnostic_msgs/DiagnosticArray, 1 Hz): busy, solving, prebuilding, goals
-waiting, and the last solve's code, status, iterations, solve time and age.
+waiting, the C heap (in use, free, arenas: ros/heap.py), and the last solve's code, status, iterations, solve
+time and age.
 """
 
 from __future__ import annotations
+
+from .heap import heap_stats, limit_arenas
+
+limit_arenas()  # before rclpy is imported, which starts threads that would each take an arena (ros/heap.py)
 
 import math
 import os
@@ -415,7 +420,7 @@ class LiftPlannerNode(Node):
         with self._jobs_lock:
             solving = [k for k, job in self._jobs.items() if job.started and not job.done]
         values = {"busy": self._slot.busy, "solving": bool(solving), "prebuilding": b"prebuild" in solving,
-                  "goals_waiting": self._slot.waiting, "max_queued_goals": self._slot.max_waiting}
+                  "goals_waiting": self._slot.waiting, "max_queued_goals": self._slot.max_waiting, **heap_stats()}
         last = self._last_solve
         if last is not None:
             values.update({"last_solve_code": last["code"], "last_solve_status": last["status"],
