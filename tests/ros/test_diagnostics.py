@@ -17,8 +17,8 @@ KEYS = {
     'lift_planner': {'busy', 'solving', 'prebuilding', 'goals_waiting', 'max_queued_goals'},
     'exo_controller': {'state', 'reason', 'plan_available', 'plan_age', 'saturated', 'rate_limited',
                        'commands_sent'},
-    'zenoh_bridge': {'connected_peers', 'connected_routers', 'planner_ready', 'pending', 'cache_entries',
-                     'cache_hits'},
+    'zenoh_bridge': {'connected_clients', 'connected_peers', 'connected_routers', 'plan_queries', 'planner_ready',
+                     'pending', 'cache_entries', 'cache_hits'},
 }
 
 
@@ -54,6 +54,31 @@ def test_each_node_publishes_its_health_on_diagnostics(tmp_path, ros_domain_id):
             assert status.message
         assert latest['exo_controller'][1]['state'] == 'IDLE'
         assert latest['lift_planner'][1]['busy'] == 'False'
+        assert float(latest['lift_planner'][1]['heap_in_use_mb']) > 0.0, latest['lift_planner']
+        _bridge_counts_its_zenoh_clients(latest, endpoint)
     finally:
         client.close()
         assert suite.stop() == 0, suite.log()[-3000:]
+
+
+def _bridge_counts_its_zenoh_clients(latest, endpoint):
+    """connected_clients follows the Zenoh client sessions (two connect, one leaves); plan_queries counts
+    their plan queries, bad ones included."""
+    from exo_motion_predictor.remote.client import RemoteError, RemotePlanner
+
+    def bridge(key):
+        return int(latest['zenoh_bridge'][1][key])
+    assert bridge('connected_clients') == 0 and bridge('plan_queries') == 0, latest['zenoh_bridge']
+    clients = [RemotePlanner(endpoint, 'diag') for _ in range(2)]
+    try:
+        for rp in clients:
+            with pytest.raises(RemoteError):
+                rp.plan(payload=b'[1, 2]', timeout=10.0)  # BAD_REQUEST, answered at once
+        assert wait_until(lambda: bridge('connected_clients') == 2 and bridge('plan_queries') == 2, 5.0), \
+            latest['zenoh_bridge']
+        clients.pop().close()
+        assert wait_until(lambda: bridge('connected_clients') == 1, 5.0), latest['zenoh_bridge']
+        assert bridge('plan_queries') == 2
+    finally:
+        for rp in clients:
+            rp.close()

@@ -41,8 +41,9 @@ Safety: the default endpoint is tcp/127.0.0.1:7447 (loopback). For remote access
 (Zenoh user/password dictionary) and ``acl_file`` (Zenoh access_control rules): see
 config/zenoh_bridge.yaml and config/zenoh_auth/.
 
-Health: ``/diagnostics`` (diagnostic_msgs/DiagnosticArray, 1 Hz): Zenoh peers and routers the session
-is connected to (clients are not listed: that needs the Zenoh admin space, off), planner ready, plans pending, cache entries and hits; WARN while no planner is up.
+Health: ``/diagnostics`` (diagnostic_msgs/DiagnosticArray, 1 Hz): the Zenoh clients, peers and routers the
+session is connected to (its transports), plan queries received, planner ready, plans pending, cache entries
+and hits; WARN while no planner is up.
 
 All ROS calls run on one executor thread; Zenoh callbacks only validate and queue (a guard
 condition wakes the executor), because rclpy's action client is not safe to call from other threads.
@@ -225,6 +226,7 @@ class ZenohBridgeNode(Node):
         self._queue: collections.deque[_Pending] = collections.deque()
         self._cache: collections.OrderedDict[str, tuple[float, object, dict]] = collections.OrderedDict()
         self._cache_hits = 0
+        self._plan_queries = 0  # plan queries received (both keys), answered or not
         self._instance: str | None = None  # the planner instance (graph GIDs of its action status publishers)
         self._config_version = 0           # counts the planner's parameter events
         self._status_topic = f"{self._planner}/plan_lift/_action/status"
@@ -276,6 +278,8 @@ class ZenohBridgeNode(Node):
     def _on_plan_query(self, query: zenoh.Query, default_cdr: bool) -> None:
         t0 = time.monotonic()
         rid, cdr = None, False
+        with self._lock:
+            self._plan_queries += 1
         try:
             rid = P.check_request_id(query.parameters.get("request_id")) or _new_id()
             use_cache = P.parse_flag("cache", query.parameters.get("cache"), True)
@@ -537,16 +541,14 @@ class ZenohBridgeNode(Node):
                                                  f"the goal was canceled")
 
     def _diagnostics(self) -> tuple[bytes, str, dict]:
-        info = self.session.info
-        peers, routers = len(list(info.peers_zid())), len(list(info.routers_zid()))
+        kinds = collections.Counter(str(t.whatami) for t in self.session.info.transports())  # sessions now
         with self._lock:
-            pending, entries = len(self._pending), len(self._cache)
-        # Zenoh clients connected to this router are not listed by the session (only its admin space, off
-        # here since it would be readable remotely, knows them): the peers and routers it is connected to.
-        values = {"zid": self.zid, "mode": self._p("mode"), "connected_peers": peers, "connected_routers": routers,
-                  "planner": self._planner, "planner_ready": self._token is not None, "pending": pending,
-                  "max_pending": self._max_pending, "cache_entries": entries, "cache_size": self._cache_size,
-                  "cache_hits": self._cache_hits}
+            pending, entries, queries = len(self._pending), len(self._cache), self._plan_queries
+        values = {"zid": self.zid, "mode": self._p("mode"), "connected_clients": kinds["client"],
+                  "connected_peers": kinds["peer"], "connected_routers": kinds["router"],
+                  "plan_queries": queries, "planner": self._planner, "planner_ready": self._token is not None,
+                  "pending": pending, "max_pending": self._max_pending, "cache_entries": entries,
+                  "cache_size": self._cache_size, "cache_hits": self._cache_hits}
         if self._closing:
             return DiagnosticStatus.WARN, "shutting down", values
         if self._token is None:
