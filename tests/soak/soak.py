@@ -9,14 +9,17 @@ and bad requests at once, while
   new bridge on the same port serves them again over their same sessions.
 
 Reports requests sent / answered / lost per client kind (lost: no answer within REQUEST_TIMEOUT while the
-service was up), p50/p99 answer times, and the RSS growth of each node process from the end of its warm-up
-(a third of its life) to its end. Run by tests/soak/test_soak.py (short) and ``make soak`` (long):
+service was up), p50/p99 answer times, and each node process's RSS: growth from the end of its warm-up (a
+third of its life) to its end, growth from its first sample (1 s after its start or the start of the load:
+start-up included), and a time series (every RSS_SERIES_PERIOD s).
+Run by tests/soak/test_soak.py (short) and ``make soak`` (long):
 ``scripts/run.sh python tests/soak/soak.py --seconds 600``.
 """
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import random
 import signal
@@ -36,6 +39,7 @@ REQUEST_TIMEOUT = 60.0   # s: a request not answered by then (while its service 
 RECOVERY = 10.0          # s of load after the last fault: both kinds of client must be served again
 SERVED = ('SUCCESS', 'SOLVER_FAILED', 'TIMED_OUT', '0', '2', '6')  # a prediction (Zenoh code names, ROS codes)
 RSS_GOAL = 0.10          # the issue's goal: RSS growth below 10 %
+RSS_SERIES_PERIOD = 10.0  # s between the points of the reported RSS time series
 NAMESPACE = 'soak'
 BAD_PAYLOADS = [b'{"load_mass": NaN}', b'[1, 2]', b'{"load_mass": 5, "speed": 1}', b'{"load_mass": 80}',
                 b'\xff\xfe', b'{"load_mass": 5, "subject_stature": 10}', b'{"load_mass":']
@@ -72,7 +76,7 @@ class Soak:
         self.endpoint = f'tcp/127.0.0.1:{_free_port()}'
         self.lock = threading.Lock()
         self.records: list[dict] = []     # one per request: kind, outcome, code, seconds, t
-        self.rss: dict[str, list[int]] = {}
+        self.rss: dict[str, list[tuple[float, int]]] = {}  # per process: (s since the start of the load, bytes)
         self.events: list[str] = []
         self.stop = threading.Event()
         self.procs: dict[str, NodeProcess] = {}
@@ -110,7 +114,7 @@ class Soak:
                 if p.alive():
                     v = _rss(p.proc.pid)
                     if v:
-                        self.rss.setdefault(p.tag, []).append(v)
+                        self.rss.setdefault(p.tag, []).append((time.monotonic() - self.t0, v))
 
     # ------------------------------------------------------------------ clients
     def _record(self, kind: str, outcome: str, code: str, dt: float) -> None:
@@ -292,11 +296,23 @@ class Soak:
                          'codes': dict(sorted({c: sum(r['code'] == c for r in rs)
                                                for c in {r['code'] for r in rs}}.items())),
                          'answered_after_faults': len(served_after[kind])}
-        rep['rss_growth'] = {tag: (v[-1] - v[len(v) // 3]) / v[len(v) // 3] for tag, v in self.rss.items()
-                             if len(v) >= 6}
-        rep['rss_mb'] = {tag: {'first': v[0] / 2**20, 'after_warm_up': v[len(v) // 3] / 2**20, 'last': v[-1] / 2**20}
-                         for tag, v in self.rss.items() if v}
+        rss = {tag: [v for _, v in samples] for tag, samples in self.rss.items()}
+        rep['rss_growth'] = {tag: (v[-1] - v[len(v) // 3]) / v[len(v) // 3] for tag, v in rss.items() if len(v) >= 6}
+        rep['rss_growth_from_start'] = {tag: (v[-1] - v[0]) / v[0] for tag, v in rss.items() if len(v) >= 6}
+        rep['rss_mb'] = {tag: {'first': v[0] / 2**20, 'after_warm_up': v[len(v) // 3] / 2**20, 'last': v[-1] / 2**20,
+                               'max': max(v) / 2**20} for tag, v in rss.items() if v}
+        rep['rss_series_mb'] = {tag: _series(samples) for tag, samples in self.rss.items()}
         return rep
+
+
+def _series(samples: list[tuple[float, int]]) -> list[list[int]]:
+    """[s, MB] every RSS_SERIES_PERIOD s, and the last sample."""
+    out, due = [], -math.inf
+    for i, (t, v) in enumerate(samples):
+        if t >= due or i == len(samples) - 1:
+            out.append([round(t), round(v / 2**20)])
+            due = t + RSS_SERIES_PERIOD
+    return out
 
 
 def format_report(rep: dict) -> str:
@@ -308,9 +324,12 @@ def format_report(rep: dict) -> str:
         lines.append(f"  {kind}: sent {k['sent']}, answered {k['answered']}, clear errors at a fault "
                      f"{k['clear_errors']}, lost {k['lost']}; answer time p50 {k['p50']:.3f} s, p99 {k['p99']:.3f} s; "
                      f"codes {k['codes']}")
-    lines.append('  RSS growth after warm-up: ' + ', '.join(
-        f"{t} {g * 100:+.1f} % ({rep['rss_mb'][t]['after_warm_up']:.0f} -> {rep['rss_mb'][t]['last']:.0f} MB)"
-        for t, g in sorted(rep['rss_growth'].items())))
+    lines.append('  RSS growth after warm-up (a third of each process\'s life), and from the first sample (start-up '
+                 'included):')
+    lines += [f"    {t}: {g * 100:+.1f} % ({m['after_warm_up']:.0f} -> {m['last']:.0f} MB), "
+              f"{rep['rss_growth_from_start'][t] * 100:+.1f} % from {m['first']:.0f} MB; max {m['max']:.0f} MB; "
+              f"series [s, MB] {rep['rss_series_mb'][t]}"
+              for t, g in sorted(rep['rss_growth'].items()) for m in [rep['rss_mb'][t]]]
     lines.append(f"  exit codes: {rep['exit_codes']}")
     return '\n'.join(lines)
 
