@@ -11,6 +11,7 @@ it within ~30 MB of the memory in use (issue 15; README, "Soak and fault injecti
 from __future__ import annotations
 
 import ctypes
+import functools
 import os
 
 M_ARENA_MAX = -8  # mallopt parameter (malloc.h)
@@ -22,9 +23,15 @@ class _Mallinfo2(ctypes.Structure):
                                                       "fsmblks", "uordblks", "fordblks", "keepcost")]
 
 
+@functools.cache
 def _glibc() -> ctypes.CDLL | None:
+    """The process's C library if it is glibc 2.33 or later (mallinfo2), else None."""
     libc = ctypes.CDLL(None)
-    return libc if hasattr(libc, "gnu_get_libc_version") and hasattr(libc, "mallinfo2") else None
+    if not (hasattr(libc, "gnu_get_libc_version") and hasattr(libc, "mallinfo2")):
+        return None
+    libc.mallinfo2.restype = _Mallinfo2
+    libc.open_memstream.restype = ctypes.c_void_p
+    return libc
 
 
 def limit_arenas(arenas: int = ARENAS) -> bool:
@@ -42,7 +49,6 @@ def heap_stats() -> dict[str, float | int]:
     libc = _glibc()
     if libc is None:
         return {}
-    libc.mallinfo2.restype = _Mallinfo2
     info = libc.mallinfo2()
     return {"heap_in_use_mb": (info.uordblks + info.hblkhd) / 2**20, "heap_free_mb": info.fordblks / 2**20,
             "heap_arenas": _arena_count(libc)}
@@ -51,7 +57,6 @@ def heap_stats() -> dict[str, float | int]:
 def _arena_count(libc: ctypes.CDLL) -> int:
     """The number of arenas, from malloc_info's XML (one ``<heap nr=...>`` element per arena)."""
     buf, size = ctypes.c_void_p(), ctypes.c_size_t()
-    libc.open_memstream.restype = ctypes.c_void_p
     stream = libc.open_memstream(ctypes.byref(buf), ctypes.byref(size))
     if not stream:
         return 0
