@@ -143,9 +143,10 @@ def test_range_errors_of_the_planner_name_the_field(fields, field):
     # string names the field the error reply carries.
     from exo_motion_predictor.ros.conversions import task_from_msg
     from exo_motion_predictor.ros.zenoh_bridge_node import task_msg_from_json
-    with pytest.raises(ValueError) as e:
+    from exo_motion_predictor.tasks import TaskError
+    with pytest.raises(TaskError) as e:
         task_from_msg(task_msg_from_json(P.normalize_task({'load_mass': 5, **fields})))
-    assert P.field_of_error_string(str(e.value)) == field, str(e.value)
+    assert e.value.field == field, e.value
 
 
 def test_defaults_are_safe_loopback_without_exposed_credentials():

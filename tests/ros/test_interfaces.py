@@ -125,6 +125,11 @@ def test_types_import_with_agreed_fields_and_constants():
     assert (fb.QUEUED, fb.BUILDING, fb.SOLVING) == (0, 1, 2)
     for cls in (PredictLift.Response, PlanLift.Result):
         assert {k: getattr(cls, k) for k in ERROR_CODES} == ERROR_CODES
+    # The one enum of result codes (planner, bridge, remote client) has the messages' values.
+    from exo_motion_predictor.remote.protocol import ResultCode
+    assert {c.name: c.ros for c in ResultCode if c.ros is not None} == ERROR_CODES
+    assert [c for c in ResultCode if c.has_prediction] == ['SUCCESS', 'SOLVER_FAILED', 'TIMED_OUT']
+    assert ResultCode.of_ros(PlanLift.Result.TIMED_OUT) is ResultCode.TIMED_OUT and ResultCode.of_ros(99) == 'INTERNAL'
     # A default-constructed task is the core's default task (message defaults = task_defaults.csv).
     from exo_motion_predictor.tasks import LiftTask as CoreTask
     t, core = LiftTask(), CoreTask()

@@ -32,6 +32,7 @@ import numpy as np
 
 _DATA = "exo_motion_predictor.data"
 
+SUBJECT_LIMITS = {"stature": (1.2, 2.2, "m"), "mass": (30.0, 200.0, "kg")}  # adults the scaling is meant for
 ASSIST_JOINTS = ("right_hip", "left_hip", "right_knee", "left_knee")
 """Order of the assist moments. Positive values extend the joint (help the lift), in N·m about world y."""
 
@@ -201,12 +202,9 @@ class HumanModel:
         stature = subject["stature"] if stature is None else stature
         mass = subject["mass"] if mass is None else mass
         for name, value in (("stature", stature), ("mass", mass)):
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise ValueError(f"{name} must be a positive finite number, got {value!r}")
-        if not 1.2 <= stature <= 2.2:
-            raise ValueError(f"stature must be within [1.2, 2.2] m (adult), got {stature}")
-        if not 30.0 <= mass <= 200.0:
-            raise ValueError(f"mass must be within [30, 200] kg (adult), got {mass}")
+            reason = subject_error(name, value)
+            if reason is not None:
+                raise ValueError(reason)
         self.stature = float(stature)
         self.mass_parameter = float(mass)
         self.gravity = np.array([0.0, 0.0, -subject["gravity"]])
@@ -628,6 +626,16 @@ class HumanModel:
 
 
 @lru_cache(maxsize=16)
+def subject_error(name: str, value: object) -> str | None:
+    """Why ``value`` is not a subject's ``name`` ("stature", m, or "mass", kg, within SUBJECT_LIMITS), or None."""
+    if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+        return f"{name} must be a positive finite number, got {value!r}"
+    lo, hi, unit = SUBJECT_LIMITS[name]
+    if not lo <= value <= hi:
+        return f"{name} must be within [{lo:g}, {hi:g}] {unit} (adult), got {value}"
+    return None
+
+
 def subject_model(stature: float | None = None, mass: float | None = None) -> HumanModel:
     """The model of a subject, built once per (stature, mass) and shared (models are not modified)."""
     return HumanModel(stature=stature, mass=mass)
@@ -651,4 +659,5 @@ def random_state(model: HumanModel, rng: np.random.Generator, margin: float = 0.
     return lo + margin * span + rng.random(model.ndof) * span * (1 - 2 * margin)
 
 
-__all__: Sequence[str] = ("HumanModel", "Dof", "Segment", "Sphere", "subject_model", "check_state", "random_state")
+__all__: Sequence[str] = ("HumanModel", "Dof", "Segment", "Sphere", "SUBJECT_LIMITS", "subject_error", "subject_model",
+                          "check_state", "random_state")

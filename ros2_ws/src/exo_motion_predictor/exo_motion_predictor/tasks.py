@@ -12,7 +12,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from .body_model import ASSIST_DOF, ASSIST_JOINTS, HumanModel, _table, subject_model
+from .body_model import ASSIST_DOF, ASSIST_JOINTS, HumanModel, _table, subject_error, subject_model
 
 DEFAULTS = _table("task_defaults.csv")
 
@@ -22,9 +22,22 @@ SYMMETRY = ("auto", "on", "off")
 _SYMMETRIC_TOL = 1e-9  # m: a load path this close to the sagittal plane is symmetric
 
 
+class TaskError(ValueError):
+    """An invalid task. ``field`` names the field of the validated input (``load_mass``, ``assist.waist``,
+    ``box_size[2]``, ``joint_weights[lumbar_flexion]``; None: no single field), ``reason`` says what is wrong
+    (``str(error)``; it opens with the field's name)."""
+
+    def __init__(self, field: str | None, reason: str) -> None:
+        super().__init__(reason)
+        self.field, self.reason = field, reason
+
+    def __reduce__(self):  # pickled across Dask workers with both arguments
+        return type(self), (self.field, self.reason)
+
+
 def _finite(name: str, value: Any) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise ValueError(f"{name} must be a finite number, got {value!r}")
+        raise TaskError(name, f"{name} must be a finite number, got {value!r}")
     return float(value)
 
 
@@ -32,11 +45,11 @@ def _vector(name: str, value: Any, n: int = 3) -> tuple[float, ...]:
     try:
         arr = [float(v) for v in value]
     except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a sequence of {n} numbers, got {value!r}") from None
+        raise TaskError(name, f"{name} must be a sequence of {n} numbers, got {value!r}") from None
     if len(arr) != n:
-        raise ValueError(f"{name} must have {n} values, got {len(arr)}")
+        raise TaskError(name, f"{name} must have {n} values, got {len(arr)}")
     if not all(math.isfinite(v) for v in arr):
-        raise ValueError(f"{name} must be finite (no NaN or inf), got {value!r}")
+        raise TaskError(name, f"{name} must be finite (no NaN or inf), got {value!r}")
     return tuple(arr)
 
 
@@ -63,27 +76,30 @@ class Assist:
 
     def validate(self, duration: float) -> None:
         if self.mode not in ASSIST_MODES:
-            raise ValueError(f"assist.mode must be one of {ASSIST_MODES}, got {self.mode!r}")
+            raise TaskError("assist.mode", f"assist.mode must be one of {ASSIST_MODES}, got {self.mode!r}")
         for name in ("waist", "knee", "waist_neutral", "knee_neutral"):
             _finite(f"assist.{name}", getattr(self, name))
         limit = DEFAULTS["max_spring_stiffness"] if self.mode == "spring" else DEFAULTS["max_constant_assist"]
         unit = "N·m/rad" if self.mode == "spring" else "N·m"
         for name in ("waist", "knee"):
             if not -limit <= getattr(self, name) <= limit:
-                raise ValueError(f"assist.{name} must be within ±{limit:g} {unit} (device limit), "
-                                 f"got {getattr(self, name)}")
+                raise TaskError(f"assist.{name}", f"assist.{name} must be within ±{limit:g} {unit} (device limit), "
+                                                  f"got {getattr(self, name)}")
         if self.mode == "profile":
             times = [_finite("assist.profile_times", t) for t in self.profile_times]
             if len(times) < 2 or any(b <= a for a, b in zip(times, times[1:])):
-                raise ValueError("assist.profile_times must hold at least 2 strictly increasing times (s)")
+                raise TaskError("assist.profile_times",
+                                "assist.profile_times must hold at least 2 strictly increasing times (s)")
             if times[0] > 0 or times[-1] < duration:
-                raise ValueError(f"assist.profile_times must span the lift [0, {duration}] s")
+                raise TaskError("assist.profile_times", f"assist.profile_times must span the lift [0, {duration}] s")
             for name in ("waist_profile", "knee_profile"):
                 values = [_finite(f"assist.{name}", v) for v in getattr(self, name)]
                 if len(values) != len(times):
-                    raise ValueError(f"assist.{name} must have one value per profile time ({len(times)})")
+                    raise TaskError(f"assist.{name}",
+                                    f"assist.{name} must have one value per profile time ({len(times)})")
                 if any(abs(v) > DEFAULTS["max_constant_assist"] for v in values):
-                    raise ValueError(f"assist.{name} must be within ±{DEFAULTS['max_constant_assist']:g} N·m")
+                    raise TaskError(f"assist.{name}",
+                                    f"assist.{name} must be within ±{DEFAULTS['max_constant_assist']:g} N·m")
 
     def moments(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray, float, float]:
         """Per time: constant part of the hip and knee moments (N·m), plus the spring stiffnesses (N·m/rad)."""
@@ -144,50 +160,56 @@ class LiftTask:
     symmetry: str = "auto"
 
     def validate(self) -> None:
-        """Raise ValueError naming the first invalid field."""
+        """Raise TaskError naming the first invalid field."""
         load = _finite("load_mass", self.load_mass)
         if load < 0:
-            raise ValueError(f"load_mass must be >= 0 kg, got {load}")
+            raise TaskError("load_mass", f"load_mass must be >= 0 kg, got {load}")
         if load > DEFAULTS["max_load_mass"]:
-            raise ValueError(f"load_mass must be <= {DEFAULTS['max_load_mass']:g} kg, got {load}")
+            raise TaskError("load_mass", f"load_mass must be <= {DEFAULTS['max_load_mass']:g} kg, got {load}")
         duration = _finite("duration", self.duration)
         if duration <= 0:
-            raise ValueError(f"duration must be > 0 s, got {duration}")
+            raise TaskError("duration", f"duration must be > 0 s, got {duration}")
         if not DEFAULTS["min_duration"] <= duration <= DEFAULTS["max_duration"]:
-            raise ValueError(f"duration must be within [{DEFAULTS['min_duration']:g}, "
+            raise TaskError("duration", f"duration must be within [{DEFAULTS['min_duration']:g}, "
                              f"{DEFAULTS['max_duration']:g}] s, got {duration}")
         for name in ("load_start", "load_end"):
             if getattr(self, name) is not None:
                 _vector(name, getattr(self, name))
         width = _finite("grip_width", self.grip_width)
         if not 0.1 <= width <= 0.6:
-            raise ValueError(f"grip_width must be within [0.1, 0.6] m, got {width}")
+            raise TaskError("grip_width", f"grip_width must be within [0.1, 0.6] m, got {width}")
         box = _vector("box_size", self.box_size)
-        if not all(0.05 <= v <= 0.8 for v in box):
-            raise ValueError(f"box_size must be within [0.05, 0.8] m along each axis, got {box}")
+        for axis, v in enumerate(box):
+            if not 0.05 <= v <= 0.8:
+                raise TaskError(f"box_size[{axis}]",
+                                f"box_size must be within [0.05, 0.8] m along each axis, got {box}")
         reach = DEFAULTS["max_handle_offset"]
         if not box[1] <= width <= box[1] + 2 * reach:
-            raise ValueError(f"box_size: a box {box[1]:g} m wide does not fit the grip width {width:g} m (the grips "
-                             f"hold handles on its sides, at most {reach:g} m outside them: width <= grip_width <= "
-                             f"width + {2 * reach:g} m)")
+            raise TaskError("box_size[1]",
+                            f"box_size: a box {box[1]:g} m wide does not fit the grip width {width:g} m (the grips "
+                            f"hold handles on its sides, at most {reach:g} m outside them: width <= grip_width <= "
+                            f"width + {2 * reach:g} m)")
         if not (_finite("joint_limit_weight", self.joint_limit_weight) >= 0):
-            raise ValueError(f"joint_limit_weight must be >= 0 N²·m², got {self.joint_limit_weight}")
+            raise TaskError("joint_limit_weight",
+                            f"joint_limit_weight must be >= 0 N²·m², got {self.joint_limit_weight}")
         if self.symmetry not in SYMMETRY:
-            raise ValueError(f"symmetry must be one of {SYMMETRY}, got {self.symmetry!r}")
+            raise TaskError("symmetry", f"symmetry must be one of {SYMMETRY}, got {self.symmetry!r}")
         if not isinstance(self.assist, Assist):
-            raise ValueError("assist must be an Assist")
+            raise TaskError("assist", "assist must be an Assist")
         self.assist.validate(duration)
         for name in ("stature", "mass"):
             if getattr(self, name) is not None:
-                _finite(name, getattr(self, name))
+                reason = subject_error(name, _finite(name, getattr(self, name)))
+                if reason is not None:
+                    raise TaskError(name, reason)
         if self.objective not in OBJECTIVES:
-            raise ValueError(f"objective must be one of {OBJECTIVES}, got {self.objective!r}")
+            raise TaskError("objective", f"objective must be one of {OBJECTIVES}, got {self.objective!r}")
         if self.joint_weights is not None:
             if not isinstance(self.joint_weights, dict):
-                raise ValueError("joint_weights must map DOF names to weights")
+                raise TaskError("joint_weights", "joint_weights must map DOF names to weights")
             for k, v in self.joint_weights.items():
                 if not _finite(f"joint_weights[{k}]", v) >= 0:
-                    raise ValueError(f"joint_weights[{k}] must be >= 0, got {v}")
+                    raise TaskError(f"joint_weights[{k}]", f"joint_weights[{k}] must be >= 0, got {v}")
 
     def model(self) -> HumanModel:
         return subject_model(self.stature, self.mass)
@@ -204,15 +226,16 @@ class LiftTask:
         """The load moves, its box stays above the floor, and symmetry "on" has a symmetric path."""
         start, end = self.load_positions(model)
         if np.linalg.norm(end - start) < 0.01:
-            raise ValueError("load_end must be at least 0.01 m from load_start (the load has to move)")
+            raise TaskError("load_end", "load_end must be at least 0.01 m from load_start (the load has to move)")
         half_height = self.box_size[2] / 2
         for name, p in (("load_start", start), ("load_end", end)):
             if p[2] - half_height < 0:
-                raise ValueError(f"{name}: the box's bottom would be {p[2] - half_height:.3f} m, below the floor "
+                raise TaskError(name, f"{name}: the box's bottom would be {p[2] - half_height:.3f} m, below the floor "
                                  f"(box centre {p[2]:.3f} m high, box_size height {self.box_size[2]:g} m)")
         if self.symmetry == "on" and not self.is_symmetric(model):
-            raise ValueError("symmetry: 'on' needs a task symmetric about the sagittal plane (load_start and "
-                             "load_end at y = 0)")
+            raise TaskError("symmetry",
+                            "symmetry: 'on' needs a task symmetric about the sagittal plane (load_start and "
+                            "load_end at y = 0)")
 
     def is_symmetric(self, model: HumanModel) -> bool:
         """Mirror-symmetric about the sagittal plane (x-z): the load path at y = 0. The stance, the box and the
@@ -238,14 +261,18 @@ class LiftTask:
         for name, p in self.hand_targets(model).items():
             field_name = "load_start" if name.endswith("start") else "load_end"
             if p[2] < 0.05:
-                raise ValueError(f"{field_name}: hand target {name} is {p[2]:.3f} m high, below the 0.05 m the hands can reach")
+                raise TaskError(field_name,
+                                f"{field_name}: hand target {name} is {p[2]:.3f} m high, below the 0.05 m the hands "
+                                "can reach")
             if p[2] > shoulder[2] + arm:
-                raise ValueError(f"{field_name}: hand target {name} is {p[2]:.3f} m high, above the overhead reach "
-                                 f"{shoulder[2] + arm:.3f} m")
+                raise TaskError(field_name,
+                                f"{field_name}: hand target {name} is {p[2]:.3f} m high, above the overhead reach "
+                                f"{shoulder[2] + arm:.3f} m")
             reach = arm + 0.8 * (shoulder[2] - model.landmarks["MIDH"][2])
             if math.hypot(p[0], p[1] - shoulder[1] * np.sign(p[1] or 1)) > reach:
-                raise ValueError(f"{field_name}: hand target {name} lies {math.hypot(p[0], p[1]):.3f} m from the feet, "
-                                 f"beyond the reach {reach:.3f} m")
+                raise TaskError(field_name,
+                                f"{field_name}: hand target {name} lies {math.hypot(p[0], p[1]):.3f} m from the feet, "
+                                f"beyond the reach {reach:.3f} m")
 
     def weights(self, model: HumanModel) -> np.ndarray:
         """w_i of Eq. (12) for every DOF (0 for the global DOF, which carry reactions)."""
@@ -263,13 +290,13 @@ class LiftTask:
         known = set(cls.__dataclass_fields__)
         for key in data:
             if key not in known:
-                raise ValueError(f"unknown task field {key!r}; known: {', '.join(sorted(known))}")
+                raise TaskError(key, f"unknown task field {key!r}; known: {', '.join(sorted(known))}")
         kwargs = dict(data)
         if isinstance(kwargs.get("assist"), dict):
             a = kwargs["assist"]
             bad = set(a) - set(Assist.__dataclass_fields__)
             if bad:
-                raise ValueError(f"unknown assist field {sorted(bad)[0]!r}")
+                raise TaskError(f"assist.{sorted(bad)[0]}", f"unknown assist field {sorted(bad)[0]!r}")
             kwargs["assist"] = Assist(**{k: tuple(v) if isinstance(v, list) else v for k, v in a.items()})
         for key in ("load_start", "load_end", "box_size"):
             if kwargs.get(key) is not None:
@@ -289,4 +316,4 @@ def task_with(task: LiftTask, **changes: Any) -> LiftTask:
     return replace(task, **changes)
 
 
-__all__: Sequence[str] = ("Assist", "LiftTask", "assist_function", "assist_law", "task_with", "DEFAULTS")
+__all__: Sequence[str] = ("Assist", "LiftTask", "TaskError", "assist_function", "assist_law", "task_with", "DEFAULTS")

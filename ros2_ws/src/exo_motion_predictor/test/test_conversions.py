@@ -13,8 +13,9 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint  # noqa: E
 
 from exo_msgs.msg import LiftTask as LiftTaskMsg  # noqa: E402
 from exo_motion_predictor.results import Prediction, Trajectory  # noqa: E402
+from exo_motion_predictor.remote.protocol import ResultCode  # noqa: E402
 from exo_motion_predictor.ros import conversions as conv  # noqa: E402
-from exo_motion_predictor.tasks import Assist, LiftTask  # noqa: E402
+from exo_motion_predictor.tasks import Assist, LiftTask, TaskError  # noqa: E402
 
 pytestmark = pytest.mark.ros
 
@@ -95,23 +96,28 @@ def test_subject_defaults_and_unnamed_weights():
     (dict(symmetry=3), "LiftTask.symmetry"),
 ])
 def test_invalid_fields_are_named(fields, named):
-    with pytest.raises(ValueError) as e:
+    with pytest.raises(TaskError) as e:
         conv.task_from_msg(LiftTaskMsg(**fields), dof_names=DOFS)
-    assert str(e.value).startswith(named + ":"), str(e.value)
+    error_string = conv.task_error_string(e.value)
+    assert error_string == f"{named}: {e.value.reason}" and f"LiftTask.{e.value.field}" == named, error_string
+    assert conv.task_error_field(error_string) == e.value.field  # what a ROS client gets back of the field
 
 
-def test_core_errors_are_named_by_message_field():
-    assert conv.task_error_string(ValueError("load_start: hand target too low")).startswith("LiftTask.load_start:")
-    assert conv.task_error_string(ValueError("unknown DOF name 'x'")).startswith("LiftTask.joint_weight_names:")
-    assert conv.task_error_string(ValueError("something else")) == "LiftTask: something else"
-    assert conv.task_error_string(ValueError("joint_limit_weight must be >= 0")).startswith(
-        "LiftTask.joint_limit_weight:")
-    assert conv.task_error_string(ValueError("box_size: a box 0.1 m wide does not fit")).startswith(
-        "LiftTask.box_width:")
-    # A box_size range error names the axis out of the stated range (with the message's box), else no field.
-    text = "box_size must be within [0.05, 0.8] m along each axis, got (0.25, 0.26, 0.9)"
-    assert conv.task_error_string(ValueError(text), (0.25, 0.26, 0.9)) == f"LiftTask.box_height: {text}"
-    assert conv.task_error_string(ValueError(text)) == f"LiftTask: {text}"
+def test_core_error_fields_map_to_message_fields():
+    assert conv.msg_field("load_mass") == "load_mass" and conv.msg_field("duration") == "lift_duration"
+    assert conv.msg_field("assist.waist_neutral") == "waist_neutral" and conv.msg_field("assist.waist") == "waist_assist"
+    assert [conv.msg_field(f"box_size[{i}]") for i in range(3)] == ["box_depth", "box_width", "box_height"]
+    assert conv.msg_field("joint_weights[lumbar_flexion]") == "joint_weights"
+    assert conv.msg_field("box_size") is None and conv.msg_field(None) is None  # no single message field
+    assert conv.task_error_string(TaskError(None, "no feasible start")) == "LiftTask: no feasible start"
+    assert conv.task_error_field("LiftTask: no feasible start") is None
+    assert conv.task_error_field("LiftTask.nonsense: x") is None and conv.task_error_field("load_mass: x") is None
+
+
+def test_subject_out_of_range_names_the_message_field():
+    with pytest.raises(TaskError) as e:
+        conv.task_from_msg(LiftTaskMsg(subject_mass=1000.0))
+    assert e.value.field == "subject_mass" and e.value.reason == "mass must be within [30, 200] kg (adult), got 1000.0"
 
 
 def test_path_errors_of_the_box_and_symmetry_are_named():
@@ -119,14 +125,14 @@ def test_path_errors_of_the_box_and_symmetry_are_named():
     model = LiftTask().model()
     off_centre = LiftTask(load_start=(0.35, 0.05, 0.5), symmetry="on")
     off_centre.validate()
-    with pytest.raises(ValueError) as e:
+    with pytest.raises(TaskError) as e:
         off_centre.check_path(model)
-    assert conv.task_error_string(e.value).startswith("LiftTask.symmetry: symmetry:"), str(e.value)
+    assert conv.task_error_string(conv.msg_task_error(e.value)).startswith("LiftTask.symmetry: symmetry:"), e.value
     LiftTask(load_start=(0.35, 0.05, 0.5), symmetry="auto").check_path(model)  # auto: the full problem
     low = LiftTask(load_start=(0.35, 0.0, 0.05), box_size=(0.25, 0.26, 0.2))
-    with pytest.raises(ValueError) as e:
+    with pytest.raises(TaskError) as e:
         low.check_path(model)
-    assert conv.task_error_string(e.value).startswith("LiftTask.load_start:"), str(e.value)
+    assert conv.task_error_string(conv.msg_task_error(e.value)).startswith("LiftTask.load_start:"), e.value
 
 
 def fake_prediction(n=4, success=True):
@@ -165,13 +171,13 @@ def test_prediction_message_carries_every_field():
 
 
 def test_result_codes():
-    assert conv.result_code(fake_prediction()) == (conv.SUCCESS, "")
+    assert conv.result_code(fake_prediction()) == (ResultCode.SUCCESS, "")
     code, text = conv.result_code(fake_prediction(success=False))
-    assert code == conv.SOLVER_FAILED and "grip @ t=0.5" in text
-    assert conv.result_code(fake_prediction(success=False), timed_out=True)[0] == conv.TIMED_OUT
+    assert code == ResultCode.SOLVER_FAILED and "grip @ t=0.5" in text
+    assert conv.result_code(fake_prediction(success=False), timed_out=True)[0] == ResultCode.TIMED_OUT
     failed = fake_prediction(success=False)
     failed.status = "Maximum_WallTime_Exceeded"
-    assert conv.result_code(failed)[0] == conv.TIMED_OUT
+    assert conv.result_code(failed)[0] == ResultCode.TIMED_OUT
 
 
 def test_duration_conversion_is_exact_to_the_nanosecond():

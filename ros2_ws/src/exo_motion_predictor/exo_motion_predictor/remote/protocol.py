@@ -39,11 +39,12 @@ unknown fields are an error.
 Successful replies (``exo.plan_reply/1``) carry ``code`` SUCCESS, SOLVER_FAILED or TIMED_OUT (the
 planner's codes that come with a prediction) and the prediction (``exo.prediction/1``). Every
 other outcome is an *error reply* (Zenoh ``reply_err``) with the JSON object
-``{"code", "field", "message", "request_id"}``; ``code`` is one of ``ERROR_CODES``.
+``{"code", "field", "message", "request_id"}``; the codes are ``ResultCode``'s.
 """
 
 from __future__ import annotations
 
+import enum
 import json
 import math
 import re
@@ -67,25 +68,45 @@ MAX_ARRAY = 10_000                     # elements of one array field
 JSON_ENCODING = "application/json"
 CDR_ENCODING = "application/cdr"
 
-# The planner's result codes (exo_msgs PlanLift.Result / PredictLift.Response).
-RESULT_CODES = {0: "SUCCESS", 1: "INVALID_TASK", 2: "SOLVER_FAILED", 3: "BUSY", 4: "CANCELED",
-                5: "INTERNAL", 6: "TIMED_OUT"}
-# The result codes that come with a prediction: a successful (ok) reply.
-PREDICTION_CODES = ("SUCCESS", "SOLVER_FAILED", "TIMED_OUT")
 
-# Codes of error replies: code -> meaning.
-ERROR_CODES = {
-    "BAD_REQUEST": "the payload is not a JSON object (or not decodable CDR), or a selector parameter is wrong",
-    "PAYLOAD_TOO_LARGE": "the payload is larger than the bridge's max_payload (default 1 MiB)",
-    "INVALID_TASK": "a task field is missing, of the wrong type, not finite, out of range or unknown; "
-                    "'field' names it",
-    "BUSY": "the planner's goal queue is full (lift_planner max_queued_goals) or the bridge already "
-            "forwards max_pending plans; retry later",
-    "UNAVAILABLE": "the bridge has no planner to forward to (its action server is not up), or is shutting down",
-    "CANCELED": "the goal was canceled on the ROS side before it finished",
-    "PLAN_TIMEOUT": "the plan did not finish within the bridge's plan_timeout; the goal was canceled",
-    "INTERNAL": "unexpected error in the planner or the bridge; 'message' says what",
-}
+class ResultCode(enum.StrEnum):
+    """What became of a plan request, by name (the ``code`` of Zenoh replies; a str, so it compares with one).
+    ``ros``: the planner's ``error_code`` (exo_msgs PlanLift.Result / PredictLift.Response), None for the
+    bridge's own codes; ``meaning``: what it says. A prediction comes with SUCCESS, SOLVER_FAILED and TIMED_OUT
+    (``has_prediction``: an ok reply); every other code is an error reply."""
+
+    SUCCESS = "SUCCESS", 0, "the solve converged"
+    INVALID_TASK = "INVALID_TASK", 1, ("a task field is missing, of the wrong type, not finite, out of range or "
+                                       "unknown; 'field' names it")
+    SOLVER_FAILED = "SOLVER_FAILED", 2, "the solver stopped without converging (the prediction is its last iterate)"
+    BUSY = "BUSY", 3, ("the planner's goal queue is full (lift_planner max_queued_goals) or the bridge already "
+                       "forwards max_pending plans; retry later")
+    CANCELED = "CANCELED", 4, "the goal was canceled on the ROS side before it finished"
+    INTERNAL = "INTERNAL", 5, "unexpected error in the planner or the bridge; 'message' says what"
+    TIMED_OUT = "TIMED_OUT", 6, "the planner's max_solve_time ran out (the prediction is the last iterate)"
+    BAD_REQUEST = "BAD_REQUEST", None, ("the payload is not a JSON object (or not decodable CDR), or a selector "
+                                        "parameter is wrong")
+    PAYLOAD_TOO_LARGE = "PAYLOAD_TOO_LARGE", None, "the payload is larger than the bridge's max_payload (default 1 MiB)"
+    UNAVAILABLE = "UNAVAILABLE", None, ("the bridge has no planner to forward to (its action server is not up), or "
+                                        "is shutting down")
+    PLAN_TIMEOUT = "PLAN_TIMEOUT", None, ("the plan did not finish within the bridge's plan_timeout; the goal was "
+                                          "canceled")
+
+    def __new__(cls, name: str, ros: int | None, meaning: str) -> "ResultCode":
+        code = str.__new__(cls, name)
+        code._value_ = name
+        code.ros, code.meaning = ros, meaning
+        return code
+
+    @property
+    def has_prediction(self) -> bool:
+        return self in (ResultCode.SUCCESS, ResultCode.SOLVER_FAILED, ResultCode.TIMED_OUT)
+
+    @classmethod
+    def of_ros(cls, error_code: int) -> "ResultCode":
+        """The code of the planner's ``error_code`` (INTERNAL for a value it does not define)."""
+        return next((c for c in cls if c.ros == error_code), cls.INTERNAL)
+
 
 ASSIST_MODE_NAMES = ("CONSTANT", "SPRING", "PROFILE")
 OBJECTIVE_NAMES = ("EFFORT", "NORMALIZED")
@@ -142,12 +163,9 @@ _NAMESPACE = re.compile(r"^[A-Za-z0-9_\-]{1,64}$")
 class RequestError(ValueError):
     """A request the bridge rejects: an error reply ``{"code", "field", "message"}``."""
 
-    def __init__(self, code: str, message: str, field: str | None = None) -> None:
+    def __init__(self, code: ResultCode, message: str, field: str | None = None) -> None:
         super().__init__(message)
         self.code, self.message, self.field = code, message, field
-
-    def to_dict(self, request_id: str | None = None) -> dict[str, Any]:
-        return {"code": self.code, "field": self.field, "message": self.message, "request_id": request_id}
 
 
 # ---------------------------------------------------------------------------- keys
@@ -212,7 +230,7 @@ def check_request_id(value: str | None) -> str | None:
     if value is None or value == "":
         return None
     if not _REQUEST_ID.match(value):
-        raise RequestError("BAD_REQUEST", "request_id must be 1-64 characters of [A-Za-z0-9_.-]", "request_id")
+        raise RequestError(ResultCode.BAD_REQUEST, "request_id must be 1-64 characters of [A-Za-z0-9_.-]", "request_id")
     return value
 
 
@@ -224,16 +242,16 @@ def parse_flag(name: str, value: str | None, default: bool) -> bool:
         return True
     if v in ("0", "false", "no", "off"):
         return False
-    raise RequestError("BAD_REQUEST", f"selector parameter {name} must be true or false, got {value!r}", name)
+    raise RequestError(ResultCode.BAD_REQUEST, f"selector parameter {name} must be true or false, got {value!r}", name)
 
 
 # ---------------------------------------------------------------------------- tasks
 def _number(name: str, value: Any) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise RequestError("INVALID_TASK", f"{name} must be a number, got {_type_name(value)}", name)
+        raise RequestError(ResultCode.INVALID_TASK, f"{name} must be a number, got {_type_name(value)}", name)
     value = float(value)
     if not math.isfinite(value):
-        raise RequestError("INVALID_TASK", f"{name} must be a finite number, got {value!r}", name)
+        raise RequestError(ResultCode.INVALID_TASK, f"{name} must be a finite number, got {value!r}", name)
     return value
 
 
@@ -245,18 +263,19 @@ def _type_name(value: Any) -> str:
 def _point(name: str, value: Any) -> dict[str, float]:
     if isinstance(value, list):
         if len(value) != 3:
-            raise RequestError("INVALID_TASK", f"{name} must have 3 values (x, y, z), got {len(value)}", name)
+            raise RequestError(ResultCode.INVALID_TASK, f"{name} must have 3 values (x, y, z), got {len(value)}", name)
         return {axis: _number(f"{name}.{axis}", v) for axis, v in zip("xyz", value)}
     if not isinstance(value, dict):
-        raise RequestError("INVALID_TASK", f"{name} must be an object {{x, y, z}}, got {_type_name(value)}", name)
+        raise RequestError(ResultCode.INVALID_TASK, f"{name} must be an object {{x, y, z}}, got {_type_name(value)}",
+                           name)
     for key in value:
         if key not in ("x", "y", "z"):
-            raise RequestError("INVALID_TASK", f"unknown field {key!r} in {name} (a point has x, y, z)",
+            raise RequestError(ResultCode.INVALID_TASK, f"unknown field {key!r} in {name} (a point has x, y, z)",
                                f"{name}.{key}")
     out = {}
     for axis in "xyz":
         if axis not in value:
-            raise RequestError("INVALID_TASK", f"missing field {name}.{axis}", f"{name}.{axis}")
+            raise RequestError(ResultCode.INVALID_TASK, f"missing field {name}.{axis}", f"{name}.{axis}")
         out[axis] = _number(f"{name}.{axis}", value[axis])
     return out
 
@@ -271,14 +290,14 @@ def _enum(name: str, value: Any, names: tuple[str, ...], prefix: str = "") -> in
     elif isinstance(value, int) and not isinstance(value, bool) and 0 <= value < len(names):
         return value
     choices = ", ".join(f"{n} ({i})" for i, n in enumerate(names))
-    raise RequestError("INVALID_TASK", f"{name} must be one of {choices}, got {value!r}", name)
+    raise RequestError(ResultCode.INVALID_TASK, f"{name} must be one of {choices}, got {value!r}", name)
 
 
 def _array(name: str, value: Any) -> list:
     if not isinstance(value, list):
-        raise RequestError("INVALID_TASK", f"{name} must be an array, got {_type_name(value)}", name)
+        raise RequestError(ResultCode.INVALID_TASK, f"{name} must be an array, got {_type_name(value)}", name)
     if len(value) > MAX_ARRAY:
-        raise RequestError("INVALID_TASK", f"{name} has {len(value)} elements, more than {MAX_ARRAY}", name)
+        raise RequestError(ResultCode.INVALID_TASK, f"{name} has {len(value)} elements, more than {MAX_ARRAY}", name)
     return value
 
 
@@ -286,23 +305,25 @@ def normalize_task(obj: Any) -> dict[str, Any]:
     """The complete task (every field of the LiftTask message, defaults filled in, enumerations as
     integers, points as ``{x, y, z}``) of a decoded JSON task; RequestError otherwise."""
     if not isinstance(obj, dict):
-        raise RequestError("BAD_REQUEST", f"the task must be a JSON object, got {_type_name(obj)}")
+        raise RequestError(ResultCode.BAD_REQUEST, f"the task must be a JSON object, got {_type_name(obj)}")
     for key in obj:
         if key not in TASK_FIELDS:
-            raise RequestError("INVALID_TASK", f"unknown field {key!r}; known fields: {', '.join(TASK_FIELDS)}",
+            raise RequestError(ResultCode.INVALID_TASK,
+                               f"unknown field {key!r}; known fields: {', '.join(TASK_FIELDS)}",
                                str(key))
     out: dict[str, Any] = {}
     for name, (kind, default, _) in TASK_FIELDS.items():
         if name not in obj:
             if default is REQUIRED:
-                raise RequestError("INVALID_TASK", f"missing required field {name}", name)
+                raise RequestError(ResultCode.INVALID_TASK, f"missing required field {name}", name)
             continue
         value = obj[name]
         if kind == "number":
             out[name] = _number(name, value)
         elif kind == "bool":
             if not isinstance(value, bool):
-                raise RequestError("INVALID_TASK", f"{name} must be true or false, got {_type_name(value)}", name)
+                raise RequestError(ResultCode.INVALID_TASK, f"{name} must be true or false, got {_type_name(value)}",
+                                   name)
             out[name] = value
         elif kind == "point":
             out[name] = _point(name, value)
@@ -314,7 +335,7 @@ def normalize_task(obj: Any) -> dict[str, Any]:
             items = _array(name, value)
             for i, v in enumerate(items):
                 if not isinstance(v, str):
-                    raise RequestError("INVALID_TASK", f"{name}[{i}] must be a string, got {_type_name(v)}",
+                    raise RequestError(ResultCode.INVALID_TASK, f"{name}[{i}] must be a string, got {_type_name(v)}",
                                        f"{name}[{i}]")
             out[name] = list(items)
     for end in ("start", "end"):
@@ -322,7 +343,7 @@ def normalize_task(obj: Any) -> dict[str, Any]:
         if flag not in out:
             out[flag] = point not in out
         if not out[flag] and point not in out:
-            raise RequestError("INVALID_TASK", f"missing field {point} ({flag} is false)", point)
+            raise RequestError(ResultCode.INVALID_TASK, f"missing field {point} ({flag} is false)", point)
         if out[flag]:
             out[point] = {"x": 0.0, "y": 0.0, "z": 0.0}   # ignored by the planner: canonical zeros
     for name, (kind, default, _) in TASK_FIELDS.items():
@@ -342,21 +363,21 @@ def decode_json(payload: bytes, max_payload: int = DEFAULT_MAX_PAYLOAD) -> Any:
     try:
         text = payload.decode("utf-8")
     except UnicodeDecodeError as exc:
-        raise RequestError("BAD_REQUEST", f"the payload is not UTF-8 text: {exc}") from None
+        raise RequestError(ResultCode.BAD_REQUEST, f"the payload is not UTF-8 text: {exc}") from None
     try:
         return json.loads(text, parse_constant=_json_constant)
     except RecursionError:
-        raise RequestError("BAD_REQUEST", "the payload is not valid JSON: nested too deeply") from None
+        raise RequestError(ResultCode.BAD_REQUEST, "the payload is not valid JSON: nested too deeply") from None
     except ValueError as exc:
-        raise RequestError("BAD_REQUEST", f"the payload is not valid JSON: {exc}") from None
+        raise RequestError(ResultCode.BAD_REQUEST, f"the payload is not valid JSON: {exc}") from None
 
 
 def check_size(payload: bytes, max_payload: int = DEFAULT_MAX_PAYLOAD) -> None:
     if len(payload) > max_payload:
-        raise RequestError("PAYLOAD_TOO_LARGE",
+        raise RequestError(ResultCode.PAYLOAD_TOO_LARGE,
                            f"the payload has {len(payload)} bytes, more than the limit of {max_payload} bytes")
     if not payload:
-        raise RequestError("BAD_REQUEST", "the payload is empty: send a lift task")
+        raise RequestError(ResultCode.BAD_REQUEST, "the payload is empty: send a lift task")
 
 
 def parse_task(payload: bytes, max_payload: int = DEFAULT_MAX_PAYLOAD) -> dict[str, Any]:
@@ -365,14 +386,13 @@ def parse_task(payload: bytes, max_payload: int = DEFAULT_MAX_PAYLOAD) -> dict[s
 
 
 def canonical_key(task: Mapping[str, Any]) -> str:
-    """The cache key of a complete task: its canonical JSON (sorted keys, no spaces)."""
-    return json.dumps(task, sort_keys=True, separators=(",", ":"))
-
-
-def field_of_error_string(error_string: str) -> str | None:
-    """The LiftTask field an error string of the planner names (``LiftTask.<field>: ...``)."""
-    m = re.match(r"^LiftTask\.([A-Za-z_]+)", error_string or "")
-    return m.group(1) if m else None
+    """The cache key of a complete task: its canonical JSON (sorted keys, no spaces; a load point the task says
+    to ignore, ``use_default_load_*`` true, as zeros)."""
+    out = dict(task)
+    for end in ("start", "end"):
+        if out[f"use_default_load_{end}"]:
+            out[f"load_{end}"] = {"x": 0.0, "y": 0.0, "z": 0.0}
+    return json.dumps(out, sort_keys=True, separators=(",", ":"))
 
 
 def task_to_json(task: Any) -> dict[str, Any]:
@@ -457,11 +477,11 @@ def dumps(obj: Any) -> bytes:
         return json.dumps(_finite_or_none(obj), allow_nan=False, separators=(",", ":")).encode("utf-8")
 
 
-def error_payload(code: str, message: str, field: str | None = None, request_id: str | None = None) -> bytes:
+def error_payload(code: ResultCode, message: str, field: str | None = None, request_id: str | None = None) -> bytes:
     return dumps({"code": code, "field": field, "message": message, "request_id": request_id})
 
 
-def plan_reply(prediction: dict[str, Any], *, code: str, error_code: int, error_string: str, cached: bool,
+def plan_reply(prediction: dict[str, Any], *, code: ResultCode, error_code: int, error_string: str, cached: bool,
                request_id: str | None, bridge_time: float) -> dict[str, Any]:
     return {"schema": REPLY_SCHEMA, "request_id": request_id, "code": code, "error_code": int(error_code),
             "error_string": error_string, "cached": bool(cached), "bridge_time": float(bridge_time),

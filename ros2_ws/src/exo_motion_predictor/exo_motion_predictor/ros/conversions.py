@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import array
 import math
-import re
 from typing import Any, Sequence
 
 import numpy as np
@@ -19,77 +18,59 @@ from builtin_interfaces.msg import Duration, Time
 from geometry_msgs.msg import Point, Vector3
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from exo_msgs.action import PlanLift
 from exo_msgs.msg import LiftTask as LiftTaskMsg
 from exo_msgs.msg import Prediction as PredictionMsg
 
 from ..assist_playback import ASSIST_JOINTS, AssistPlan
 from ..body_model import ASSIST_DOF
-from ..tasks import ASSIST_MODES, OBJECTIVES, SYMMETRY, Assist, LiftTask
+from ..remote.protocol import ResultCode
+from ..tasks import ASSIST_MODES, OBJECTIVES, SYMMETRY, Assist, LiftTask, TaskError
 
-# Error codes: the same values in PlanLift.Result and PredictLift.Response.
-SUCCESS = PlanLift.Result.SUCCESS
-INVALID_TASK = PlanLift.Result.INVALID_TASK
-SOLVER_FAILED = PlanLift.Result.SOLVER_FAILED
-BUSY = PlanLift.Result.BUSY
-CANCELED = PlanLift.Result.CANCELED
-INTERNAL = PlanLift.Result.INTERNAL
-TIMED_OUT = PlanLift.Result.TIMED_OUT
-ERROR_NAMES = {SUCCESS: "SUCCESS", INVALID_TASK: "INVALID_TASK", SOLVER_FAILED: "SOLVER_FAILED", BUSY: "BUSY",
-               CANCELED: "CANCELED", INTERNAL: "INTERNAL", TIMED_OUT: "TIMED_OUT"}
-PREDICTION_CODES = (SUCCESS, SOLVER_FAILED, TIMED_OUT)  # results that carry a prediction
-
-
-# Core field name (as it opens the core's ValueError messages) -> LiftTask message field.
-_CORE_TO_MSG = (
-    ("assist.profile_times", "assist_profile_times"), ("assist.waist_profile", "waist_assist_profile"),
-    ("assist.knee_profile", "knee_assist_profile"), ("assist.waist_neutral", "waist_neutral"),
-    ("assist.knee_neutral", "knee_neutral"), ("assist.waist", "waist_assist"), ("assist.knee", "knee_assist"),
-    ("assist.mode", "assist_mode"), ("load_mass", "load_mass"), ("load_start", "load_start"),
-    ("load_end", "load_end"), ("grip_width", "grip_width"), ("duration", "lift_duration"),
-    ("stature", "subject_stature"), ("mass", "subject_mass"), ("objective", "objective"),
-    ("joint_weights", "joint_weights"), ("joint_weight_names", "joint_weight_names"),
-    ("unknown DOF name", "joint_weight_names"), ("joint_limit_weight", "joint_limit_weight"),
-    ("symmetry", "symmetry"), ("box_size: a box", "box_width"),  # box width against the grip width
-    ("box_depth", "box_depth"), ("box_width", "box_width"), ("box_height", "box_height"),
-)
-# The message fields of the core's box_size, by axis (x, y, z). A core box_size error other than the
-# width against the grip width names the first axis outside the range it states (see _box_field).
-BOX_FIELDS = ("box_depth", "box_width", "box_height")
-_RANGE = re.compile(r"within \[([-+0-9.eE]+), ([-+0-9.eE]+)\]")
+# Core TaskError field -> LiftTask message field, where the names differ (box_size[i]: BOX_FIELDS[i]).
+_MSG_FIELDS = {
+    "duration": "lift_duration", "stature": "subject_stature", "mass": "subject_mass",
+    "assist.mode": "assist_mode", "assist.waist": "waist_assist", "assist.knee": "knee_assist",
+    "assist.waist_neutral": "waist_neutral", "assist.knee_neutral": "knee_neutral",
+    "assist.profile_times": "assist_profile_times", "assist.waist_profile": "waist_assist_profile",
+    "assist.knee_profile": "knee_assist_profile",
+}
+BOX_FIELDS = ("box_depth", "box_width", "box_height")  # the message fields of the core's box_size, by axis
+_ERROR_PREFIX = "LiftTask"
 
 
-def _box_field(text: str, box: Sequence[float] | None) -> str | None:
-    """The message field a core ``box_size`` error is about: the first of ``box`` (the message's depth,
-    width, height) outside the range the error states, or not finite; None when that cannot be told."""
-    m = _RANGE.search(text)
-    if box is None or m is None:
-        return None
-    lo, hi = float(m[1]), float(m[2])
-    for name, v in zip(BOX_FIELDS, box):
-        if not lo <= v <= hi:  # NaN too
-            return name
-    return None
+def msg_field(core_field: str | None) -> str | None:
+    """The LiftTask message field of a core TaskError field (``duration`` -> ``lift_duration``, ``box_size[2]``
+    -> ``box_height``, ``joint_weights[lumbar_flexion]`` -> ``joint_weights``); None when it has none."""
+    base, _, index = (core_field or "").partition("[")
+    if base == "box_size" and index.rstrip("]").isdigit():
+        return BOX_FIELDS[int(index.rstrip("]"))]
+    name = _MSG_FIELDS.get(base, base)
+    return name if name in LiftTaskMsg.get_fields_and_field_types() else None
 
 
-def task_error_string(exc: BaseException, box: Sequence[float] | None = None) -> str:
-    """``LiftTask.<field>: <reason>`` for a ValueError of the core or of these conversions. ``box``: the
-    message's (box_depth, box_width, box_height), to name the axis of a core box_size range error."""
-    text = str(exc)
-    for core, msg_field in _CORE_TO_MSG:
-        if text.startswith(core) or text.startswith(msg_field):
-            return f"LiftTask.{msg_field}: {text}"
-    if text.startswith("box_size"):
-        msg_field = _box_field(text, box)
-        if msg_field is not None:
-            return f"LiftTask.{msg_field}: {text}"
-    return f"LiftTask: {text}"
+def msg_task_error(exc: TaskError) -> TaskError:
+    """A core TaskError restated for the LiftTask message: its field is the message's."""
+    return TaskError(msg_field(exc.field), exc.reason)
+
+
+def task_error_string(exc: TaskError) -> str:
+    """The documented error string of a TaskError about a LiftTask message: ``LiftTask.<field>: <reason>``
+    (``LiftTask: <reason>`` without a field)."""
+    return f"{_ERROR_PREFIX}.{exc.field}: {exc.reason}" if exc.field else f"{_ERROR_PREFIX}: {exc.reason}"
+
+
+def task_error_field(error_string: str) -> str | None:
+    """The field of an error string made by task_error_string (what a client of the planner's ROS interfaces,
+    which carry the string only, gets back of the TaskError)."""
+    head, sep, _ = error_string.partition(": ")
+    name = head.removeprefix(_ERROR_PREFIX + ".")
+    return name if sep and name != head and name in LiftTaskMsg.get_fields_and_field_types() else None
 
 
 def _finite(name: str, value: float) -> float:
     value = float(value)
     if not math.isfinite(value):
-        raise ValueError(f"{name} must be a finite number, got {value!r}")
+        raise TaskError(name, f"{name} must be a finite number, got {value!r}")
     return value
 
 
@@ -99,65 +80,66 @@ def _xyz(p: Point) -> tuple[float, float, float]:
 
 def task_from_msg(msg: LiftTaskMsg, *, dof_names: Sequence[str] | None = None,
                   default_stature: float | None = None, default_mass: float | None = None) -> LiftTask:
-    """The core task of a LiftTask message, validated (ValueError naming the field otherwise; see
+    """The core task of a LiftTask message, validated: else TaskError naming the message's field (see
     task_error_string). ``dof_names``: the model's DOF order, for weights given without names.
     ``default_stature``/``default_mass``: the subject for a 0 stature/mass (None: the model's default)."""
     box = (float(msg.box_depth), float(msg.box_width), float(msg.box_height))
+    if msg.assist_mode >= len(ASSIST_MODES):
+        raise TaskError("assist_mode",
+                        f"assist_mode must be CONSTANT (0), SPRING (1) or PROFILE (2), got {msg.assist_mode}")
+    if msg.objective >= len(OBJECTIVES):
+        raise TaskError("objective", f"objective must be EFFORT (0) or NORMALIZED (1), got {msg.objective}")
+    if msg.symmetry >= len(SYMMETRY):
+        raise TaskError("symmetry", f"symmetry must be SYMMETRY_AUTO (0), SYMMETRY_ON (1) or SYMMETRY_OFF (2), "
+                                    f"got {msg.symmetry}")
+    for name, v in zip(BOX_FIELDS, box):
+        _finite(name, v)
+    subject = {}
+    for name, key, default in (("subject_stature", "stature", default_stature),
+                               ("subject_mass", "mass", default_mass)):
+        v = _finite(name, getattr(msg, name))
+        if v < 0:
+            raise TaskError(name, f"{name} must be > 0 (or 0 for the default subject), got {v}")
+        subject[key] = v if v > 0 else (default if default else None)
+    names = [str(n) for n in msg.joint_weight_names]
+    weights = [float(w) for w in msg.joint_weights]
+    joint_weights = None
+    if names:
+        if len(weights) != len(names):
+            raise TaskError("joint_weights", f"joint_weights must have one value per joint_weight_names entry "
+                                             f"({len(names)}), got {len(weights)}")
+        if len(set(names)) != len(names):
+            raise TaskError("joint_weight_names", f"joint_weight_names must be unique, got {names}")
+        if dof_names is not None:
+            unknown = [n for n in names if n not in dof_names]
+            if unknown:
+                raise TaskError("joint_weight_names", f"joint_weight_names: unknown DOF names {unknown}")
+        joint_weights = dict(zip(names, weights))
+    elif weights:
+        if dof_names is None:
+            raise TaskError("joint_weights", "joint_weights without joint_weight_names need the model's DOF order")
+        if len(weights) != len(dof_names):
+            raise TaskError("joint_weights", f"joint_weights without joint_weight_names must have one weight per DOF "
+                                             f"({len(dof_names)}), got {len(weights)}")
+        joint_weights = dict(zip(dof_names, weights))
+    assist = Assist(
+        waist=float(msg.waist_assist), knee=float(msg.knee_assist), mode=ASSIST_MODES[msg.assist_mode],
+        waist_neutral=float(msg.waist_neutral), knee_neutral=float(msg.knee_neutral),
+        profile_times=tuple(float(v) for v in msg.assist_profile_times),
+        waist_profile=tuple(float(v) for v in msg.waist_assist_profile),
+        knee_profile=tuple(float(v) for v in msg.knee_assist_profile))
+    task = LiftTask(
+        load_mass=float(msg.load_mass),
+        load_start=None if msg.use_default_load_start else _xyz(msg.load_start),
+        load_end=None if msg.use_default_load_end else _xyz(msg.load_end),
+        grip_width=float(msg.grip_width), duration=float(msg.lift_duration), assist=assist,
+        stature=subject["stature"], mass=subject["mass"], joint_weights=joint_weights,
+        objective=OBJECTIVES[msg.objective], box_size=box, joint_limit_weight=float(msg.joint_limit_weight),
+        symmetry=SYMMETRY[msg.symmetry])
     try:
-        if msg.assist_mode >= len(ASSIST_MODES):
-            raise ValueError(f"assist_mode must be CONSTANT (0), SPRING (1) or PROFILE (2), got {msg.assist_mode}")
-        if msg.objective >= len(OBJECTIVES):
-            raise ValueError(f"objective must be EFFORT (0) or NORMALIZED (1), got {msg.objective}")
-        if msg.symmetry >= len(SYMMETRY):
-            raise ValueError(f"symmetry must be SYMMETRY_AUTO (0), SYMMETRY_ON (1) or SYMMETRY_OFF (2), "
-                             f"got {msg.symmetry}")
-        for name, v in zip(BOX_FIELDS, box):
-            _finite(name, v)
-        subject = {}
-        for name, key, default in (("subject_stature", "stature", default_stature),
-                                   ("subject_mass", "mass", default_mass)):
-            v = _finite(name, getattr(msg, name))
-            if v < 0:
-                raise ValueError(f"{name} must be > 0 (or 0 for the default subject), got {v}")
-            subject[key] = v if v > 0 else (default if default else None)
-        names = [str(n) for n in msg.joint_weight_names]
-        weights = [float(w) for w in msg.joint_weights]
-        joint_weights = None
-        if names:
-            if len(weights) != len(names):
-                raise ValueError(f"joint_weights must have one value per joint_weight_names entry "
-                                 f"({len(names)}), got {len(weights)}")
-            if len(set(names)) != len(names):
-                raise ValueError(f"joint_weight_names must be unique, got {names}")
-            if dof_names is not None:
-                unknown = [n for n in names if n not in dof_names]
-                if unknown:
-                    raise ValueError(f"joint_weight_names: unknown DOF names {unknown}")
-            joint_weights = dict(zip(names, weights))
-        elif weights:
-            if dof_names is None:
-                raise ValueError("joint_weights without joint_weight_names need the model's DOF order")
-            if len(weights) != len(dof_names):
-                raise ValueError(f"joint_weights without joint_weight_names must have one weight per DOF "
-                                 f"({len(dof_names)}), got {len(weights)}")
-            joint_weights = dict(zip(dof_names, weights))
-        assist = Assist(
-            waist=float(msg.waist_assist), knee=float(msg.knee_assist), mode=ASSIST_MODES[msg.assist_mode],
-            waist_neutral=float(msg.waist_neutral), knee_neutral=float(msg.knee_neutral),
-            profile_times=tuple(float(v) for v in msg.assist_profile_times),
-            waist_profile=tuple(float(v) for v in msg.waist_assist_profile),
-            knee_profile=tuple(float(v) for v in msg.knee_assist_profile))
-        task = LiftTask(
-            load_mass=float(msg.load_mass),
-            load_start=None if msg.use_default_load_start else _xyz(msg.load_start),
-            load_end=None if msg.use_default_load_end else _xyz(msg.load_end),
-            grip_width=float(msg.grip_width), duration=float(msg.lift_duration), assist=assist,
-            stature=subject["stature"], mass=subject["mass"], joint_weights=joint_weights,
-            objective=OBJECTIVES[msg.objective], box_size=box, joint_limit_weight=float(msg.joint_limit_weight),
-            symmetry=SYMMETRY[msg.symmetry])
         task.validate()
-    except ValueError as exc:
-        raise ValueError(task_error_string(exc, box)) from exc
+    except TaskError as exc:
+        raise msg_task_error(exc) from None
     return task
 
 
@@ -272,16 +254,16 @@ def prediction_arrays(msg: PredictionMsg) -> dict[str, Any]:
     }
 
 
-def result_code(pred, timed_out: bool = False) -> tuple[int, str]:
-    """Error code and string of a finished prediction."""
+def result_code(pred, timed_out: bool = False) -> tuple[ResultCode, str]:
+    """Result code and error string of a finished prediction."""
     if pred.success:
-        return SUCCESS, ""
+        return ResultCode.SUCCESS, ""
     worst = "; ".join(f"{n} ({v:.2e})" for n, v in pred.most_violated)
     detail = f"solver status {pred.status} after {pred.iterations} iterations, max violation " \
              f"{pred.max_violation:.2e}" + (f"; most violated: {worst}" if worst else "")
     if timed_out or "time" in str(pred.status).lower():
-        return TIMED_OUT, "maximum solve time reached: " + detail
-    return SOLVER_FAILED, "did not converge: " + detail
+        return ResultCode.TIMED_OUT, "maximum solve time reached: " + detail
+    return ResultCode.SOLVER_FAILED, "did not converge: " + detail
 
 
 # ---------------------------------------------------------------------------- controller

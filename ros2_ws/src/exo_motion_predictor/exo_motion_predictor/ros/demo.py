@@ -33,6 +33,7 @@ from exo_msgs.action import PlanLift
 from exo_msgs.msg import AssistControllerState, LiftTask
 
 from ..assist_playback import STATE_NAMES
+from ..remote.protocol import ResultCode
 from . import conversions as conv
 
 PHASES = {PlanLift.Feedback.QUEUED: "queued", PlanLift.Feedback.BUILDING: "building",
@@ -116,11 +117,12 @@ def run(node: DemoClient, args) -> int:
         _wait(node, handle.cancel_goal_async(), 5.0)
         return 2
     result = wrapped.result
-    print(f"demo: result {conv.ERROR_NAMES.get(result.error_code, result.error_code)} after "
+    code = ResultCode.of_ros(result.error_code)
+    print(f"demo: result {code} after "
           f"{time.monotonic() - t0:.1f} s{': ' + result.error_string if result.error_string else ''}", flush=True)
-    if result.error_code in conv.PREDICTION_CODES:
+    if code.has_prediction:
         print(conv.format_prediction(result.prediction), flush=True)
-    if result.error_code != conv.SUCCESS:
+    if code != ResultCode.SUCCESS:
         print("demo: warning: the prediction did not converge", flush=True)
 
     # The controller: wait for it to hold this plan (its age is that of the prediction).

@@ -55,7 +55,8 @@ from exo_msgs.srv import PredictLift
 from ..body_model import subject_model
 from ..problem import HESSIANS, ProblemOptions
 from ..solve import SOLVERS, SolverOptions, predict_lift
-from ..tasks import LiftTask
+from ..remote.protocol import ResultCode
+from ..tasks import LiftTask, TaskError
 from . import conversions as conv
 from .node_common import LATCHED, descriptor, publish_diagnostics, spin_node
 from .prediction_player import PredictionPlayer
@@ -157,15 +158,16 @@ class LiftPlannerNode(Node):
         return problem, solver, max_time
 
     def _task(self, msg) -> LiftTask:
-        """The validated task (ValueError naming the field), reach included, before it waits for the solver."""
+        """The validated task, reach included, before it waits for the solver; else TaskError naming the message's
+        field."""
         task = conv.task_from_msg(msg, dof_names=self._dof_names, default_stature=self._p("subject.stature") or None,
                                   default_mass=self._p("subject.mass") or None)
         try:
             model = task.model()
             task.check_path(model)
             task.check_reach(model)
-        except ValueError as exc:
-            raise ValueError(conv.task_error_string(exc)) from None
+        except TaskError as exc:
+            raise conv.msg_task_error(exc) from None
         return task
 
     # ------------------------------------------------------------------ solving
@@ -205,31 +207,30 @@ class LiftPlannerNode(Node):
         else:
             self.get_logger().info(f"prebuild: problem built in {time.monotonic() - t0:.1f} s")
 
-    def _finish(self, job: SolveJob, task_msg, result) -> tuple[int, bool]:
+    def _finish(self, job: SolveJob, task_msg, result) -> tuple[ResultCode, bool]:
         """Fill ``result`` (PlanLift.Result or PredictLift.Response) from a finished job; returns
-        (error code, whether the prediction was canceled)."""
+        (result code, whether the prediction was canceled)."""
         if job.error is not None:
-            if isinstance(job.error, ValueError):
-                result.error_code, result.error_string = conv.INVALID_TASK, conv.task_error_string(job.error)
+            if isinstance(job.error, ValueError):  # the solve's own task checks (e.g. no feasible start)
+                error = job.error if isinstance(job.error, TaskError) else TaskError(None, str(job.error))
+                code = _answer(result, ResultCode.INVALID_TASK, conv.task_error_string(conv.msg_task_error(error)))
             else:
-                result.error_code = conv.INTERNAL
-                result.error_string = f"{type(job.error).__name__}: {job.error}"
+                code = _answer(result, ResultCode.INTERNAL, f"{type(job.error).__name__}: {job.error}")
                 self.get_logger().error(f"solve failed: {result.error_string}")
-            self._last_solve = {"code": conv.ERROR_NAMES[result.error_code], "status": "error", "iterations": 0,
-                                "solve_time": 0.0, "finished": time.monotonic()}
-            return result.error_code, False
+            self._last_solve = {"code": code, "status": "error", "iterations": 0, "solve_time": 0.0,
+                                "finished": time.monotonic()}
+            return code, False
         pred = job.result
         if pred.status == "canceled" and not job.timed_out:
-            result.error_code, result.error_string = conv.CANCELED, f"canceled after {pred.iterations} iterations"
-            return result.error_code, True
+            return _answer(result, ResultCode.CANCELED, f"canceled after {pred.iterations} iterations"), True
         msg = conv.prediction_to_msg(pred, task_msg=task_msg, stamp=self.get_clock().now().to_msg(),
                                      frame_id=self._p("frame_id"))
         if job.timed_out:
             msg.status = "max_solve_time_exceeded"
         self._player.show(pred, msg)
         result.prediction = msg
-        result.error_code, result.error_string = conv.result_code(pred, job.timed_out)
-        self._last_solve = {"code": conv.ERROR_NAMES[result.error_code], "status": pred.status,
+        code = _answer(result, *conv.result_code(pred, job.timed_out))
+        self._last_solve = {"code": code, "status": pred.status,
                             "iterations": int(pred.iterations), "solve_time": float(pred.solve_time),
                             "finished": time.monotonic()}
         self._pub_prediction.publish(msg)
@@ -237,9 +238,9 @@ class LiftPlannerNode(Node):
             self._pub_trajectory.publish(msg.trajectory)
             self._pub_assist.publish(msg.assist_profile)
         self.get_logger().info(
-            f"{conv.ERROR_NAMES[result.error_code]}: {pred.status}, {pred.iterations} iterations, "
+            f"{code}: {pred.status}, {pred.iterations} iterations, "
             f"solve {pred.solve_time:.2f} s, effort {pred.effort_objective:.1f} N²·m²·s")
-        return result.error_code, False
+        return code, False
 
     # ------------------------------------------------------------------ action
     def _on_goal(self, goal_request) -> GoalResponse:
@@ -279,8 +280,7 @@ class LiftPlannerNode(Node):
     def _shutdown_result(self, goal_handle, result, what: str):
         """End a goal that is not canceled by its client because the node shuts down: CANCELED (its
         status is ABORTED: an action server can only cancel a goal its client asked to cancel)."""
-        result.error_code = conv.CANCELED
-        result.error_string = f"canceled{' ' + what if what else ''}: the planner is shutting down"
+        _answer(result, ResultCode.CANCELED, f"canceled{' ' + what if what else ''}: the planner is shutting down")
         goal_handle.abort()
         return result
 
@@ -293,10 +293,10 @@ class LiftPlannerNode(Node):
             return self._shutdown_result(goal_handle, result, "before it started")
         try:
             task = self._task(task_msg)
-        except ValueError as exc:
+        except TaskError as exc:
             self._slot.unreserve()
-            result.error_code, result.error_string = conv.INVALID_TASK, str(exc)
-            self.get_logger().warn(f"goal rejected as invalid: {exc}")
+            _answer(result, ResultCode.INVALID_TASK, conv.task_error_string(exc))
+            self.get_logger().warn(f"goal rejected as invalid: {result.error_string}")
             goal_handle.abort()
             return result
         ticket = self._slot.enqueue()
@@ -308,7 +308,7 @@ class LiftPlannerNode(Node):
                 if goal_handle.is_cancel_requested:
                     self._slot.withdraw(ticket)
                     goal_handle.canceled()
-                    result.error_code, result.error_string = conv.CANCELED, "canceled while queued"
+                    _answer(result, ResultCode.CANCELED, "canceled while queued")
                     return result
                 if self._closing.is_set():
                     self._slot.withdraw(ticket)
@@ -331,7 +331,7 @@ class LiftPlannerNode(Node):
                     if not goal_handle.is_cancel_requested:
                         return self._shutdown_result(goal_handle, result, f"after {n} iterations")
                     goal_handle.canceled()
-                    result.error_code, result.error_string = conv.CANCELED, f"canceled after {n} iterations"
+                    _answer(result, ResultCode.CANCELED, f"canceled after {n} iterations")
                     self.get_logger().info(f"goal canceled after {n} iterations")
                     return result
                 n, progress = job.latest_progress()
@@ -343,7 +343,7 @@ class LiftPlannerNode(Node):
                 return self._shutdown_result(goal_handle, result, "")
             if canceled:
                 goal_handle.canceled()
-            elif code == conv.SUCCESS:
+            elif code == ResultCode.SUCCESS:
                 goal_handle.succeed()
             else:
                 goal_handle.abort()
@@ -354,7 +354,7 @@ class LiftPlannerNode(Node):
             self._slot.withdraw(ticket)
             if job is None or not job.started:
                 self._slot.release(ticket)
-            result.error_code, result.error_string = conv.INTERNAL, f"{type(exc).__name__}: {exc}"
+            _answer(result, ResultCode.INTERNAL, f"{type(exc).__name__}: {exc}")
             if goal_handle.is_active:
                 goal_handle.abort()
             return result
@@ -374,24 +374,24 @@ class LiftPlannerNode(Node):
 
     def _predict(self, request, response):
         if self._closing.is_set():
-            response.error_code, response.error_string = conv.CANCELED, "the planner is shutting down"
+            _answer(response, ResultCode.CANCELED, "the planner is shutting down")
             return response
         try:
             task = self._task(request.task)
-        except ValueError as exc:
-            response.error_code, response.error_string = conv.INVALID_TASK, str(exc)
+        except TaskError as exc:
+            _answer(response, ResultCode.INVALID_TASK, conv.task_error_string(exc))
             return response
         ticket = self._slot.try_acquire()
         if ticket is None:
-            response.error_code = conv.BUSY
-            response.error_string = (f"the planner is solving ({self._slot.waiting} goals waiting) and does not "
-                                     f"queue service calls; use the action {self._action_name()} to queue")
+            _answer(response, ResultCode.BUSY, f"the planner is solving ({self._slot.waiting} goals waiting) and "
+                                               f"does not queue service calls; use the action {self._action_name()} "
+                                               f"to queue")
             return response
         try:
             job = self._job(task, ticket)
         except Exception as exc:  # noqa: BLE001
             self._slot.release(ticket)
-            response.error_code, response.error_string = conv.INTERNAL, f"{type(exc).__name__}: {exc}"
+            _answer(response, ResultCode.INTERNAL, f"{type(exc).__name__}: {exc}")
             return response
         key = b"service:%d" % ticket  # next to the goal ids, so that shutdown cancels it too
         with self._jobs_lock:
@@ -402,8 +402,8 @@ class LiftPlannerNode(Node):
                 if self._closing.is_set():
                     job.cancel()
                     n, _ = job.latest_progress()
-                    response.error_code = conv.CANCELED
-                    response.error_string = f"canceled after {n} iterations: the planner is shutting down"
+                    _answer(response, ResultCode.CANCELED,
+                            f"canceled after {n} iterations: the planner is shutting down")
                     return response
         finally:
             with self._jobs_lock:
@@ -423,7 +423,7 @@ class LiftPlannerNode(Node):
                            "last_solve_age": time.monotonic() - last["finished"]})
         if self._closing.is_set():
             return DiagnosticStatus.WARN, "shutting down", values
-        if last is not None and last["code"] == "INTERNAL":
+        if last is not None and last["code"] == ResultCode.INTERNAL:
             return DiagnosticStatus.WARN, "the last solve failed (INTERNAL)", values
         state = "solving" if solving else "idle"
         return DiagnosticStatus.OK, f"{state}, {values['goals_waiting']} goals waiting", values
@@ -464,6 +464,12 @@ class LiftPlannerNode(Node):
         self._player.destroy()
         self._action.destroy()
         super().destroy_node()
+
+
+def _answer(result, code: ResultCode, error_string: str) -> ResultCode:
+    """Set the error code and string of a PlanLift.Result or PredictLift.Response."""
+    result.error_code, result.error_string = code.ros, error_string
+    return code
 
 
 def main(args=None) -> None:

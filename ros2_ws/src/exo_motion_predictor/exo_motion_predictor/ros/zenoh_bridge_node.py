@@ -73,6 +73,7 @@ from exo_msgs.srv import PredictLift
 
 from ..body_model import subject_model
 from ..remote import protocol as P
+from ..tasks import TaskError
 from . import conversions as conv
 from .cdr import serialize as serialize_message
 from .config import config_dir
@@ -81,8 +82,7 @@ from .node_common import LATCHED, descriptor, publish_diagnostics, spin_node
 JSON = zenoh.Encoding.APPLICATION_JSON
 CDR_RESPONSE = zenoh.Encoding.APPLICATION_CDR.with_schema("exo_msgs/srv/PredictLift_Response")
 CDR_PREDICTION = zenoh.Encoding.APPLICATION_CDR.with_schema("exo_msgs/msg/Prediction")
-CACHED_CODES = (conv.SUCCESS, conv.SOLVER_FAILED)
-SERVICE_ERROR_CODES = {name: code for code, name in conv.ERROR_NAMES.items() if code not in conv.PREDICTION_CODES}
+CACHED_CODES = (P.ResultCode.SUCCESS, P.ResultCode.SOLVER_FAILED)
 
 # name: (default, description, range or None)
 PARAMETERS = {
@@ -133,8 +133,8 @@ def task_msg_from_json(task: dict) -> LiftTaskMsg:
     return msg
 
 
-def task_json_from_msg(msg: LiftTaskMsg, validate: bool = True) -> dict:
-    """The JSON task of a LiftTask message (protocol.normalize_task checks it when ``validate``)."""
+def task_json_from_msg(msg: LiftTaskMsg) -> dict:
+    """The complete JSON task of a LiftTask message (every field, as the message holds it)."""
     out = {}
     for name, (kind, _, _) in P.TASK_FIELDS.items():
         v = getattr(msg, name)
@@ -150,9 +150,7 @@ def task_json_from_msg(msg: LiftTaskMsg, validate: bool = True) -> dict:
             out[name] = bool(v)
         else:
             out[name] = float(v)
-    if not validate:
-        return out
-    return P.normalize_task(out)
+    return out
 
 
 def _xyz(points) -> list[list[float]]:
@@ -166,7 +164,7 @@ def prediction_json(msg: PredictionMsg) -> dict:
     out = {
         "schema": P.PREDICTION_SCHEMA,
         "stamp": conv.time_seconds(msg.header.stamp), "frame_id": msg.header.frame_id,
-        "task": task_json_from_msg(msg.task, validate=False),
+        "task": task_json_from_msg(msg.task),
         "dof_names": a["dof_names"], "time": a["time"].tolist(),
         "q": a["q"].tolist(), "qd": a["qd"].tolist(), "qdd": a["qdd"].tolist(), "tau": a["tau"].tolist(),
         "assist_joints": a["assist_joints"], "assist": a["assist"].tolist(),
@@ -286,24 +284,22 @@ class ZenohBridgeNode(Node):
                 try:
                     msg = deserialize_message(payload, PredictLift.Request).task
                 except Exception as exc:  # noqa: BLE001 - any decoding failure is the client's
-                    raise P.RequestError("BAD_REQUEST", f"the payload is not a CDR exo_msgs/srv/PredictLift "
+                    raise P.RequestError(P.ResultCode.BAD_REQUEST, f"the payload is not a CDR exo_msgs/srv/PredictLift "
                                                         f"request: {exc}") from None
-                self._check_task_msg(msg)  # errors as the ROS service words them: LiftTask.<field>: ...
                 task = task_json_from_msg(msg)
-                msg = task_msg_from_json(task)
             else:
-                task = P.parse_task(payload, self._max_payload)
+                task = P.parse_task(payload, self._max_payload)  # JSON types and shape, naming the JSON field
                 msg = task_msg_from_json(task)
-                self._check_task_msg(msg)
+            self._check_task_msg(msg)  # the task itself, with the ROS service's error strings
             pending = _Pending(query, rid, P.canonical_key(task), cdr, use_cache, msg, t0=t0)
             with self._lock:
                 if self._closing:
-                    raise P.RequestError("UNAVAILABLE", "the bridge is shutting down")
+                    raise P.RequestError(P.ResultCode.UNAVAILABLE, "the bridge is shutting down")
                 if rid in self._pending:
-                    raise P.RequestError("BAD_REQUEST", f"request_id {rid!r} is already in use by a plan in "
+                    raise P.RequestError(P.ResultCode.BAD_REQUEST, f"request_id {rid!r} is already in use by a plan in "
                                                         "progress", "request_id")
                 if len(self._pending) >= self._max_pending:
-                    raise P.RequestError("BUSY", f"the bridge already forwards {len(self._pending)} plans "
+                    raise P.RequestError(P.ResultCode.BUSY, f"the bridge already forwards {len(self._pending)} plans "
                                                  f"(max_pending {self._max_pending}); retry later")
                 self._pending[rid] = pending
                 self._queue.append(pending)
@@ -312,14 +308,15 @@ class ZenohBridgeNode(Node):
             self._reply_error_query(query, exc.code, exc.message, exc.field, rid, cdr)
         except Exception as exc:  # noqa: BLE001 - the client gets INTERNAL, the bridge keeps serving
             self.get_logger().error(f"query failed: {exc!r}")
-            self._reply_error_query(query, "INTERNAL", f"{type(exc).__name__}: {exc}", None, rid, cdr)
+            self._reply_error_query(query, P.ResultCode.INTERNAL, f"{type(exc).__name__}: {exc}", None, rid, cdr)
 
     def _check_task_msg(self, msg: LiftTaskMsg) -> None:
+        """Validate a task as the planner's conversion does: RequestError INVALID_TASK with the planner's error
+        string (``LiftTask.<field>: <reason>``) and the field of the TaskError."""
         try:
             conv.task_from_msg(msg, dof_names=self._dof_names)
-        except ValueError as exc:
-            text = str(exc)
-            raise P.RequestError("INVALID_TASK", text, P.field_of_error_string(text)) from None
+        except TaskError as exc:
+            raise P.RequestError(P.ResultCode.INVALID_TASK, conv.task_error_string(exc), exc.field) from None
 
     def _on_info_query(self, query: zenoh.Query) -> None:
         try:
@@ -353,11 +350,11 @@ class ZenohBridgeNode(Node):
             self._pending.pop(p.request_id, None)
             return True
 
-    def _reply_error_query(self, query: zenoh.Query, code: str, message: str, fld, rid, cdr: bool = False) -> None:
+    def _reply_error_query(self, query: zenoh.Query, code: P.ResultCode, message: str, fld: str | None,
+                           rid: str | None, cdr: bool = False) -> None:
         try:
-            if cdr and code in SERVICE_ERROR_CODES:
-                payload = serialize_message(PredictLift.Response(error_code=SERVICE_ERROR_CODES[code],
-                                                                 error_string=message))
+            if cdr and code.ros is not None:  # one of the service's own codes: as the ROS service answers
+                payload = serialize_message(PredictLift.Response(error_code=code.ros, error_string=message))
                 query.reply(query.key_expr, payload, encoding=CDR_RESPONSE)
             else:
                 query.reply_err(P.error_payload(code, message, fld, rid), encoding=JSON)
@@ -366,7 +363,7 @@ class ZenohBridgeNode(Node):
         finally:
             query.drop()
 
-    def _reply_error(self, p: _Pending, code: str, message: str, fld=None) -> None:
+    def _reply_error(self, p: _Pending, code: P.ResultCode, message: str, fld: str | None = None) -> None:
         if self._claim(p):
             self.get_logger().info(f"request {p.request_id}: {code}: {message}")
             self._reply_error_query(p.query, code, message, fld, p.request_id, p.cdr)
@@ -380,7 +377,7 @@ class ZenohBridgeNode(Node):
                     prediction=result.prediction, error_code=result.error_code, error_string=result.error_string))
                 p.query.reply(p.query.key_expr, payload, encoding=CDR_RESPONSE)
             else:
-                reply = P.plan_reply(pred, code=conv.ERROR_NAMES[result.error_code], error_code=result.error_code,
+                reply = P.plan_reply(pred, code=P.ResultCode.of_ros(result.error_code), error_code=result.error_code,
                                      error_string=result.error_string, cached=cached, request_id=p.request_id,
                                      bridge_time=time.monotonic() - p.t0)
                 p.query.reply(p.query.key_expr, P.dumps(reply), encoding=JSON)
@@ -446,7 +443,8 @@ class ZenohBridgeNode(Node):
             if p.done:
                 continue
             if not self._action.server_is_ready():
-                self._reply_error(p, "UNAVAILABLE", f"the planner's action server {self._planner}/plan_lift is not up")
+                self._reply_error(p, P.ResultCode.UNAVAILABLE,
+                                  f"the planner's action server {self._planner}/plan_lift is not up")
                 continue
             p.planner_key = self._planner_key()
             if p.use_cache:
@@ -459,17 +457,17 @@ class ZenohBridgeNode(Node):
                                                    feedback_callback=lambda m, p=p: self._on_feedback(p, m))
                 fut.add_done_callback(lambda f, p=p: self._on_goal_response(p, f))
             except Exception as exc:  # noqa: BLE001 - this query gets INTERNAL, the bridge keeps serving
-                self._reply_error(p, "INTERNAL", f"goal not sent: {exc!r}")
+                self._reply_error(p, P.ResultCode.INTERNAL, f"goal not sent: {exc!r}")
 
     def _on_goal_response(self, p: _Pending, fut) -> None:
         try:
             handle = fut.result()
         except Exception as exc:  # noqa: BLE001
-            self._reply_error(p, "INTERNAL", f"goal not sent: {exc!r}")
+            self._reply_error(p, P.ResultCode.INTERNAL, f"goal not sent: {exc!r}")
             return
         if not handle.accepted:
-            self._reply_error(p, "BUSY", f"the planner's goal queue is full ({self._planner} max_queued_goals); "
-                                         f"retry later")
+            self._reply_error(p, P.ResultCode.BUSY,
+                              f"the planner's goal queue is full ({self._planner} max_queued_goals); retry later")
             return
         p.goal_handle = handle
         if p.done:  # timed out or shut down while the goal was being sent
@@ -493,18 +491,18 @@ class ZenohBridgeNode(Node):
         try:
             result = fut.result().result
         except Exception as exc:  # noqa: BLE001
-            self._reply_error(p, "INTERNAL", f"no result: {exc!r}")
+            self._reply_error(p, P.ResultCode.INTERNAL, f"no result: {exc!r}")
             return
-        code = result.error_code
-        if code in conv.PREDICTION_CODES:
+        code = P.ResultCode.of_ros(result.error_code)
+        if code.has_prediction:
             pred = prediction_json(result.prediction)
             if code in CACHED_CODES:
                 self._cache_put(f"{p.planner_key}|{p.key}", result, pred)
             self._reply_prediction(p, result, pred, cached=False)
             return
-        name = conv.ERROR_NAMES.get(code, "INTERNAL")
-        fld = P.field_of_error_string(result.error_string) if name == "INVALID_TASK" else None
-        self._reply_error(p, name, result.error_string or name, fld)
+        # the planner's own checks (path, reach: they depend on its default subject) come back as the error string
+        fld = conv.task_error_field(result.error_string) if code == P.ResultCode.INVALID_TASK else None
+        self._reply_error(p, code, result.error_string or code, fld)
 
     def _on_prediction(self, msg: PredictionMsg) -> None:
         try:
@@ -526,14 +524,14 @@ class ZenohBridgeNode(Node):
             with self._lock:
                 lost = list(self._pending.values())
             for p in lost:  # their results will not come
-                self._reply_error(p, "UNAVAILABLE", f"the planner {self._planner} went away during the plan")
+                self._reply_error(p, P.ResultCode.UNAVAILABLE, f"the planner {self._planner} went away during the plan")
         now = time.monotonic()
         with self._lock:
             late = [p for p in self._pending.values() if now - p.t0 > self._plan_timeout]
         for p in late:
             if p.goal_handle is not None:
                 p.goal_handle.cancel_goal_async()
-            self._reply_error(p, "PLAN_TIMEOUT", f"no result within plan_timeout {self._plan_timeout:g} s; "
+            self._reply_error(p, P.ResultCode.PLAN_TIMEOUT, f"no result within plan_timeout {self._plan_timeout:g} s; "
                                                  f"the goal was canceled")
 
     def _diagnostics(self) -> tuple[bytes, str, dict]:
@@ -564,7 +562,7 @@ class ZenohBridgeNode(Node):
                     p.goal_handle.cancel_goal_async()
                 except Exception:  # noqa: BLE001
                     pass
-            self._reply_error(p, "UNAVAILABLE", "the bridge is shutting down")
+            self._reply_error(p, P.ResultCode.UNAVAILABLE, "the bridge is shutting down")
         try:
             if self._token is not None:
                 self._token.undeclare()
