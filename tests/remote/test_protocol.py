@@ -150,10 +150,10 @@ def test_range_errors_of_the_planner_name_the_field(fields, field):
 
 
 def test_defaults_are_safe_loopback_without_exposed_credentials():
-    from exo_motion_predictor.ros.zenoh_bridge_node import PARAMETERS
+    from exo_motion_predictor.ros.zenoh_bridge_node import SCHEMA
     params = yaml.safe_load((CONFIG / 'zenoh_bridge.yaml').read_text())['/**/zenoh_bridge']['ros__parameters']
-    for name, (default, _, _) in PARAMETERS.items():
-        assert params[name] == default, name   # the file states the code's defaults
+    for spec in SCHEMA.parameters:
+        assert params[spec.name] == spec.default and spec.read_only, spec.name   # the file states the defaults
     assert params['listen'] == P.DEFAULT_ENDPOINT == 'tcp/127.0.0.1:7447'
     assert params['users_file'] == '' and params['acl_file'] == ''
     cfg = P.bridge_config()

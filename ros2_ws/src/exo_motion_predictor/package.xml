@@ -11,6 +11,7 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-threadpoolctl</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
   <!-- CasADi has no rosdep key in Jazzy; it is installed from PyPI (see requirements.txt), as is rosbags
        (the rosbag2 MCAP writer of recording.py). -->
 

@@ -1,5 +1,5 @@
-# Parameters of the Zenoh bridge node zenoh_bridge (exo_motion_predictor/ros/zenoh_bridge_node.py,
-# where each is declared with its description and range; all are read-only after start-up).
+# Parameters of the Zenoh bridge node zenoh_bridge (all read-only after start-up). Types, defaults, ranges and
+# descriptions: the node's schema, exo_motion_predictor/data/zenoh_bridge_parameters.yaml (the README's table).
 # Loaded by launch/exo_suite.launch.py and by exo-suite. Remote clients: `exo-remote` (no ROS needed).
 # Relative file paths: the working directory, else this config/ directory.
 /**/zenoh_bridge:

@@ -12,7 +12,7 @@ Module map, lowest layer first; a module imports only modules above it in this l
     studies, assist_optimization          Dask sweeps over load x assist; the optimal assist
     recording, figures, cli               rosbag2/MCAP files; figures; the exo-predict command
     remote.protocol, remote.client, remote.cli    Zenoh access without ROS (exo-remote)
-    ros.config, ros.cdr, ros.node_common, ros.solve_worker, ros.conversions, ros.prediction_player,
+    ros.config, ros.cdr, ros.node_common, ros.parameters, ros.solve_worker, ros.conversions, ros.prediction_player,
     ros.lift_planner_node, ros.exo_controller_node, ros.simulated_wearer_node, ros.zenoh_bridge_node, ros.demo,
     ros.suite                             the ROS 2 shell
 """

@@ -38,13 +38,8 @@ joint states older than ``max_joint_state_age``, non-finite ones, or a distance 
 * publishes its health on ``/diagnostics`` (diagnostic_msgs/DiagnosticArray, 1 Hz): state, reason, plan
   available and age, saturation, rate limiting, commands sent; WARN while the watchdog holds zero.
 
-Parameters: ``rate`` [Hz], ``state_rate`` [Hz], ``joint_names``, ``hip_torque_limit`` and
-``knee_torque_limit`` [N·m], ``torque_rate_limit`` [N·m/s], ``max_plan_age`` [s] (a plan whose
-header stamp is older is stale; a zero stamp is always stale), ``publish_when_idle``, ``mode``
-(auto | time | phase), ``joint_states_topic``, ``joint_state_names``, ``start_tolerance`` and
-``tube_tolerance`` [rad], ``max_joint_state_age`` [s], ``phase_window`` [s], ``rest_speed`` [rad/s],
-``fault_ramp_time`` [s].
-Defaults in config/exo_controller.yaml.
+Parameters: SCHEMA, data/exo_controller_parameters.yaml (types, defaults, ranges, descriptions; the
+phase-mode defaults are assist_phase.PhaseLimits').
 """
 
 from __future__ import annotations
@@ -70,42 +65,14 @@ from ..assist_playback import ASSIST_JOINTS, FAULT, IDLE, MODES, PLAYING, Assist
 from ..body_model import ASSIST_DOF
 from . import conversions as conv
 from .config import config_dir
-from .node_common import LATCHED, descriptor, publish_diagnostics, spin_node
+from .node_common import LATCHED, publish_diagnostics, spin_node
+from .parameters import ParameterSchema
 
 ZERO_ACK_TIMEOUT = 1.0  # s: longest wait at shutdown for the subscribers' acknowledgement of the last zero
 
-PARAMETERS = {
-    "rate": (200.0, "command rate [Hz]", (1.0, 1000.0), True),
-    "state_rate": (10.0, "state publishing rate [Hz]", (0.1, 100.0), True),
-    "joint_names": (list(ASSIST_JOINTS), "joints of the command array, in order (names of the assist profile)",
-                    None, True),
-    "hip_torque_limit": (100.0, "saturation of the hip (waist) assist moment [N·m]", (0.0, 300.0), False),
-    "knee_torque_limit": (100.0, "saturation of the knee assist moment [N·m]", (0.0, 300.0), False),
-    "torque_rate_limit": (500.0, "largest change of a commanded moment per second [N·m/s]", (1.0, 1e6),
-                          False),
-    "max_plan_age": (60.0, "a plan older than this (now − its header stamp) is stale: zero command [s]",
-                     (0.0, 1e9), False),
-    "publish_when_idle": (True, "stream zero commands while not playing", None, False),
-    "mode": ("auto", "what the profile is played against: time (the clock since start), phase (the measured "
-                     "motion), auto (phase when joint states arrive and the profile has angles); at start",
-             MODES, False),
-    "joint_states_topic": ("joint_states", "the device's measured joint states (sensor_msgs/JointState)", None,
-                           True),
-    "joint_state_names": ([ASSIST_DOF[j] for j in ASSIST_JOINTS],
-                          "joint state names of the joints of joint_names, in that order", None, True),
-    "start_tolerance": (0.15, "phase mode: no assist until the measured posture is this close to the start "
-                              "posture [rad]", (1e-3, 10.0), False),
-    "tube_tolerance": (0.35, "phase mode: FAULT when the measured posture is farther from the predicted path "
-                             "[rad]", (1e-3, 10.0), False),
-    "max_joint_state_age": (0.1, "phase mode: FAULT when the last joint state is older [s]", (1e-3, 10.0),
-                            False),
-    "phase_window": (0.5, "phase mode: how far ahead of the current phase the path is searched [s]",
-                     (1e-3, 10.0), False),
-    "rest_speed": (0.1, "phase mode: joint-space speed up to which the wearer is at rest and the phase holds "
-                        "[rad/s]", (1e-3, 10.0), False),
-    "fault_ramp_time": (0.1, "phase mode: a FAULT ramps the command to zero in this time [s]", (0.0, 2.0),
-                        False),
-}
+SCHEMA = ParameterSchema.load("exo_controller", refs={
+    "ASSIST_JOINTS": ASSIST_JOINTS, "JOINT_STATE_NAMES": [ASSIST_DOF[j] for j in ASSIST_JOINTS], "MODES": MODES,
+    "PhaseLimits": PhaseLimits()})
 _LIMITS = ("hip_torque_limit", "knee_torque_limit", "torque_rate_limit", "max_plan_age", "fault_ramp_time")
 _PHASE = {"start_tolerance": "start_tolerance", "tube_tolerance": "tube_tolerance",
           "max_joint_state_age": "max_age", "phase_window": "window", "rest_speed": "rest_speed"}
@@ -114,15 +81,13 @@ _PHASE = {"start_tolerance": "start_tolerance", "tube_tolerance": "tube_toleranc
 class ExoControllerNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__("exo_controller", **kwargs)
-        for name, (default, description, rng, read_only) in PARAMETERS.items():
-            self.declare_parameter(name, default, descriptor(name, default, description, rng, read_only))
+        SCHEMA.declare(self, self._on_parameters)
         self.joints = tuple(self.get_parameter("joint_names").value)
         self.playback = AssistPlayback(self.joints, self._limits(), self.get_parameter("mode").value,
                                        self._phase_limits())
         self._js_names = tuple(self.get_parameter("joint_state_names").value)
         if len(self._js_names) != len(self.joints):
             raise ValueError(f"joint_state_names must name one joint per joint_names entry ({len(self.joints)})")
-        self.add_on_set_parameters_callback(self._on_parameters)
         self._pub_command = self.create_publisher(Float64MultiArray, "~/assist_command", 10)
         self._pub_state = self.create_publisher(AssistControllerState, "~/state", 10)
         self.create_subscription(JointTrajectory, "lift_planner/assist_torque_profile", self._on_plan, LATCHED)
@@ -167,8 +132,6 @@ class ExoControllerNode(Node):
             limits.validate(len(self.joints))
             phase_limits = self._phase_limits(phase_changes)
             phase_limits.validate()
-            if mode is not None and mode not in MODES:
-                raise ValueError(f"mode must be one of {', '.join(MODES)}, got {mode!r}")
         except ValueError as exc:
             return SetParametersResult(successful=False, reason=str(exc))
         if changes:

@@ -19,15 +19,12 @@ Interfaces (names relative to the node, default node name ``lift_planner``):
   ``~/assist_torque_profile`` (trajectory_msgs/JointTrajectory, the exo actuators' moments in
   effort) only converged ones, unless ``publish_unconverged`` is true.
 
-Parameters (declared with descriptors and ranges; read at each goal, so changes apply to the
-next solve): ``subject.stature``/``subject.mass`` (default subject for tasks that give 0),
-``problem.n_control``/``problem.n_times``/``problem.threads``/``problem.hessian``,
-``solver.name``/``solver.tol``/``solver.constraint_tol``/``solver.max_iter``,
-``max_solve_time``, ``max_queued_goals``, ``warm_start``, ``publish_unconverged``,
-``frame_id``, ``prebuild``. Defaults in config/lift_planner.yaml.
+Parameters: SCHEMA, data/lift_planner_parameters.yaml (types, defaults, ranges, descriptions; the
+problem.* and solver.* defaults are the core's ProblemOptions and SolverOptions). Read at each goal, so
+changes apply to the next solve.
 
 Views and recording (ros/prediction_player.py): ``robot_description`` (latched URDF), ``~/predicted_joint_states``,
-``~/markers``, service ``~/replay``, parameter ``record_dir``.
+``~/markers``, service ``~/replay``; the parameter ``record_dir``.
 Health: ``/diagnostics`` (diagnostic_msgs/DiagnosticArray, 1 Hz): busy, solving, prebuilding, goals
 waiting, and the last solve's code, status, iterations, solve time and age.
 """
@@ -58,7 +55,8 @@ from ..solve import SOLVERS, SolverOptions, predict_lift
 from ..remote.protocol import ResultCode
 from ..tasks import LiftTask, TaskError
 from . import conversions as conv
-from .node_common import LATCHED, descriptor, publish_diagnostics, spin_node
+from .node_common import LATCHED, publish_diagnostics, spin_node
+from .parameters import ParameterSchema
 from .prediction_player import PredictionPlayer
 from .solve_worker import SolveJob, SolveSlot
 
@@ -69,41 +67,15 @@ SOLVE_STOP_WAIT = 0.3  # s: at shutdown, how long a canceled solve is given to s
 # hold every Prediction of the last 15 minutes in memory); clients ask for the result as soon as the goal is accepted
 RESULT_TIMEOUT = 30.0
 
-# name: (default, description, range or choices)
-PARAMETERS = {
-    "subject.stature": (0.0, "stature of the default subject, used for tasks with subject_stature 0; "
-                             "0 = the model's 50th-percentile male [m]", (0.0, 2.5)),
-    "subject.mass": (0.0, "body mass of the default subject, used for tasks with subject_mass 0; "
-                          "0 = the model's default [kg]", (0.0, 250.0)),
-    "problem.n_control": (6, "B-spline control points per DOF", (4, 20)),
-    "problem.n_times": (11, "time-grid points of the optimisation (and of the published trajectory)", (3, 201)),
-    "problem.threads": (2, "threads evaluating the time-grid points", (1, 16)),
-    "problem.hessian": ("quasi-static", "Hessian of the Lagrangian", HESSIANS),
-    "solver.name": ("ipopt", "NLP solver", SOLVERS),
-    "solver.tol": (SolverOptions.tol, "tolerance on the scaled KKT conditions [1]", (1e-12, 1.0)),
-    "solver.constraint_tol": (SolverOptions.constraint_tol, "constraint violation tolerance [unit of the constraint]", (1e-12, 1.0)),
-    "solver.max_iter": (SolverOptions.max_iter, "maximum solver iterations", (1, 100000)),
-    "max_solve_time": (SolverOptions.max_time, "maximum wall-clock time of the solver iterations of one solve [s]", (0.1, 86400.0)),
-    "max_queued_goals": (2, "action goals that may wait while one is solved; more are rejected", (0, MAX_QUEUED_GOALS)),
-    "warm_start": (False, "start a solve from the previous converged prediction of the same subject, grid and "
-                          "objective (else from the inverse-kinematics initial guess)", None),
-    "publish_unconverged": (False, "also publish unconverged predictions on ~/predicted_trajectory and "
-                                   "~/assist_torque_profile (the exo controller then plays them)", None),
-    "frame_id": ("world", "frame_id of the published headers: the inertial frame (REP 103)", None),
-    "prebuild": (False, "build the default subject's problem at start-up, so that the first goal does not "
-                        "wait for it", None),
-}
+SCHEMA = ParameterSchema.load("lift_planner", refs={
+    "ProblemOptions": ProblemOptions(), "SolverOptions": SolverOptions(), "HESSIANS": HESSIANS, "SOLVERS": SOLVERS,
+    "MAX_QUEUED_GOALS": MAX_QUEUED_GOALS})
 
 
 class LiftPlannerNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__("lift_planner", **kwargs)
-        for name, (default, description, limits) in PARAMETERS.items():
-            self.declare_parameter(name, default, descriptor(name, default, description, limits))
-        self.add_on_set_parameters_callback(self._check_parameters)
-        bad = self._check_parameters(self.get_parameters(list(PARAMETERS)))
-        if not bad.successful:
-            raise ValueError(bad.reason)
+        SCHEMA.declare(self, self._on_parameters)
         self._group = ReentrantCallbackGroup()
         self._pub_prediction = self.create_publisher(PredictionMsg, "~/prediction", LATCHED)
         self._pub_trajectory = self.create_publisher(JointTrajectory, "~/predicted_trajectory", LATCHED)
@@ -138,13 +110,10 @@ class LiftPlannerNode(Node):
         ns = self.get_namespace().rstrip("/")
         return f"{ns}/{self.get_name()}/plan_lift"
 
-    def _check_parameters(self, params) -> SetParametersResult:
+    def _on_parameters(self, params) -> SetParametersResult:
+        """Valid changes (SCHEMA checked them): the goal queue's length applies at once."""
         for p in params:
-            limits = PARAMETERS.get(p.name, (None, None, None))[2]
-            if isinstance(limits, tuple) and isinstance(PARAMETERS[p.name][0], str) and p.value not in limits:
-                return SetParametersResult(successful=False,
-                                           reason=f"{p.name} must be one of {', '.join(limits)}, got {p.value!r}")
-            if p.name == "max_queued_goals" and hasattr(self, "_slot"):
+            if p.name == "max_queued_goals":
                 self._slot.max_waiting = int(p.value)
         return SetParametersResult(successful=True)
 

@@ -1,17 +1,16 @@
-"""What the suite's nodes share: the latched QoS of their result topics, parameter descriptors with ranges,
-their health on ``/diagnostics``, and the one ``main()`` body (init, spin until Ctrl-C or shutdown, clean
-up)."""
+"""What the suite's nodes share: the latched QoS of their result topics, their health on ``/diagnostics``, and
+the one ``main()`` body (init, spin until Ctrl-C or shutdown, clean up)."""
 
 from __future__ import annotations
 
 import signal
 import sys
 import time
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any, Callable, Mapping
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.exceptions import ParameterException
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.logging import get_logger
 from rclpy.node import Node
@@ -26,23 +25,6 @@ DIAGNOSTICS_PERIOD = 1.0  # s, period of each node's /diagnostics status
 SPIN_PERIOD = 0.1  # s: longest wait of the executor between spins, the latency of SIGINT / SIGTERM
 DRAIN_TIMEOUT = 1.0  # s: longest time a node's open requests are given to get their answers at shutdown
 DRAIN_LINGER = 0.3   # s: spinning after the last answer, so that queued responses leave before the node goes
-
-
-def descriptor(name: str, default, description: str, limits: tuple | Sequence[str] | None = None,
-               read_only: bool = False) -> ParameterDescriptor:
-    """A parameter's descriptor: ``limits`` (lo, hi) becomes an integer or floating-point range (by the type of
-    ``default``), a sequence of names the allowed choices."""
-    d = ParameterDescriptor(name=name, description=description, read_only=read_only)
-    if limits is None:
-        return d
-    if isinstance(default, str):
-        d.additional_constraints = "one of: " + ", ".join(limits)
-    elif isinstance(default, int) and not isinstance(default, bool):
-        d.integer_range = [IntegerRange(from_value=int(limits[0]), to_value=int(limits[1]), step=1)]
-    else:
-        d.floating_point_range = [FloatingPointRange(from_value=float(limits[0]), to_value=float(limits[1]),
-                                                     step=0.0)]
-    return d
 
 
 def publish_diagnostics(node: Node, status: Callable[[], tuple[bytes, str, Mapping[str, Any]]],
@@ -71,8 +53,9 @@ def spin_node(make_node: Callable[[], Node], args: list[str] | None = None,
     loop, whose waits last at most SPIN_PERIOD. A node with ``begin_shutdown()`` and ``shutdown_pending()``
     is then drained: ``begin_shutdown`` (answer every open request), and the executor spins while
     ``shutdown_pending()`` (at most DRAIN_TIMEOUT), then DRAIN_LINGER more, so that the answers are sent by
-    the node's still valid entities before ``destroy_node``. An exception of ``startup_errors`` raised while the node is
-    made is logged as fatal and exits with status 1 (e.g. a bridge that cannot open its port)."""
+    the node's still valid entities before ``destroy_node``. An invalid parameter value (rclpy's ParameterException,
+    whose reason names the parameter) or an exception of ``startup_errors`` raised while the node is made is logged
+    as fatal and exits with status 1 (e.g. a bridge that cannot open its port)."""
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     signal.signal(signal.SIGINT, _interrupt)
     signal.signal(signal.SIGTERM, _interrupt)
@@ -86,7 +69,7 @@ def spin_node(make_node: Callable[[], Node], args: list[str] | None = None,
             executor.spin_once(timeout_sec=SPIN_PERIOD)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except startup_errors as exc:
+    except (ParameterException, *startup_errors) as exc:
         get_logger("spin_node").fatal(f"{type(exc).__name__}: {exc}")
         failed = True
     finally:

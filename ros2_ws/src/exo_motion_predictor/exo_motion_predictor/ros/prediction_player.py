@@ -11,8 +11,8 @@ Interfaces (relative to the node):
   one message each per knot, played in real time when a prediction arrives, and again on ``~/replay``
   (exo_msgs/srv/ReplayPrediction: rate, loop). A new prediction or replay stops the one that plays. Header
   stamps: the node's clock when the knot is published; frame_id: the node's ``frame_id`` parameter.
-* parameter ``record_dir`` (default empty: off): every prediction is recorded as a rosbag2 (MCAP,
-  recording.write_bag) in ``record_dir/prediction_<stamp>``. If that fails, the node logs it once per
+* the node's parameter ``record_dir`` (a string the node declares; empty: off): every prediction is recorded as a
+  rosbag2 (MCAP, recording.write_bag) in ``record_dir/prediction_<stamp>``. If that fails, the node logs it once per
   ``record_dir`` value, keeps planning, and the prediction's status says "not recorded: <reason>".
 
 The messages are the core's (recording.PredictionViews), published as their CDR bytes.
@@ -37,7 +37,7 @@ from exo_msgs.srv import ReplayPrediction
 from .. import recording
 from ..body_model import subject_model
 from ..results import Prediction
-from .node_common import LATCHED, descriptor
+from .node_common import LATCHED
 
 MAX_RATE = 100.0  # fastest replay [1]
 STREAM = QoSProfile(depth=10)  # RELIABLE, VOLATILE: the played joint states and markers
@@ -46,9 +46,6 @@ STREAM = QoSProfile(depth=10)  # RELIABLE, VOLATILE: the played joint states and
 class PredictionPlayer:
     def __init__(self, node: Node, default_stature: float | None = None, default_mass: float | None = None) -> None:
         self._node = node
-        node.declare_parameter("record_dir", "", descriptor(
-            "record_dir", "", "folder that every prediction is recorded into as a rosbag2 (MCAP), one folder "
-                              "per prediction; empty: no recording"))
         self._pub_description = node.create_publisher(String, "robot_description", LATCHED)
         self._pub_joints = node.create_publisher(JointState, "~/predicted_joint_states", STREAM)
         self._pub_markers = node.create_publisher(MarkerArray, "~/markers", STREAM)

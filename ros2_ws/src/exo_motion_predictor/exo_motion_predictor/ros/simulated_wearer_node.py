@@ -13,12 +13,8 @@ Interfaces (default node name ``simulated_wearer``):
 * service ``~/start`` (std_srvs/srv/Trigger): stand at the start posture for ``lead_in`` s, then move with
   the script parameters as they were at the call.
 
-Parameters (defaults of ``exo-suite --demo`` in config/simulated_wearer.yaml): ``rate`` [Hz],
-``joint_names``, ``joint_state_names``, ``lead_in`` [s]; the script: ``speed`` [1] (0.5 = twice as
-slow as predicted), ``pause_at`` [s of phase; < 0: none], ``pause_duration`` [s], ``noise`` [rad, standard
-deviation], ``deviate_at`` [s of phase; < 0: none] and ``deviation_rate`` [rad/s] (hips flex, knees extend),
-``stop_at`` [s of phase; < 0: never]: stop publishing there, ``nan_at`` [s of phase; < 0: never]: NaN
-positions from there, ``seed`` (of the noise).
+Parameters: SCHEMA, data/simulated_wearer_parameters.yaml (the script's defaults are WearerScript's); those of
+``exo-suite --demo`` in config/simulated_wearer.yaml.
 """
 
 from __future__ import annotations
@@ -38,31 +34,18 @@ from ..assist_playback import ASSIST_JOINTS
 from ..body_model import ASSIST_DOF
 from ..simulated_wearer import WearerScript
 from . import conversions as conv
-from .node_common import LATCHED, descriptor, spin_node
+from .node_common import LATCHED, spin_node
+from .parameters import ParameterSchema
 
-PARAMETERS = {
-    "rate": (100.0, "joint state rate [Hz]", (1.0, 1000.0), True),
-    "joint_names": (list(ASSIST_JOINTS), "profile joints whose angles are played", None, True),
-    "joint_state_names": ([ASSIST_DOF[j] for j in ASSIST_JOINTS],
-                          "joint state names of joint_names, in that order", None, True),
-    "lead_in": (1.0, "time at the start posture between ~/start and the motion [s]", (0.0, 60.0), False),
-    "speed": (1.0, "phase seconds per second [1]", (0.05, 20.0), False),
-    "pause_at": (-1.0, "phase of a pause; < 0: none [s]", (-1.0, 1e3), False),
-    "pause_duration": (0.0, "duration of the pause [s]", (0.0, 1e3), False),
-    "noise": (0.0, "standard deviation of the angle noise [rad]", (0.0, 1.0), False),
-    "deviate_at": (-1.0, "phase from which the motion drifts off the path; < 0: never [s]", (-1.0, 1e3), False),
-    "deviation_rate": (0.0, "drift: hips flex, knees extend [rad/s]", (0.0, 100.0), False),
-    "stop_at": (-1.0, "phase at which the joint states stop; < 0: never [s]", (-1.0, 1e3), False),
-    "nan_at": (-1.0, "phase from which the positions are NaN; < 0: never [s]", (-1.0, 1e3), False),
-    "seed": (0, "seed of the noise", (0, 2**31 - 1), False),
-}
+SCHEMA = ParameterSchema.load("simulated_wearer", refs={
+    "ASSIST_JOINTS": ASSIST_JOINTS, "JOINT_STATE_NAMES": [ASSIST_DOF[j] for j in ASSIST_JOINTS],
+    "WearerScript": WearerScript()})
 
 
 class SimulatedWearerNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__("simulated_wearer", **kwargs)
-        for name, (default, description, rng, read_only) in PARAMETERS.items():
-            self.declare_parameter(name, default, descriptor(name, default, description, rng, read_only))
+        SCHEMA.declare(self)
         self._joints = list(self.get_parameter("joint_names").value)
         self._names = list(self.get_parameter("joint_state_names").value)
         self._path: tuple[np.ndarray, np.ndarray] | None = None
@@ -91,7 +74,7 @@ class SimulatedWearerNode(Node):
         if self._path is None:
             response.success, response.message = False, "no profile with angles yet"
             return response
-        p = {n: self.get_parameter(n).value for n in PARAMETERS}
+        p = SCHEMA.values(self)
         self._script = WearerScript(p["speed"], p["pause_at"], p["pause_duration"], p["noise"], p["deviate_at"],
                                     p["deviation_rate"])
         self._stop_at, self._nan_at = p["stop_at"], p["nan_at"]

@@ -77,39 +77,15 @@ from ..tasks import TaskError
 from . import conversions as conv
 from .cdr import serialize as serialize_message
 from .config import config_dir
-from .node_common import LATCHED, descriptor, publish_diagnostics, spin_node
+from .node_common import LATCHED, publish_diagnostics, spin_node
+from .parameters import ParameterSchema
 
 JSON = zenoh.Encoding.APPLICATION_JSON
 CDR_RESPONSE = zenoh.Encoding.APPLICATION_CDR.with_schema("exo_msgs/srv/PredictLift_Response")
 CDR_PREDICTION = zenoh.Encoding.APPLICATION_CDR.with_schema("exo_msgs/msg/Prediction")
 CACHED_CODES = (P.ResultCode.SUCCESS, P.ResultCode.SOLVER_FAILED)
 
-# name: (default, description, range or None)
-PARAMETERS = {
-    "namespace": (P.DEFAULT_NAMESPACE, "Zenoh namespace: the keys are exo/<namespace>/... (one key chunk)", None),
-    "planner": ("lift_planner", "ROS name of the planning node whose action, topic and parameters are "
-                                 "bridged", None),
-    "mode": ("router", "Zenoh mode of the embedded session: router (clients connect here), peer or client", None),
-    "listen": (P.DEFAULT_ENDPOINT, "comma-separated Zenoh endpoints to listen on; loopback by default", None),
-    "connect": ("", "comma-separated Zenoh endpoints to connect to (e.g. another router); empty: none", None),
-    "users_file": ("", "Zenoh user/password dictionary (lines user:password): when set, clients must "
-                       "authenticate; relative paths: the working directory, else the package's config/", None),
-    "user": ("", "the bridge's own user name, when it connects to a router that requires authentication", None),
-    "password": ("", "the bridge's own password (with user)", None),
-    "acl_file": ("", "JSON5 file with a Zenoh access_control object (rules, subjects, policies); empty: none",
-                 None),
-    "zenoh_config_file": ("", "Zenoh configuration (JSON5/YAML) applied before the parameters above, e.g. TLS "
-                              "certificates; empty: none", None),
-    "query_timeout": (P.DEFAULT_QUERY_TIMEOUT, "routing timeout of queries in the bridge's Zenoh session; what "
-                                               "clients should wait at most [s]", (1.0, 86400.0)),
-    "plan_timeout": (P.DEFAULT_PLAN_TIMEOUT, "time after which a forwarded goal is canceled and PLAN_TIMEOUT "
-                                             "replied [s]", (1.0, 86400.0)),
-    "max_payload": (P.DEFAULT_MAX_PAYLOAD, "largest request payload; larger ones get PAYLOAD_TOO_LARGE [bytes]",
-                    (1024, 1 << 30)),
-    "max_pending": (8, "plans forwarded to the planner at once; more get BUSY", (1, 64)),
-    "cache_size": (16, "predictions kept for repeated tasks (0: no cache)", (0, 1024)),
-    "cache_ttl": (3600.0, "how long a cached prediction is used [s]", (0.0, 1e7)),
-}
+SCHEMA = ParameterSchema.load("zenoh_bridge", refs={"protocol": P})
 
 
 def config_path(value: str) -> str | None:
@@ -208,8 +184,7 @@ class _Pending:
 class ZenohBridgeNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__("zenoh_bridge", **kwargs)
-        for name, (default, description, limits) in PARAMETERS.items():
-            self.declare_parameter(name, default, descriptor(name, default, description, limits, read_only=True))
+        SCHEMA.declare(self)
         p = self._p
         name = p("planner")  # relative names are in the bridge's namespace, as the suite starts them
         self._planner = "/" + P.ros_key(name if name.startswith("/") else f"{self.get_namespace().rstrip('/')}/{name}")

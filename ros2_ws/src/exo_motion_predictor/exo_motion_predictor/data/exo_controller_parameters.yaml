@@ -1,0 +1,106 @@
+# Parameters of the exoskeleton controller node exo_controller (ros/exo_controller_node.py), in the shape of
+# generate_parameter_library's *_parameters.yaml (see ros/parameters.py). Values {from: ...} are the code's:
+# PhaseLimits (assist_phase.py), ASSIST_JOINTS and ASSIST_DOF (body_model.py), MODES (assist_playback.py).
+# The README's table is generated from this file (scripts/parameter_tables.py).
+exo_controller:
+  rate:
+    type: double
+    default_value: 200.0
+    description: command rate [Hz]
+    read_only: true
+    validation:
+      bounds<>: [1.0, 1000.0]
+  state_rate:
+    type: double
+    default_value: 10.0
+    description: state publishing rate [Hz]
+    read_only: true
+    validation:
+      bounds<>: [0.1, 100.0]
+  joint_names:
+    type: string_array
+    default_value: {from: ASSIST_JOINTS}
+    description: joints of the command array, in order (names of the assist profile)
+    read_only: true
+  hip_torque_limit:
+    type: double
+    default_value: 100.0
+    description: saturation of the hip (waist) assist moment [N·m]
+    validation:
+      bounds<>: [0.0, 300.0]
+  knee_torque_limit:
+    type: double
+    default_value: 100.0
+    description: saturation of the knee assist moment [N·m]
+    validation:
+      bounds<>: [0.0, 300.0]
+  torque_rate_limit:
+    type: double
+    default_value: 500.0
+    description: largest change of a commanded moment per second [N·m/s]
+    validation:
+      bounds<>: [1.0, 1.0e+6]
+  max_plan_age:
+    type: double
+    default_value: 60.0
+    description: a plan older than this (now − its header stamp; a zero stamp is always stale) is stale, zero
+      command [s]
+    validation:
+      bounds<>: [0.0, 1.0e+9]
+  publish_when_idle:
+    type: bool
+    default_value: true
+    description: stream zero commands while not playing
+  mode:
+    type: string
+    default_value: auto
+    description: what the profile is played against, taken at each ~/start; time = the clock since start,
+      phase = the measured motion, auto = phase when joint states arrive and the profile has angles
+    validation:
+      one_of<>: [{from: MODES}]
+  joint_states_topic:
+    type: string
+    default_value: joint_states
+    description: the device's measured joint states (sensor_msgs/JointState)
+    read_only: true
+  joint_state_names:
+    type: string_array
+    default_value: {from: JOINT_STATE_NAMES}
+    description: joint state names of the joints of joint_names, in that order
+    read_only: true
+  start_tolerance:
+    type: double
+    default_value: {from: PhaseLimits.start_tolerance}
+    description: "phase mode: no assist until the measured posture is this close to the start posture [rad]"
+    validation:
+      bounds<>: [1.0e-3, 10.0]
+  tube_tolerance:
+    type: double
+    default_value: {from: PhaseLimits.tube_tolerance}
+    description: "phase mode: FAULT when the measured posture is farther from the predicted path [rad]"
+    validation:
+      bounds<>: [1.0e-3, 10.0]
+  max_joint_state_age:
+    type: double
+    default_value: {from: PhaseLimits.max_age}
+    description: "phase mode: FAULT when the last joint state is older [s]"
+    validation:
+      bounds<>: [1.0e-3, 10.0]
+  phase_window:
+    type: double
+    default_value: {from: PhaseLimits.window}
+    description: "phase mode: how far ahead of the current phase the path is searched [s]"
+    validation:
+      bounds<>: [1.0e-3, 10.0]
+  rest_speed:
+    type: double
+    default_value: {from: PhaseLimits.rest_speed}
+    description: "phase mode: joint-space speed up to which the wearer is at rest and the phase holds [rad/s]"
+    validation:
+      bounds<>: [1.0e-3, 10.0]
+  fault_ramp_time:
+    type: double
+    default_value: 0.1
+    description: "phase mode: a FAULT ramps the command to zero in this time [s]"
+    validation:
+      bounds<>: [0.0, 2.0]
