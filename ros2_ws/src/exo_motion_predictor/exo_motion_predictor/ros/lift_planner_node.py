@@ -51,8 +51,8 @@ from exo_msgs.srv import PredictLift
 
 from ..body_model import subject_model
 from ..problem import HESSIANS, ProblemOptions
-from ..solve import SOLVERS, SolverOptions, predict_lift
 from ..remote.protocol import ResultCode
+from ..solve import SOLVERS, SolverOptions, predict_lift
 from ..tasks import LiftTask, TaskError
 from . import conversions as conv
 from .node_common import LATCHED, publish_diagnostics, spin_node
