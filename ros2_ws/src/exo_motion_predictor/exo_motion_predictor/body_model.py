@@ -625,7 +625,6 @@ class HumanModel:
                 f"stature {self.stature:.3f} m")
 
 
-@lru_cache(maxsize=16)
 def subject_error(name: str, value: object) -> str | None:
     """Why ``value`` is not a subject's ``name`` ("stature", m, or "mass", kg, within SUBJECT_LIMITS), or None."""
     if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
@@ -636,6 +635,7 @@ def subject_error(name: str, value: object) -> str | None:
     return None
 
 
+@lru_cache(maxsize=16)
 def subject_model(stature: float | None = None, mass: float | None = None) -> HumanModel:
     """The model of a subject, built once per (stature, mass) and shared (models are not modified)."""
     return HumanModel(stature=stature, mass=mass)

@@ -3,7 +3,7 @@ import pickle
 
 import pytest
 
-from exo_motion_predictor.body_model import subject_error
+from exo_motion_predictor.body_model import subject_error, subject_model
 from exo_motion_predictor.tasks import Assist, LiftTask, TaskError
 
 
@@ -57,6 +57,11 @@ def test_task_error_survives_pickling():  # Dask sends a worker's exceptions bac
     error = pickle.loads(pickle.dumps(TaskError("box_size[2]", "box_size must be within [0.05, 0.8] m")))
     assert isinstance(error, ValueError) and (error.field, error.reason) == ("box_size[2]",
                                                                              "box_size must be within [0.05, 0.8] m")
+
+
+def test_a_subject_model_is_built_once_and_shared():  # the solver's problem cache is keyed by the model
+    assert LiftTask().model() is LiftTask().model()
+    assert LiftTask(stature=1.8, mass=80.0).model() is subject_model(1.8, 80.0)
 
 
 def test_subject_limits_are_the_models():
