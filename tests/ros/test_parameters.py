@@ -140,6 +140,8 @@ def test_config_files_set_valid_values_and_state_only_the_defaults_or_a_deployed
      'x: bounds<> must be [low, high] of its type double'),
     ({'x': {'type': 'int', 'default_value': {'from': 'Nowhere.n'}}}, "x: {from: Nowhere.n}: 'Nowhere' is not among"),
     ({'a': {'b': 3}}, 'a.b: expected a mapping of parameters'),
+    ({'x': {'type': 'string', 'default_value': '', 'description': 'keys exo/<ns>/...'}},
+     'x: the description is a README table cell'),
 ])
 def test_malformed_schemas_are_refused_naming_the_parameter(entry, message):
     with pytest.raises(SchemaError) as e:

@@ -6,7 +6,7 @@ zenoh_bridge:
   namespace:
     type: string
     default_value: {from: protocol.DEFAULT_NAMESPACE}
-    description: Zenoh namespace, the keys are exo/<namespace>/... (one key chunk)
+    description: Zenoh namespace NS, the keys are exo/NS/... (one key chunk)
     read_only: true
   planner:
     type: string

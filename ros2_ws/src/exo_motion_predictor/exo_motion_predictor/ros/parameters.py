@@ -25,6 +25,7 @@ is this module's too). ``ParameterSchema.markdown`` is the README's table of the
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 from importlib import resources
 from typing import Any, Callable, Mapping, Sequence
@@ -215,7 +216,10 @@ def _spec(name: str, entry: dict, refs: Mapping[str, Any]) -> ParameterSpec:
     default = _resolve(name, entry.get("default_value"), refs)
     if isinstance(default, tuple):
         default = list(default)
-    spec = ParameterSpec(name, kind, default, str(entry.get("description", "")).strip(),
+    description = str(entry.get("description", "")).strip()
+    if "|" in description or re.search(r"<[A-Za-z/!]", description):
+        raise SchemaError(f"{name}: the description is a README table cell: no '|' and no '<' before a letter")
+    spec = ParameterSpec(name, kind, default, description,
                          bool(entry.get("read_only", False)), bounds, choices)
     reason = spec.error(default)
     if reason is not None:
