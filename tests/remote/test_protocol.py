@@ -143,16 +143,17 @@ def test_range_errors_of_the_planner_name_the_field(fields, field):
     # string names the field the error reply carries.
     from exo_motion_predictor.ros.conversions import task_from_msg
     from exo_motion_predictor.ros.zenoh_bridge_node import task_msg_from_json
-    with pytest.raises(ValueError) as e:
+    from exo_motion_predictor.tasks import TaskError
+    with pytest.raises(TaskError) as e:
         task_from_msg(task_msg_from_json(P.normalize_task({'load_mass': 5, **fields})))
-    assert P.field_of_error_string(str(e.value)) == field, str(e.value)
+    assert e.value.field == field, e.value
 
 
 def test_defaults_are_safe_loopback_without_exposed_credentials():
-    from exo_motion_predictor.ros.zenoh_bridge_node import PARAMETERS
+    from exo_motion_predictor.ros.zenoh_bridge_node import SCHEMA
     params = yaml.safe_load((CONFIG / 'zenoh_bridge.yaml').read_text())['/**/zenoh_bridge']['ros__parameters']
-    for name, (default, _, _) in PARAMETERS.items():
-        assert params[name] == default, name   # the file states the code's defaults
+    for spec in SCHEMA.parameters:
+        assert params[spec.name] == spec.default and spec.read_only, spec.name   # the file states the defaults
     assert params['listen'] == P.DEFAULT_ENDPOINT == 'tcp/127.0.0.1:7447'
     assert params['users_file'] == '' and params['acl_file'] == ''
     cfg = P.bridge_config()

@@ -6,7 +6,7 @@ Module map, lowest layer first; a module imports only modules above it in this l
     splines, compiled, simulated_wearer   B-spline basis (Eq. 11); C code cache; a wearer script for tests, demo
     assist_phase, assist_playback         the controller's logic: phase estimation; playback, limits, watchdog
     body_model                            the 55-DOF model: segments, DH frames, limits, strength, URDF
-    kinematics, dynamics                  forward kinematics (Eq. 3-4); Newton–Euler and recursive Lagrangian dynamics (Eq. 5-10)
+    kinematics, dynamics                  forward kinematics (Eq. 3-4); Newton–Euler and Lagrangian dynamics (Eq. 5-10)
     tasks, strategy, results              LiftTask and the assist law; lift strategy (SSI); Prediction, evaluation
     problem, oracle, solve                the NLP (Eq. 11-16); its derivatives; predict_lift
     study_grid, study_store               a study's grid (warm-start tree, neighbours); its folder of results
@@ -14,7 +14,8 @@ Module map, lowest layer first; a module imports only modules above it in this l
     studies, assist_optimization          the sweep over load x assist (run_sweep); the optimal assist
     recording, figures, cli               rosbag2/MCAP files; figures; the exo-predict command
     remote.protocol, remote.client, remote.cli    Zenoh access without ROS (exo-remote)
-    ros.config, ros.cdr, ros.heap, ros.node_common, ros.solve_worker, ros.conversions, ros.prediction_player,
-    ros.lift_planner_node, ros.exo_controller_node, ros.simulated_wearer_node, ros.zenoh_bridge_node, ros.demo,
+    ros.config, ros.cdr, ros.heap, ros.node_common, ros.parameters, ros.solve_worker,
+    ros.conversions, ros.prediction_player, ros.lift_planner_node, ros.exo_controller_node,
+    ros.simulated_wearer_node, ros.zenoh_bridge_node, ros.demo,
     ros.suite                             the ROS 2 shell
 """
