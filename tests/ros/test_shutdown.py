@@ -4,7 +4,7 @@
   30 N·m plan, the subscriber's last command is zero every time (a plain publish-then-destroy lost it in
   about one run of eight);
 * the planner answers every goal in flight or queued CANCELED (and an open service call too), also while
-  the start-up prebuild runs, and exits with 0 within 2 s.
+  the start-up prebuild or a call's own problem build runs, and exits with 0 within 2 s.
 """
 import signal
 import subprocess
@@ -263,13 +263,39 @@ def test_planner_sigint_answers_an_open_service_call_canceled(tmp_path, ros_doma
 
 
 @pytest.mark.timeout(300)
+@pytest.mark.parametrize('delay', [0.5 * k for k in range(2, 13)])
+def test_planner_sigint_while_a_service_call_builds_its_problem(tmp_path, ros_domain_id, delay):
+    """The answered call's solve thread is still inside the problem build (no iteration callback to stop
+    it): the planner must not exit as if idle (the interpreter's exit then aborted on CasADi's native threads)."""
+    ns = '/shutdown_build_' + uuid.uuid4().hex[:8]
+    # the 11-point grid with the exact Hessian: a build of several seconds, as in the prebuild test
+    proc = _planner(tmp_path, node_environment(ros_domain_id), ns, '-p', 'prebuild:=false',
+                    '-p', 'problem.n_times:=11', '-p', 'problem.hessian:=exact',
+                    '-p', 'solver.max_iter:=100000', '-p', 'solver.tol:=1e-12', '-p', 'solver.constraint_tol:=1e-12')
+    client = Client('shutdown_build_test')
+    service = client.node.create_client(PredictLift, f'{ns}/lift_planner/predict_lift')
+    try:
+        assert service.wait_for_service(timeout_sec=30.0), proc.log()[-3000:]
+        future = service.call_async(PredictLift.Request(task=LiftTask(load_mass=12.0)))
+        time.sleep(delay)  # the call's job builds the problem, makes its initial guess, or solves
+        assert not future.done(), future.result()
+        took = _assert_all_canceled_and_clean_exit(client, proc, [], [future])
+        print(f'\nplanner exit with a service call building its problem: {took:.2f} s')
+    finally:
+        client.node.destroy_client(service)
+        proc.stop()
+        client.close()
+
+
+@pytest.mark.timeout(300)
 def test_exo_suite_exits_0_on_sigint_with_a_goal_waiting_behind_the_prebuild(tmp_path, ros_domain_id):
     """The issue's case: exo-suite's planner building its problem at start-up, a goal waiting for it."""
     import sys
     from processes import Proc
     ns = '/shutdown_suite_' + uuid.uuid4().hex[:8]
+    # the exact Hessian's build (several seconds, as in the prebuild test): the goal arrives while it runs
     suite = Proc([sys.executable, '-m', 'exo_motion_predictor.ros.suite', '--params-dir', str(CONFIG),
-                  '--namespace', ns, '--nodes', 'lift_planner,exo_controller'],
+                  '--namespace', ns, '--nodes', 'lift_planner,exo_controller', '-p', 'lift_planner:problem.hessian:=exact'],
                  node_environment(ros_domain_id), tmp_path / 'exo-suite.log')
     client = Client('shutdown_suite_test')
     action = ActionClient(client.node, PlanLift, f'{ns}/lift_planner/plan_lift')
@@ -277,6 +303,7 @@ def test_exo_suite_exits_0_on_sigint_with_a_goal_waiting_behind_the_prebuild(tmp
         assert action.wait_for_server(timeout_sec=30.0), suite.log()[-3000:]
         handles, feedback = _send(client, action, 1)
         assert wait_until(lambda: PlanLift.Feedback.QUEUED in feedback.get(0, []), 10.0), suite.log()[-3000:]
+        assert 'prebuild: problem built' not in suite.log(), 'the prebuild finished too early for this test'
         future = handles[0].get_result_async()
         time.sleep(0.3)
         code, took = _sigint_and_time(suite)

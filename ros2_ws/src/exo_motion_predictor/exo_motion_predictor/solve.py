@@ -5,7 +5,7 @@ NLP of problem.py, starts from a posture that already reaches the hand targets (
 kinematics problem for the start and end postures) or from an earlier prediction, solves (first without
 the torque-limit rows, then with them if a limit is exceeded: ``_solve``), and returns
 a results.Prediction. A failed solve returns a Prediction whose status says so and that lists the most
-violated constraints; invalid tasks raise ValueError naming the field before any solving.
+violated constraints; invalid tasks raise tasks.TaskError naming the field before any solving.
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ from .body_model import HumanModel
 from .oracle import Oracle, PathOracle
 from .problem import N_PRM, OBJECTIVE_SCALE, PRM, LiftProblem, ProblemOptions, cached_problem
 from .results import Prediction, evaluate, objective_values
-from .tasks import LiftTask, assist_function
+from .tasks import LiftTask, TaskError, assist_function
 
 SOLVERS = ("ipopt", "sqp")
 
@@ -226,7 +226,7 @@ def _initial_guess(solver: Solver, task: LiftTask, prm: np.ndarray) -> np.ndarra
         if fn.stats()["success"]:
             x = np.asarray(res["x"]).ravel()
         elif k < 2:
-            raise ValueError("load_start/load_end: no standing posture with both feet planted and balanced puts "
+            raise TaskError("load_start", "load_start/load_end: no standing posture with both feet planted and balanced puts "
                              "the hands on the box handles without the body passing through the box (box_size; "
                              f"inverse kinematics: {fn.stats()['return_status']})")
     q_s, q_e = p.S @ x[:ny], p.S @ x[ny:]

@@ -22,7 +22,7 @@ from exo_motion_predictor.kinematics import recursion
 from exo_motion_predictor.problem import ProblemOptions, cached_problem
 from exo_motion_predictor.results import Prediction, evaluate, objective_values
 from exo_motion_predictor.solve import SolverOptions, predict_lift, task_parameters
-from exo_motion_predictor.tasks import DEFAULTS, Assist, LiftTask, assist_function
+from exo_motion_predictor.tasks import DEFAULTS, Assist, LiftTask, TaskError, assist_function
 
 # solves take minutes on a busy 2-core machine; the module-scoped fixtures run inside the first test that uses them
 pytestmark = pytest.mark.timeout(3000)
@@ -328,18 +328,21 @@ def test_failed_solve_returns_status_not_traceback():
     ({"assist": Assist(knee=float("inf"))}, "assist.knee"),
     ({"assist": Assist(mode="magic")}, "assist.mode"),
     ({"objective": "speed"}, "objective"),
-    ({"box_size": (0.25, 0.40, 0.2)}, "box_size"),  # wider than the grips
-    ({"box_size": (0.25, 0.10, 0.2)}, "box_size"),  # grips far outside its sides
-    ({"box_size": (0.25, 0.26, 1.2)}, "box_size"),
+    ({"box_size": (0.25, 0.40, 0.2)}, "box_size[1]"),  # wider than the grips
+    ({"box_size": (0.25, 0.10, 0.2)}, "box_size[1]"),  # grips far outside its sides
+    ({"box_size": (0.25, 0.26, 1.2)}, "box_size[2]"),
     ({"load_start": (0.19, 0.0, 0.08)}, "load_start"),  # the box's bottom below the floor
     ({"load_start": (0.19, 0.1, 0.5), "symmetry": "on"}, "symmetry"),
     ({"symmetry": "sometimes"}, "symmetry"),
     ({"joint_limit_weight": -1.0}, "joint_limit_weight"),
     ({"load_start": (-0.05, 0.0, 0.5)}, "load_start"),  # the box through the legs at the start
+    # 50 kg 0.7 m forward: no balanced standing posture holds it (the initial guess's inverse kinematics)
+    ({"load_mass": 50.0, "load_start": (0.7, 0.0, 0.5), "load_end": (0.7, 0.0, 0.65)}, "load_start"),
 ])
 def test_bad_tasks_are_rejected_before_solving(kwargs, field):
-    with pytest.raises(ValueError, match=field.replace(".", r"\.")):
+    with pytest.raises(TaskError) as err:
         predict_lift(LiftTask(**kwargs), GRID, SOLVER)
+    assert err.value.field == field and field.split("[")[0] in str(err.value), (err.value.field, str(err.value))
 
 
 def test_cli_rejects_an_invalid_task(capsys):

@@ -87,6 +87,9 @@ class LiftPlannerNode(Node):
         self._pub_assist = self.create_publisher(JointTrajectory, "~/assist_torque_profile", LATCHED)
         self._slot = SolveSlot(self._p("max_queued_goals"))
         self._jobs: dict[bytes, SolveJob] = {}  # by goal id, or b"service:<ticket>"
+        # started jobs whose thread has not ended: an answered goal or call leaves _jobs while its canceled solve
+        # may still build its problem or make its initial guess (no iteration callback stops those)
+        self._live: set[SolveJob] = set()
         self._jobs_lock = threading.Lock()
         self._closing = threading.Event()  # shutting down: every open goal and call is answered CANCELED
         self._open = 0  # execute and service callbacks that have not returned yet (under _jobs_lock)
@@ -152,6 +155,8 @@ class LiftPlannerNode(Node):
 
         def finished(job: SolveJob) -> None:
             self._slot.release(ticket)
+            with self._jobs_lock:
+                self._live.discard(job)
             if job.result is not None and job.result.success:
                 self._warm[key] = job.result
 
@@ -159,6 +164,16 @@ class LiftPlannerNode(Node):
         # a little later, is the backstop for solvers without one (sqpmethod).
         return SolveJob(predict_lift, task, problem, solver, warm_start=warm, max_solve_time=1.05 * max_time + 1.0,
                         on_finish=finished)
+
+    def _start(self, job: SolveJob, ticket: int) -> bool:
+        """Start a job's thread, unless the node shuts down (then its ticket is released and False returned)."""
+        with self._jobs_lock:
+            if self._closing.is_set():
+                self._slot.release(ticket)
+                return False
+            self._live.add(job)
+        job.start()
+        return True
 
     def _prebuild(self) -> None:
         if not self._slot.reserve():
@@ -172,7 +187,9 @@ class LiftPlannerNode(Node):
             self._jobs[b"prebuild"] = job
         t0 = time.monotonic()
         try:
-            job.start().wait()
+            if not self._start(job, ticket):
+                return
+            job.wait()
         finally:
             with self._jobs_lock:
                 self._jobs.pop(b"prebuild", None)
@@ -293,9 +310,10 @@ class LiftPlannerNode(Node):
             job = self._job(task, ticket)
             with self._jobs_lock:
                 self._jobs[gid] = job
-            if goal_handle.is_cancel_requested or self._closing.is_set():
+            if goal_handle.is_cancel_requested:
                 job.cancel()
-            job.start()
+            if not self._start(job, ticket):
+                return self._shutdown_result(goal_handle, result, "before it started")
             self._feedback(goal_handle, PlanLift.Feedback.BUILDING, t0)
             seen = 0
             while not job.wait(POLL):
@@ -371,7 +389,9 @@ class LiftPlannerNode(Node):
         with self._jobs_lock:
             self._jobs[key] = job
         try:
-            job.start()
+            if not self._start(job, ticket):
+                _answer(response, ResultCode.CANCELED, "the planner is shutting down")
+                return response
             while not job.wait(POLL):
                 if self._closing.is_set():
                     job.cancel()
@@ -411,7 +431,7 @@ class LiftPlannerNode(Node):
             return
         self._closing.set()
         with self._jobs_lock:
-            jobs = list(self._jobs.values())
+            jobs = set(self._jobs.values()) | self._live
         for job in jobs:
             job.cancel()
         if jobs:
@@ -423,15 +443,14 @@ class LiftPlannerNode(Node):
             return self._open > 0 or self._slot.reserved > 0
 
     def solving(self) -> bool:
-        """A solve (or the prebuild) still runs in its thread."""
+        """A solve (or the prebuild) still runs in its thread, its goal or call answered or not."""
         with self._jobs_lock:
-            jobs = list(self._jobs.values())
-        return any(job.started and not job.done for job in jobs)
+            return bool(self._live)
 
     def destroy_node(self) -> None:
         self.begin_shutdown()
         with self._jobs_lock:
-            jobs = list(self._jobs.values())
+            jobs = list(self._live)
         deadline = time.monotonic() + SOLVE_STOP_WAIT
         for job in jobs:  # a solve stops at its next iteration; a problem being built does not
             job.wait(max(deadline - time.monotonic(), 0.0))
