@@ -27,6 +27,10 @@ from .results import Prediction, evaluate, objective_values
 from .tasks import LiftTask, TaskError, assist_function
 
 SOLVERS = ("ipopt", "sqp")
+# IPOPT options of SolverOptions.mumps_ordering
+MUMPS_ORDERINGS = {"amd": {"linear_solver": "mumps", "mumps_pivot_order": 0, "mumps_permuting_scaling": 0,
+                           "mumps_scaling": 0},
+                   "auto": {"linear_solver": "mumps"}}
 
 
 class _CasadiOpenBLAS(OpenBLASController):
@@ -45,7 +49,11 @@ class SolverOptions:
     wall-time caps. IPOPT also stops ("Solved_To_Acceptable_Level") once, for 5 iterations in a row, the scaled KKT
     error is below ``acceptable_tol``, the constraints hold to ``constraint_tol`` and the objective changes by less
     than ``objective_change_tol`` (relative): the effort is then settled while IPOPT would still drift along the
-    nearly flat redundant directions of the arms (forearm pronation, shoulder rotation) for many iterations."""
+    nearly flat redundant directions of the arms (forearm pronation, shoulder rotation) for many iterations.
+    ``mumps_ordering`` is how MUMPS analyses IPOPT's KKT matrices (the lift's, the initial guess's): "amd"
+    (default) orders by approximate minimum degree without MUMPS's permutation and scaling (half the constraint
+    Jacobian is non-zero, so its analysis costs more than it saves; the same iterates), "auto" keeps MUMPS's
+    defaults (ordering chosen by MUMPS, permuting and scaling)."""
 
     solver: str = "ipopt"
     tol: float = 1e-4
@@ -55,10 +63,13 @@ class SolverOptions:
     max_iter: int = 1000
     max_time: float = 120.0
     verbose: bool = False
+    mumps_ordering: str = "amd"
 
     def validate(self) -> None:
         if self.solver not in SOLVERS:
             raise ValueError(f"solver must be one of {SOLVERS}, got {self.solver!r}")
+        if self.mumps_ordering not in MUMPS_ORDERINGS:
+            raise ValueError(f"mumps_ordering must be one of {tuple(MUMPS_ORDERINGS)}, got {self.mumps_ordering!r}")
         for name in ("tol", "constraint_tol", "acceptable_tol", "objective_change_tol", "max_time"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and np.isfinite(v) and v > 0):
@@ -131,10 +142,11 @@ class Solver:
         self.hooks = {k: _IterationHook(problem.nz, rows.size, problem.npar) for k, rows in self.rows.items()}
         self.callbacks = {k: self.oracle.callbacks(rows) for k, rows in self.rows.items()}  # kept alive here
         self.fns = {(k, warm): self._build(k, warm) for k in self.rows for warm in (False, True)}
-        self._ik = _ik_solvers(problem)
+        linear = MUMPS_ORDERINGS[options.mumps_ordering]
+        self._ik = _ik_solvers(problem, linear)
         self._path_oracle = PathOracle(problem)
         self._path_callbacks = self._path_oracle.callbacks()  # kept alive here
-        self._path = _path_solver(problem, self._path_callbacks)
+        self._path = _path_solver(problem, self._path_callbacks, linear)
         self.build_time = time.perf_counter() - t0
 
     def _build(self, rows: str, warm: bool) -> ca.Function:
@@ -147,7 +159,8 @@ class Solver:
                      "acceptable_obj_change_tol": o.objective_change_tol, "acceptable_iter": 5,
                      "acceptable_constr_viol_tol": o.constraint_tol, "max_iter": o.max_iter,
                      "print_level": 5 if o.verbose else 0, "sb": "yes", "mu_strategy": "adaptive",
-                     "linear_solver": "mumps", "nlp_scaling_method": "gradient-based", "constr_mult_init_max": 0.0}
+                     "nlp_scaling_method": "gradient-based", "constr_mult_init_max": 0.0,
+                     **MUMPS_ORDERINGS[o.mumps_ordering]}
             if warm:
                 ipopt.update({"warm_start_init_point": "yes", "warm_start_bound_push": 1e-8,
                               "warm_start_slack_bound_push": 1e-8, "warm_start_mult_bound_push": 1e-8,
@@ -170,13 +183,13 @@ def _ik_rows(problem: LiftProblem) -> list[int]:
     return [problem.point_names.index("zmp_x"), problem.point_names.index("zmp_y"), *problem.kinematic_rows]
 
 
-def _ik_solvers(problem: LiftProblem) -> list[tuple[ca.Function, list[int]]]:
+def _ik_solvers(problem: LiftProblem, linear: dict[str, str | int]) -> list[tuple[ca.Function, list[int]]]:
     """Three small NLPs for the initial guess, each over the start and end postures q = S y of this mode
     (``LiftProblem.posture_basis``) at once, with the per-point rows each keeps: those of ``_ik_rows`` (hands on
     the box handles, feet planted, static ZMP in the support region, body clear of the box). The postures
     nearest the zero posture without the clearance rows (an easy feasible point, symmetric for a symmetric
     task), the same with them, then the postures of least static effort and joint-limit discomfort (near the
-    optimal lift's end postures)."""
+    optimal lift's end postures). `linear`: IPOPT's linear-solver options (``MUMPS_ORDERINGS``)."""
     S = ca.DM(problem.S)
     ny, nb = problem.S.shape[1], problem.nb
     ys, ye = ca.SX.sym("ys", ny), ca.SX.sym("ye", ny)
@@ -189,7 +202,7 @@ def _ik_solvers(problem: LiftProblem) -> list[tuple[ca.Function, list[int]]]:
     p = ca.vertcat(prm_s, prm_e, w, c_limit)
     discomfort = problem.F_limit(qs)[0] + problem.F_limit(qe)[0]
     effort = (ca.sum1(w * out_s[:nb] ** 2) + ca.sum1(w * out_e[:nb] ** 2) + c_limit * discomfort) / OBJECTIVE_SCALE
-    opts = {"ipopt": {"print_level": 0, "sb": "yes", "tol": 1e-8, "max_iter": 500}, "print_time": False,
+    opts = {"ipopt": {"print_level": 0, "sb": "yes", "tol": 1e-8, "max_iter": 500, **linear}, "print_time": False,
             "error_on_fail": False}
     free = [r for r in rows if not problem.point_names[r].startswith("clearance:")]
     out = []
@@ -240,10 +253,10 @@ def _initial_guess(solver: Solver, task: LiftTask, prm: np.ndarray) -> np.ndarra
     return np.clip(z, p.lbx, p.ubx)
 
 
-def _path_solver(problem: LiftProblem, callbacks: dict[str, ca.Callback]) -> ca.Function:
+def _path_solver(problem: LiftProblem, callbacks: dict[str, ca.Callback], linear: dict[str, str | int]) -> ca.Function:
     """Least-squares projection of control points onto the kinematic constraints (hands on the box, feet
     planted, clearance) at every grid point: a cheap NLP, kinematics only, with the derivatives of
-    oracle.PathOracle (`callbacks`)."""
+    oracle.PathOracle (`callbacks`) and IPOPT's linear-solver options `linear`."""
     n, nc, nt = problem.n, problem.nc, problem.nt
     z = ca.MX.sym("z", problem.nz)
     P0 = ca.MX.sym("P0", n * nc)
@@ -251,7 +264,7 @@ def _path_solver(problem: LiftProblem, callbacks: dict[str, ca.Callback]) -> ca.
     P = ca.mtimes(ca.sparsify(ca.DM(problem.E)), z)
     Q = ca.reshape(P, n, nc)
     kin = problem.F_kinematic.map(nt)(ca.mtimes(Q, ca.DM(problem.basis.N.T)), ca.reshape(PRMS, N_PRM, nt))
-    opts = {"ipopt": {"print_level": 0, "sb": "yes", "tol": 1e-8, "max_iter": 200}, "print_time": False,
+    opts = {"ipopt": {"print_level": 0, "sb": "yes", "tol": 1e-8, "max_iter": 200, **linear}, "print_time": False,
             "error_on_fail": False}
     return ca.nlpsol("path", "ipopt", {"x": z, "p": ca.vertcat(P0, PRMS), "f": ca.sumsqr(P - P0), "g": ca.vec(kin)},
                      {**opts, **{k: callbacks[k] for k in ("grad_f", "jac_g", "hess_lag")}})

@@ -309,6 +309,18 @@ def test_results_round_trip_json_and_csv(solved, tmp_path):
     json.loads((tmp_path / "p.json").read_text())
 
 
+def test_mumps_orderings_reach_the_same_optimum(solved):
+    """MUMPS's own analysis ("auto") and the default AMD ordering without permuting and scaling: the same
+    iterates up to rounding, so the same optimum and iteration count."""
+    auto = predict_lift(LiftTask(), GRID, SolverOptions(max_time=300.0, mumps_ordering="auto"))
+    _converged(auto, solved["15"])
+    assert auto.iterations == solved["15"].iterations
+    assert auto.effort_objective == pytest.approx(solved["15"].effort_objective, rel=1e-6)
+    np.testing.assert_allclose(auto.control_points, solved["15"].control_points, atol=1e-5)
+    with pytest.raises(ValueError, match="mumps_ordering"):
+        predict_lift(LiftTask(), GRID, SolverOptions(mumps_ordering="metis"))
+
+
 def test_failed_solve_returns_status_not_traceback():
     pred = predict_lift(LiftTask(), GRID, SolverOptions(max_iter=2))
     assert not pred.success
