@@ -52,8 +52,9 @@ class SolverOptions:
     nearly flat redundant directions of the arms (forearm pronation, shoulder rotation) for many iterations.
     ``mumps_ordering`` is how MUMPS analyses IPOPT's KKT matrices (the lift's, the initial guess's): "amd"
     (default) orders by approximate minimum degree without MUMPS's permutation and scaling (half the constraint
-    Jacobian is non-zero, so its analysis costs more than it saves; the same iterates), "auto" keeps MUMPS's
-    defaults (ordering chosen by MUMPS, permuting and scaling)."""
+    Jacobian is non-zero, so its analysis costs more than it saves; the same iterates up to rounding, which the
+    non-convex solve can amplify into a neighbouring optimum), "auto" keeps MUMPS's defaults (ordering chosen
+    by MUMPS, permuting and scaling)."""
 
     solver: str = "ipopt"
     tol: float = 1e-4
@@ -253,7 +254,8 @@ def _initial_guess(solver: Solver, task: LiftTask, prm: np.ndarray) -> np.ndarra
     return np.clip(z, p.lbx, p.ubx)
 
 
-def _path_solver(problem: LiftProblem, callbacks: dict[str, ca.Callback], linear: dict[str, str | int]) -> ca.Function:
+def _path_solver(problem: LiftProblem, callbacks: dict[str, ca.Callback],
+                 linear: dict[str, str | int]) -> ca.Function:
     """Least-squares projection of control points onto the kinematic constraints (hands on the box, feet
     planted, clearance) at every grid point: a cheap NLP, kinematics only, with the derivatives of
     oracle.PathOracle (`callbacks`) and IPOPT's linear-solver options `linear`."""
