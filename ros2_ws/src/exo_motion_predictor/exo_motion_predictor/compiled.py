@@ -7,8 +7,8 @@ CasADi's virtual machine in the same order (no -ffast-math, no contraction into 
 compiled functions return the same values bit for bit and a solve takes the same iterates. A library is named
 by a hash of what determines its source (the modules that build the graphs and the body data, the CasADi
 version, the function name and the problem's ``key``) and of the compiler command, so it is built once per
-subject, symmetry mode, Hessian kind and form of the dynamics. Without a compiler, or when a compilation fails, the functions stay
-in the virtual machine (same results, slower) and a warning says why.
+subject, symmetry mode, Hessian kind and form of the dynamics. Without a compiler, or when a compilation
+fails, the functions stay in the virtual machine (same results, slower) and a warning says why.
 """
 
 from __future__ import annotations

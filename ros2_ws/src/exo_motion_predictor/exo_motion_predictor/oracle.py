@@ -2,11 +2,12 @@
 
 One mapped evaluation of the per-time-point outputs and their Jacobian (problem.LiftProblem.FJ, w.r.t. the
 point's free coordinates y) serves the gradient, the Jacobian and the Hessian at the same iterate (the
-solver asks for them separately); the chain rule through the B-spline basis (∂y_k/∂z, ``LiftProblem.My``),
-and the Gauss–Newton products, run in NumPy (BLAS). The formulas are those of problem.py's module docstring; problem.py also keeps them as a
-CasADi graph (``LiftProblem.hess``/``jac_g``), which tests use to check this oracle. The callbacks may
-expose a subset of the constraint rows (the NLP without the torque-limit rows, see solve.py); the
-Jacobian's sparsity is the structural one of the per-point Jacobian chained through the spline basis.
+solver asks for them separately); the chain rule through the B-spline basis (∂y_k/∂z, ``LiftProblem.My``)
+and the Gauss–Newton products run in NumPy (BLAS). The formulas are those of problem.py's module
+docstring; problem.py also keeps them as a CasADi graph (``LiftProblem.hess``/``jac_g``), which tests use
+to check this oracle. The callbacks may expose a subset of the constraint rows (the NLP without the
+torque-limit rows, see solve.py); the Jacobian's sparsity is the structural one of the per-point Jacobian
+chained through the spline basis.
 
 The torque rows are most of the per-point Jacobian's instructions, and without the torque-limit rows only
 the Gauss–Newton term of the quasi-static Hessian needs them. So that term's torque Jacobian is evaluated

@@ -84,8 +84,8 @@ class ProblemOptions:
     Jacobian of its Gauss–Newton term is evaluated at every n-th iterate and kept in between (oracle.py; 1: at
     every iterate); the gradient and the constraint Jacobian are exact at every iterate. ``compiled``: the
     oracle evaluates the per-point functions compiled to machine code (compiled.py: built once per subject,
-    symmetry mode, Hessian kind and form of the dynamics, then cached; the same values bit for bit), else in CasADi's virtual
-    machine. ``dynamics``: the form of the torques (``dynamics.DYNAMICS``): recursive Newton–Euler (default,
+    symmetry mode, Hessian kind and form of the dynamics, then cached; the same values bit for bit), else in
+    CasADi's virtual machine. ``dynamics``: the form of the torques (``dynamics.DYNAMICS``): recursive Newton–Euler (default,
     the smaller graph) or the chapter's Eq. (10) (the reference); the same values to rounding."""
 
     n_control: int = 6
@@ -230,8 +230,8 @@ class LiftProblem:
                 f"hessian={self.options.hessian} dynamics={self.options.dynamics}")
 
     def _point_outputs(self, q: ca.SX, qd: ca.SX, qdd: ca.SX, prm: ca.SX) -> ca.SX:
-        """The kept rows of: body-DOF torques (Eq. (10), in the form ``options.dynamics``), vertical ground reaction, ZMP, friction-cone margin,
-        hand rows, foot rows and box clearances (module docstring), in the order of ``point_names``."""
+        """The kept rows of: body-DOF torques (Eq. (10), in the form ``options.dynamics``), vertical ground
+        reaction, ZMP, friction-cone margin, hand rows, foot rows and box clearances (module docstring), in the order of ``point_names``."""
         m = self.model
         method = self.options.dynamics
         fr = frames_for(m, q, qd, qdd, method)
