@@ -45,6 +45,7 @@ class Oracle:
         self.fj, self.fl, self.fh = (_Buffered(fn.map(nt, p.mode, p.options.threads)) for fn in fns)
         self.period = 1 if p.options.hessian == "exact" else p.options.gauss_newton_period
         self.nz, self.npar, self.ng, self.torque_rows = p.nz, p.npar, p.lbg.size, p.torque_rows
+        self.par_rows = p.parameter_rows
         # the effort weight w_i is divided by these where τ_i ≥ 0 and where τ_i < 0 (the normalized objective's
         # squared torque limits)
         if p.objective == "effort":
@@ -78,11 +79,12 @@ class Oracle:
         full = torque_rows or (self.evaluations - 1) % self.period == 0
         p = self.p
         n, ns, nt, no, nb = p.n, p.ns, p.nt, p.n_out, p.nb
-        T = par[0]
+        rows = self.par_rows
+        T = float(par[rows["duration"]][0])
         # a copy: par may be a view of the solver's buffer, which is gone when the Hessian is asked for
-        prm = par[1:1 + N_PRM * nt].reshape(N_PRM, nt, order="F").copy()
-        w = par[1 + N_PRM * nt:1 + N_PRM * nt + n][p.body]
-        c_limit = float(par[-1])
+        prm = par[rows["points"]].reshape(N_PRM, nt, order="F").copy()
+        w = par[rows["joint_weights"]][p.body]
+        c_limit = float(par[rows["joint_limit_weight"]][0])
         Q = p.control_points(x)
         b = p.basis
         X = np.vstack([Q @ b.N.T, Q @ b.dN.T / T, Q @ b.ddN.T / T ** 2])

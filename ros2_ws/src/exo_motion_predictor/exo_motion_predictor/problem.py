@@ -316,12 +316,12 @@ class LiftProblem:
         z = ca.MX.sym("z", self.nz)
         E = ca.sparsify(ca.DM(self.E))
         P = ca.mtimes(E, z)
-        self.npar = 1 + N_PRM * nt + n + 1
+        rows = self.parameter_rows
         par = ca.MX.sym("par", self.npar)
-        T = par[0]
-        PRMS = ca.reshape(par[1:1 + N_PRM * nt], N_PRM, nt)
-        wb = par[1 + N_PRM * nt:1 + N_PRM * nt + n][self.body]
-        c_limit = par[self.npar - 1]
+        T = par[rows["duration"]]
+        PRMS = ca.reshape(par[rows["points"]], N_PRM, nt)
+        wb = par[rows["joint_weights"]][self.body]
+        c_limit = par[rows["joint_limit_weight"]]
         Q = ca.reshape(P, n, nc)
         X = ca.vertcat(ca.mtimes(Q, ca.DM(b.N.T)), ca.mtimes(Q, ca.DM(b.dN.T)) / T, ca.mtimes(Q, ca.DM(b.ddN.T)) / T ** 2)
         nb, no = self.nb, self.n_out
@@ -449,9 +449,29 @@ class LiftProblem:
         prm[PRM["assist"]] = assist
         return prm
 
+    @property
+    def parameter_rows(self) -> dict[str, slice]:
+        """Rows of the NLP parameter vector by name: the duration T (s), the per-point parameters (``PRM`` rows
+        of every grid point, point after point), the joint weights w_i (every DOF) and the joint-limit weight c."""
+        sizes = {"duration": 1, "points": N_PRM * self.nt, "joint_weights": self.n, "joint_limit_weight": 1}
+        ends = np.cumsum(list(sizes.values()))
+        return {name: slice(int(end - size), int(end)) for (name, size), end in zip(sizes.items(), ends)}
+
+    @property
+    def npar(self) -> int:
+        """Length of the NLP parameter vector."""
+        return self.parameter_rows["joint_limit_weight"].stop
+
     def parameters(self, duration: float, prm: np.ndarray, weights: np.ndarray, limit_weight: float) -> np.ndarray:
-        """NLP parameter vector: duration, per-time-point parameters, joint weights, joint-limit weight."""
-        return np.concatenate([[duration], prm.ravel(order="F"), weights, [limit_weight]])
+        """The NLP parameter vector (``parameter_rows``) of a duration (s), per-point parameters (N_PRM × n_times),
+        joint weights and a joint-limit weight."""
+        par = np.empty(self.npar)
+        rows = self.parameter_rows
+        par[rows["duration"]] = duration
+        par[rows["points"]] = np.asarray(prm, float).ravel(order="F")
+        par[rows["joint_weights"]] = weights
+        par[rows["joint_limit_weight"]] = limit_weight
+        return par
 
 
 @lru_cache(maxsize=8)

@@ -10,7 +10,7 @@ import pytest
 
 from exo_motion_predictor.body_model import random_state, subject_model
 from exo_motion_predictor.kinematics import forward_kinematics
-from exo_motion_predictor.problem import LiftProblem, ProblemOptions
+from exo_motion_predictor.problem import N_PRM, PRM, LiftProblem, ProblemOptions
 from exo_motion_predictor.solve import predict_lift, task_parameters
 from exo_motion_predictor.tasks import LiftTask
 
@@ -166,3 +166,17 @@ def test_point_derivatives_are_those_of_the_free_coordinates(problem, hessian):
     chain = big if exact else p.S
     hy = np.asarray(ca.densify(p.FH(y if exact else y[:ns], prm, sigma)))
     np.testing.assert_allclose(hy, chain.T @ h @ chain, rtol=1e-9, atol=1e-9 * np.abs(h).max())
+
+
+def test_parameter_rows_name_every_entry_of_the_parameter_vector(problem):
+    rows = problem.parameter_rows
+    covered = np.concatenate([np.arange(problem.npar)[r] for r in rows.values()])
+    assert sorted(covered) == list(range(problem.npar))  # a partition: every entry named once
+    prm = np.random.default_rng(3).normal(size=(N_PRM, problem.nt))
+    weights = np.arange(problem.n, dtype=float)
+    par = problem.parameters(1.3, prm, weights, 0.25)
+    assert par[rows["duration"]].tolist() == [1.3] and par[rows["joint_limit_weight"]].tolist() == [0.25]
+    assert np.array_equal(par[rows["joint_weights"]], weights)
+    # grid point k's parameters are its PRM rows, point after point
+    points = par[rows["points"]].reshape(problem.nt, N_PRM)
+    assert np.array_equal(points[-1, PRM["box_half"]], prm[PRM["box_half"], -1])
