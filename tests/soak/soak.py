@@ -135,9 +135,9 @@ class Soak:
                         self._record('zenoh', 'answered', 'UNEXPECTED_OK', time.monotonic() - t)
                     else:
                         r = rp.plan(_task(rng), cache=rng.random() < 0.5, timeout=REQUEST_TIMEOUT)
-                        self._record('zenoh', 'answered', r.code, time.monotonic() - t)
+                        self._record('zenoh', 'answered', str(r.code), time.monotonic() - t)
                 except RemoteError as exc:
-                    self._record('zenoh', 'answered', exc.code, time.monotonic() - t)
+                    self._record('zenoh', 'answered', str(exc.code), time.monotonic() - t)
                 except NoReply:
                     dt = time.monotonic() - t
                     # at once: the bridge went away (a clear error); after the whole timeout: lost
