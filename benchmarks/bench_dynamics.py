@@ -186,6 +186,15 @@ def main(argv: list[str] | None = None) -> int:
         return max(float(np.max(np.abs(a.reshape(b.shape) - b)) / max(np.max(np.abs(b)), 1.0))
                    for a, b in zip(outs, reference))
 
+    def compiled_row(rows: list, job: Compile, label: str, check: str, reference: list[np.ndarray]) -> None:
+        """Wait for a compilation; check its outputs against the VM's and time it, or note why it is missing."""
+        ext = job.wait(args.compile_timeout)
+        if ext is None:
+            rows.append((label, None, job.note))
+            return
+        checks.append(f"{check} vs VM: {compiled_check(ext, reference):.1e}")
+        rows.append((label, per_call(lambda: ext(q, qd, qdd), sec), ""))
+
     # ---------------------------------------------------------------- timings
     sec = args.seconds
     forces = [ExternalForce("right_hand", model.local_point("right_hand", "GRIP"), (0, 0, -70.0)),
@@ -196,13 +205,8 @@ def main(argv: list[str] | None = None) -> int:
     jac_rows: list[tuple[str, float | None, str]] = []
     checks: list[str] = []
     tau_rows.append(("ours, Eq. (10): inverse_dynamics Function (VM)", per_call(lambda: free(q, qd, qdd, e, e, e), sec), ""))
-    ext_tau = job_tau.wait(args.compile_timeout)
-    label = f"ours, Eq. (10): torques compiled (gcc {args.cflags})"
-    if ext_tau is not None:
-        checks.append(f"compiled tau vs VM: {compiled_check(ext_tau, [tau_ours]):.1e}")
-        tau_rows.append((label, per_call(lambda: ext_tau(q, qd, qdd), sec), ""))
-    else:
-        tau_rows.append((label, None, job_tau.note))
+    compiled_row(tau_rows, job_tau, f"ours, Eq. (10): torques compiled (gcc {args.cflags})", "compiled tau",
+                 [tau_ours])
     tau_rows.append(("ours, N-E: torques (VM)", per_call(lambda: ne_tau_fn(q, qd, qdd), sec), ""))
     tau_rows.append(("ours, N-E: standing_function (VM, ground + load)",
                      per_call(lambda: standing(q, qd, qdd, 15.0, np.zeros(4)), sec), ""))
@@ -216,33 +220,18 @@ def main(argv: list[str] | None = None) -> int:
     tau_rows.append(("Pinocchio: pin.rnea", t_pin_rnea, ""))
     jac_rows.append(("ours, Eq. (10): tau + Jacobian (VM)", per_call(lambda: jac_fn(q, qd, qdd), max(sec, 2.0), 7), ""))
     jac_rows.append(("ours, N-E: tau + Jacobian (VM)", per_call(lambda: ne_jac_fn(q, qd, qdd), max(sec, 2.0), 7), ""))
-    ext_ne = job_ne.wait(args.compile_timeout)
-    label = f"ours, N-E: tau + Jacobian compiled (gcc {args.cflags})"
-    if ext_ne is not None:
-        checks.append(f"compiled Newton–Euler tau + Jacobian vs VM: {compiled_check(ext_ne, [tau_ne, jac_ne]):.1e}")
-        jac_rows.append((label, per_call(lambda: ext_ne(q, qd, qdd), sec), ""))
-    else:
-        jac_rows.append((label, None, job_ne.note))
+    compiled_row(jac_rows, job_ne, f"ours, N-E: tau + Jacobian compiled (gcc {args.cflags})",
+                 "compiled Newton–Euler tau + Jacobian", [tau_ne, jac_ne])
     jobs = [("tau", job_tau), ("tau_jac", job_jac), ("ne_tau_jac", job_ne)]
     if not args.no_fallback:  # unoptimised build: compiles in about a minute
         fb_dir = workdir / "O0"
         fb_dir.mkdir()
         job_fb = Compile(jac_fn, fb_dir, ["-O0"], {})
-        ext_fb = job_fb.wait(args.compile_timeout)
-        label = "ours, Eq. (10): tau + Jacobian compiled (gcc -O0)"
-        if ext_fb is not None:
-            checks.append(f"compiled (-O0) tau + Jacobian vs VM: {compiled_check(ext_fb, [tau_j, jac]):.1e}")
-            jac_rows.append((label, per_call(lambda: ext_fb(q, qd, qdd), sec), ""))
-        else:
-            jac_rows.append((label, None, job_fb.note))
+        compiled_row(jac_rows, job_fb, "ours, Eq. (10): tau + Jacobian compiled (gcc -O0)",
+                     "compiled (-O0) tau + Jacobian", [tau_j, jac])
         jobs.append(("tau_jac -O0", job_fb))
-    ext_jac = job_jac.wait(args.compile_timeout)
-    label = f"ours, Eq. (10): tau + Jacobian compiled (gcc {args.cflags})"
-    if ext_jac is not None:
-        checks.append(f"compiled ({args.cflags}) tau + Jacobian vs VM: {compiled_check(ext_jac, [tau_j, jac]):.1e}")
-        jac_rows.append((label, per_call(lambda: ext_jac(q, qd, qdd), sec), ""))
-    else:
-        jac_rows.append((label, None, job_jac.note))
+    compiled_row(jac_rows, job_jac, f"ours, Eq. (10): tau + Jacobian compiled (gcc {args.cflags})",
+                 f"compiled ({args.cflags}) tau + Jacobian", [tau_j, jac])
     t_pin_der = per_call(lambda: pin.computeRNEADerivatives(pm, pd, qp, vp, ap), sec)
     jac_rows.append(("Pinocchio: pin.computeRNEADerivatives", t_pin_der, ""))
 
