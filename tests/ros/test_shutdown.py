@@ -242,49 +242,43 @@ def test_planner_sigint_during_the_prebuild_cancels_the_goals_waiting_for_it(tmp
         client.close()
 
 
-@pytest.mark.timeout(300)
-def test_planner_sigint_answers_an_open_service_call_canceled(tmp_path, ros_domain_id):
-    ns = '/shutdown_service_' + uuid.uuid4().hex[:8]
+def _sigint_during_a_service_call(tmp_path, ros_domain_id, name, delay, *params):
+    """SIGINT `delay` s after a service call to a planner of `params`: the call is answered CANCELED and the
+    planner exits cleanly (``_assert_all_canceled_and_clean_exit``); returns the exit time."""
+    ns = f'/shutdown_{name}_' + uuid.uuid4().hex[:8]
     proc = _planner(tmp_path, node_environment(ros_domain_id), ns, '-p', 'prebuild:=false',
-                    '-p', 'solver.max_iter:=100000', '-p', 'solver.tol:=1e-12', '-p', 'solver.constraint_tol:=1e-12')
-    client = Client('shutdown_service_test')
+                    '-p', 'solver.max_iter:=100000', '-p', 'solver.tol:=1e-12', '-p', 'solver.constraint_tol:=1e-12',
+                    *params)
+    client = Client(f'shutdown_{name}_test')
     service = client.node.create_client(PredictLift, f'{ns}/lift_planner/predict_lift')
     try:
         assert service.wait_for_service(timeout_sec=30.0), proc.log()[-3000:]
         future = service.call_async(PredictLift.Request(task=LiftTask(load_mass=12.0)))
-        time.sleep(6.0)  # built and solving
+        time.sleep(delay)
         assert not future.done(), future.result()
-        took = _assert_all_canceled_and_clean_exit(client, proc, [], [future])
-        print(f'\nplanner exit with a service call solving: {took:.2f} s')
+        return _assert_all_canceled_and_clean_exit(client, proc, [], [future])
     finally:
         client.node.destroy_client(service)
         proc.stop()
         client.close()
+
+
+@pytest.mark.timeout(300)
+def test_planner_sigint_answers_an_open_service_call_canceled(tmp_path, ros_domain_id):
+    took = _sigint_during_a_service_call(tmp_path, ros_domain_id, 'service', 6.0)  # built and solving
+    print(f'\nplanner exit with a service call solving: {took:.2f} s')
 
 
 @pytest.mark.timeout(300)
 @pytest.mark.parametrize('delay', [0.5 * k for k in range(2, 13)])
 def test_planner_sigint_while_a_service_call_builds_its_problem(tmp_path, ros_domain_id, delay):
-    """The answered call's solve thread is still inside the problem build (no iteration callback to stop
-    it): the planner must not exit as if idle (the interpreter's exit then aborted on CasADi's native threads)."""
-    ns = '/shutdown_build_' + uuid.uuid4().hex[:8]
-    # the 11-point grid with the exact Hessian: a build of several seconds, as in the prebuild test
-    proc = _planner(tmp_path, node_environment(ros_domain_id), ns, '-p', 'prebuild:=false',
-                    '-p', 'problem.n_times:=11', '-p', 'problem.hessian:=exact',
-                    '-p', 'solver.max_iter:=100000', '-p', 'solver.tol:=1e-12', '-p', 'solver.constraint_tol:=1e-12')
-    client = Client('shutdown_build_test')
-    service = client.node.create_client(PredictLift, f'{ns}/lift_planner/predict_lift')
-    try:
-        assert service.wait_for_service(timeout_sec=30.0), proc.log()[-3000:]
-        future = service.call_async(PredictLift.Request(task=LiftTask(load_mass=12.0)))
-        time.sleep(delay)  # the call's job builds the problem, makes its initial guess, or solves
-        assert not future.done(), future.result()
-        took = _assert_all_canceled_and_clean_exit(client, proc, [], [future])
-        print(f'\nplanner exit with a service call building its problem: {took:.2f} s')
-    finally:
-        client.node.destroy_client(service)
-        proc.stop()
-        client.close()
+    """The answered call's solve thread is still inside the problem build or the initial guess (no iteration
+    callback stops them) or solving: the planner must not exit as if idle (the interpreter's exit then aborted
+    on CasADi's native threads). The 11-point grid with the exact Hessian: a build of several seconds, as in
+    the prebuild test."""
+    took = _sigint_during_a_service_call(tmp_path, ros_domain_id, 'build', delay,
+                                         '-p', 'problem.n_times:=11', '-p', 'problem.hessian:=exact')
+    print(f'\nplanner exit {delay} s into a service call: {took:.2f} s')
 
 
 @pytest.mark.timeout(300)
