@@ -28,18 +28,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / "ros2_ws" / "src" / "exo_motion_predictor" / "config" / "exo_controller.yaml"
-JOINTS = ["right_hip", "left_hip", "right_knee", "left_knee"]
 NAMES = ["right_hip_flexion", "left_hip_flexion", "right_knee_flexion", "left_knee_flexion"]
-
-
-def lift(duration: float = 1.5, knots: int = 31):
-    """Times [s], assist [N·m] and angles [rad] of a minimum-jerk lift from a stoop (as tests/ros)."""
-    t = np.linspace(0.0, duration, knots)
-    x = t / duration
-    mj = 10 * x ** 3 - 15 * x ** 4 + 6 * x ** 5
-    hip, knee = 1.6 - 1.3 * mj, 0.9 - 0.8 * mj
-    tau_hip, tau_knee = 10.0 + 30.0 * np.sin(np.pi * x), 20.0 * np.sin(np.pi * x) ** 2
-    return t, np.column_stack([tau_hip, tau_hip, tau_knee, tau_knee]), np.column_stack([hip, hip, knee, knee])
 
 
 def main() -> int:
@@ -52,15 +41,17 @@ def main() -> int:
                       RMW_IMPLEMENTATION="rmw_fastrtps_cpp")
 
     import rclpy
-    from builtin_interfaces.msg import Duration, Time
+    from builtin_interfaces.msg import Time
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.qos import qos_profile_sensor_data
     from sensor_msgs.msg import JointState
-    from std_msgs.msg import Float64MultiArray
+    from std_msgs.msg import Float64MultiArray, Header
     from std_srvs.srv import Trigger
-    from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+    from trajectory_msgs.msg import JointTrajectory
 
+    from exo_motion_predictor.ros.conversions import assist_profile_msg
     from exo_motion_predictor.ros.node_common import LATCHED
+    from exo_motion_predictor.simulated_wearer import minimum_jerk_lift
 
     tag = uuid.uuid4().hex[:8]
     ns, plan_topic, js_topic = f"/bench_phase_{tag}", f"/bench/profile_{tag}", f"/bench/joint_states_{tag}"
@@ -88,15 +79,10 @@ def main() -> int:
         if not start.wait_for_service(timeout_sec=30.0):
             print("bench: the controller did not come up", file=sys.stderr)
             return 2
-        times, torques, angles = lift()
-        msg = JointTrajectory(joint_names=JOINTS)
+        times, torques, angles = minimum_jerk_lift()
         now = time.time()
-        msg.header.stamp = Time(sec=int(now), nanosec=int((now % 1) * 1e9))
-        for tk, tau, q in zip(times, torques, angles):
-            ns_ = int(round(tk * 1e9))
-            msg.points.append(JointTrajectoryPoint(positions=q.tolist(), effort=tau.tolist(),
-                                                   time_from_start=Duration(sec=ns_ // 10**9, nanosec=ns_ % 10**9)))
-        pub_plan.publish(msg)
+        pub_plan.publish(assist_profile_msg(times, torques, angles, Header(stamp=Time(sec=int(now),
+                                                                                   nanosec=int((now % 1) * 1e9)))))
         time.sleep(1.0)
 
         def velocity(k: int) -> np.ndarray:

@@ -20,22 +20,23 @@ import uuid
 
 import numpy as np
 import pytest
-from builtin_interfaces.msg import Duration, Time
+from builtin_interfaces.msg import Time
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64, Float64MultiArray
+from std_msgs.msg import Float64, Float64MultiArray, Header
 from std_srvs.srv import Trigger
-from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+from trajectory_msgs.msg import JointTrajectory
 
 from exo_msgs.msg import AssistControllerState
 from exo_motion_predictor.assist_phase import PhaseLimits
+from exo_motion_predictor.ros.conversions import assist_profile_msg
 from exo_motion_predictor.ros.node_common import LATCHED
+from exo_motion_predictor.simulated_wearer import minimum_jerk_lift
 from processes import NodeProcess, node_environment
 from ros_helpers import CONFIG, Client, wait_until
 
 pytestmark = [pytest.mark.ros, pytest.mark.timeout(90)]
 
-JOINTS = ['right_hip', 'left_hip', 'right_knee', 'left_knee']
 T = 1.5              # predicted lift duration [s]
 BOUND = 2.0          # RMS bound [N·m]
 RAMP = 0.1           # fault_ramp_time [s]
@@ -49,18 +50,7 @@ NS = '/phase_test_' + uuid.uuid4().hex[:8]
 CTRL, WEARER = NS + '/exo_controller', NS + '/simulated_wearer'
 
 
-def lift():
-    """A lift from a stoop (hip 1.6, knee 0.9 rad) to standing, minimum-jerk, with a hip and a knee
-    assist that vary along the motion: times [s], assist [N·m], angles [rad] (command order)."""
-    t = np.linspace(0.0, T, 31)
-    x = t / T
-    mj = 10 * x ** 3 - 15 * x ** 4 + 6 * x ** 5
-    hip, knee = 1.6 - 1.3 * mj, 0.9 - 0.8 * mj
-    tau_hip, tau_knee = 10.0 + 30.0 * np.sin(np.pi * x), 20.0 * np.sin(np.pi * x) ** 2
-    return t, np.column_stack([tau_hip, tau_hip, tau_knee, tau_knee]), np.column_stack([hip, hip, knee, knee])
-
-
-TIMES, TORQUES, ANGLES = lift()
+TIMES, TORQUES, ANGLES = minimum_jerk_lift(T, 31)
 DENSE = np.array([np.interp(np.linspace(0, T, 3001), TIMES, ANGLES[:, j]) for j in range(4)]).T
 
 
@@ -125,14 +115,9 @@ class Rig:
             return [r for r in store if r[0] >= t0]
 
     def publish_plan(self):
-        msg = JointTrajectory(joint_names=JOINTS)
         t = time.time()
-        msg.header.stamp = Time(sec=int(t), nanosec=int((t % 1) * 1e9))
-        for tk, tau, q in zip(TIMES, TORQUES, ANGLES):
-            ns = int(round(tk * 1e9))
-            msg.points.append(JointTrajectoryPoint(positions=q.tolist(), effort=tau.tolist(),
-                              time_from_start=Duration(sec=ns // 10**9, nanosec=ns % 10**9)))
-        self.pub.publish(msg)
+        header = Header(stamp=Time(sec=int(t), nanosec=int((t % 1) * 1e9)))
+        self.pub.publish(assist_profile_msg(TIMES, TORQUES, ANGLES, header))
 
     def run(self, duration, mode='phase', **script):
         """Set the wearer's script and the controller's mode, start both, record for LEAD_IN + duration s.

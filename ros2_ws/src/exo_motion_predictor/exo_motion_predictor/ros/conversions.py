@@ -16,6 +16,7 @@ from typing import Any, Sequence
 import numpy as np
 from builtin_interfaces.msg import Duration, Time
 from geometry_msgs.msg import Point, Vector3
+from std_msgs.msg import Header
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from exo_msgs.msg import LiftTask as LiftTaskMsg
@@ -188,6 +189,20 @@ def _d(values) -> array.array:
 
 
 # ---------------------------------------------------------------------------- prediction
+def assist_profile_msg(times, torques, angles=None, header: Header | None = None) -> JointTrajectory:
+    """An assist profile (joints ASSIST_JOINTS): per knot its time [s], assist moments [N·m] and, when given,
+    the assist joints' flexion angles [rad] as positions (what the controller's phase mode follows)."""
+    msg = JointTrajectory(joint_names=list(ASSIST_JOINTS))
+    if header is not None:
+        msg.header = header
+    for k, tk in enumerate(times):
+        pt = JointTrajectoryPoint(effort=_d(torques[k]), time_from_start=duration_msg(tk))
+        if angles is not None:
+            pt.positions = _d(angles[k])
+        msg.points.append(pt)
+    return msg
+
+
 def prediction_to_msg(pred, *, task_msg: LiftTaskMsg | None = None, stamp: Time | None = None,
                       frame_id: str = "world") -> PredictionMsg:
     """The Prediction message of a core results.Prediction (``task_msg``: the request it answers;
@@ -206,13 +221,8 @@ def prediction_to_msg(pred, *, task_msg: LiftTaskMsg | None = None, stamp: Time 
     msg.trajectory = traj
     angle_index = [pred.dof_names.index(ASSIST_DOF[j]) if ASSIST_DOF[j] in pred.dof_names else None
                    for j in ASSIST_JOINTS]
-    assist = JointTrajectory(header=msg.header, joint_names=list(ASSIST_JOINTS))
-    for k in range(len(t.time)):
-        pt = JointTrajectoryPoint(effort=_d(t.assist[k]), time_from_start=duration_msg(t.time[k]))
-        if None not in angle_index:
-            pt.positions = _d(t.q[k][angle_index])
-        assist.points.append(pt)
-    msg.assist_profile = assist
+    angles = None if None in angle_index else [q[angle_index] for q in t.q]
+    msg.assist_profile = assist_profile_msg(t.time, t.assist, angles, msg.header)
     msg.grf_right = [Vector3(x=float(x), y=float(y), z=float(z)) for x, y, z in t.grf_right]
     msg.grf_left = [Vector3(x=float(x), y=float(y), z=float(z)) for x, y, z in t.grf_left]
     msg.zmp = [Point(x=float(p[0]), y=float(p[1]), z=0.0) for p in t.zmp]
