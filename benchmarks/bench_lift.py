@@ -1,8 +1,10 @@
 """Lift-prediction benchmark (issue 4): cold solve, warm re-solve, memory, and a naive formulation side by side.
 
-Run: scripts/run.sh python benchmarks/bench_lift.py [--repeats 3] [--naive-cap 300] [--times 11]
+Run: scripts/run.sh python benchmarks/bench_lift.py [--repeats 3] [--naive-cap 300] [--times 11] [--compiled off]
 
 Prints, for the default 15 kg task without assist on the full 55-DOF model:
+* which per-point functions run as machine code (--compiled, ProblemOptions.compiled; default "cached": those
+  the set-up compiled);
 * problem build time and the median cold solve time (build excluded) over --repeats solves;
 * a warm re-solve after a 10 N·m change of the waist assist, and the spread of twelve such re-solves (+10 N·m
   waist or knee from six tasks of 15 and 30 kg);
@@ -24,6 +26,7 @@ import time
 import casadi as ca
 import numpy as np
 
+from exo_motion_predictor.compiled import COMPILED
 from exo_motion_predictor.problem import ProblemOptions, cached_problem
 from exo_motion_predictor.solve import SolverOptions, task_parameters, _initial_guess, cached_solver, predict_lift
 from exo_motion_predictor.tasks import Assist, LiftTask
@@ -38,8 +41,9 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--naive-cap", type=float, default=300.0, help="wall-time cap of the naive solve, s")
     ap.add_argument("--times", type=int, default=11, help="time-grid points")
+    ap.add_argument("--compiled", choices=COMPILED, default=COMPILED[0], help="ProblemOptions.compiled")
     args = ap.parse_args()
-    options = ProblemOptions(n_times=args.times)
+    options = ProblemOptions(n_times=args.times, compiled=args.compiled)
     task = LiftTask()
     model = task.model()
 
@@ -77,6 +81,8 @@ def main() -> None:
     print(f"problem: {problem.n * problem.nc} control points, {problem.nz} NLP variables after the linear relations; "
           f"{problem.lbg.size} constraints, {problem.torque_rows.size} of them torque limits (screened) "
           f"(chapter: 330 variables, 1,766 constraints); {args.times} time points")
+    print(f"machine code (--compiled {args.compiled}): {', '.join(solver.oracle.machine_code) or 'none'}; "
+          f"path projection: {', '.join(solver._path_oracle.machine_code) or 'none'}")
     print(f"build (problem + solver, once per subject and grid): {build:.2f} s")
     print(f"cold solve: median {statistics.median(times):.2f} s over {len(times)} "
           f"({', '.join(f'{t:.2f}' for t in times)} s), {ref.iterations} iterations, status {ref.status}, "

@@ -5,7 +5,7 @@ Run: scripts/run.sh python benchmarks/bench_oracle.py [--repeats 3] [--seconds 0
 
 Three configurations of the same problem: the torques by Eq. (10) (``ProblemOptions(dynamics="lagrangian")``,
 the reference) and by recursive Newton–Euler (the default), both in CasADi's virtual machine, and Newton–Euler
-compiled (compiled.py; left out with --no-compiled: its first compilation takes minutes). Prints, for the
+compiled (compiled.py; left out with --no-compiled). Prints, for the
 default 15 kg task (its symmetric problem), in one run:
 * the per-point functions of the oracle (FJ: outputs + Jacobian, F_lite, FH: quasi-static Hessian): SX
   instructions and time per call in each configuration (the compile time, or "cached", apart), next to
@@ -71,16 +71,17 @@ def main() -> None:
     args = ap.parse_args()
     task = LiftTask()
     model = task.model()
-    configs = {"Eq. (10) VM": ProblemOptions(dynamics="lagrangian"), "N-E VM": ProblemOptions()}
+    configs = {"Eq. (10) VM": ProblemOptions(dynamics="lagrangian", compiled="off"),
+               "N-E VM": ProblemOptions(compiled="off")}
     if not args.no_compiled:
-        configs["N-E compiled"] = ProblemOptions(compiled=True)
+        configs["N-E compiled"] = ProblemOptions(compiled="build")
     problems, fns = {}, {}
     for key, opts in configs.items():
         t0 = time.perf_counter()
         problems[key] = p = cached_problem(model, opts, task.objective, task.solve_symmetric(model))
         build = time.perf_counter() - t0
         fns[key] = (p.FJ, p.F_lite, p.FH)
-        if opts.compiled:
+        if opts.compiled != "off":
             t0 = time.perf_counter()
             fns[key] = compile_functions(fns[key], p.point_key())
             t_compile = time.perf_counter() - t0

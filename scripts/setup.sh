@@ -9,6 +9,13 @@
 #                                          set-up scripts, Python version, mode
 #   build  ros2_ws/install/.exo-setup-build deps hash + exo_msgs sources +
 #                                          exo_motion_predictor packaging files
+#   code   $EXO_CODEGEN_CACHE/.exo-setup-code  deps hash + the modules that build
+#          (default ~/.cache/exo_motion_predictor/   the per-point functions +
+#          codegen)                         body data + the C compiler: their
+#                                          machine code for the default subject
+#                                          (exo-predict compile; without a
+#                                          compiler a warning, and the solver
+#                                          runs in CasADi's virtual machine)
 # Quiet on success; on failure one line naming the problem (details in the
 # log, build/setup/setup.log).
 #
@@ -27,6 +34,8 @@ LOGDIR="$ROOT/build/setup"
 LOG="$LOGDIR/setup.log"
 DEPS_STAMP="$VENV/.exo-setup-deps"
 BUILD_STAMP="$WS/install/.exo-setup-build"
+CODE_DIR="${EXO_CODEGEN_CACHE:-$HOME/.cache/exo_motion_predictor/codegen}"
+CODE_STAMP="$CODE_DIR/.exo-setup-code"
 USE_SYSTEM_ROS="${EXO_USE_SYSTEM_ROS:-0}"
 SYSTEM_ROS_DIR="${EXO_SYSTEM_ROS_DIR:-/opt/ros/jazzy}"
 
@@ -68,6 +77,18 @@ build_inputs_hash() {
     } | sha256sum | cut -c1-64
 }
 
+code_inputs_hash() {
+    local pkg="$WS/src/exo_motion_predictor/exo_motion_predictor" m
+    {
+        echo "$1"
+        for m in body_model kinematics dynamics splines tasks problem oracle compiled; do
+            hash_files "$pkg/$m.py"
+        done
+        hash_files "$pkg"/data/*.csv
+        "${CC:-gcc}" --version 2>/dev/null | head -n 1
+    } | sha256sum | cut -c1-64
+}
+
 stamp_ok() { [ -f "$1" ] && [ "$(cat "$1")" = "$2" ]; }
 
 # --- fast path: both stamps current -----------------------------------------
@@ -77,8 +98,9 @@ if [ "${EXO_SETUP_FORCE:-0}" != 1 ] && [ -x "$VENV/bin/python" ] && [ -f "$DEPS_
     # An explicit EXO_PYTHON other than the venv's interpreter means: redo.
     if [ -n "$recorded_py" ] && { [ -z "${EXO_PYTHON:-}" ] || [ "${recorded_py#* }" = "$EXO_PYTHON" ]; }; then
         dh=$(deps_inputs_hash "$recorded_py")
-        if stamp_ok "$DEPS_STAMP" "$dh" && stamp_ok "$BUILD_STAMP" "$(build_inputs_hash "$dh")"; then
-            say "up to date (.venv, ros2_ws/install)"
+        if stamp_ok "$DEPS_STAMP" "$dh" && stamp_ok "$BUILD_STAMP" "$(build_inputs_hash "$dh")" \
+            && stamp_ok "$CODE_STAMP" "$(code_inputs_hash "$dh")"; then
+            say "up to date (.venv, ros2_ws/install, machine code)"
             exit 0
         fi
     fi
@@ -285,4 +307,18 @@ if [ "${EXO_SETUP_FORCE:-0}" = 1 ] || ! stamp_ok "$BUILD_STAMP" "$BUILD_HASH" ||
     echo "$BUILD_HASH" >"$BUILD_STAMP"
     say "  done ($((SECONDS - t0)) s)"
 fi
-say "ready (.venv, ros2_ws/install; log: ${LOG#"$ROOT"/})"
+
+# --- stage 3: machine code of the per-point functions ------------------------
+CODE_HASH=$(code_inputs_hash "$DEPS_HASH")
+if [ "${EXO_SETUP_FORCE:-0}" = 1 ] || ! stamp_ok "$CODE_STAMP" "$CODE_HASH"; then
+    t0=$SECONDS
+    say "compiling the per-point functions for the default subject (exo-predict compile) ..."
+    if (echo "== exo-predict compile"; "$VENV/bin/python" -m exo_motion_predictor.cli compile) >>"$LOG" 2>&1; then
+        say "  done ($((SECONDS - t0)) s)"
+    else
+        # not fatal: the same results from CasADi's virtual machine, slower (README, Solver performance)
+        say "  warning: not compiled (details in ${LOG#"$ROOT"/}); the solver runs in CasADi's virtual machine"
+    fi
+    mkdir -p "$CODE_DIR" && echo "$CODE_HASH" >"$CODE_STAMP"
+fi
+say "ready (.venv, ros2_ws/install, machine code; log: ${LOG#"$ROOT"/})"

@@ -1,4 +1,5 @@
-"""Command line: ``exo-predict model`` (body model and URDF), ``exo-predict lift`` (predict a lift),
+"""Command line: ``exo-predict model`` (body model and URDF), ``exo-predict compile`` (machine code of the
+per-point functions), ``exo-predict lift`` (predict a lift),
 ``exo-predict sweep`` (assist-design study on Dask) and ``exo-predict optimize-assist`` (optimal assist)."""
 
 from __future__ import annotations
@@ -9,6 +10,7 @@ import time
 from pathlib import Path
 
 from .body_model import HumanModel
+from .compiled import COMPILED
 from .tasks import SYMMETRY, LiftTask
 
 
@@ -63,6 +65,26 @@ def _lift(args: argparse.Namespace) -> int:
             return 1
     if not prediction.success:
         print(f"exo-predict: error: the solve failed ({prediction.status})", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _compile(args: argparse.Namespace) -> int:
+    from .oracle import compile_problem
+    from .problem import ProblemOptions, cached_problem
+
+    task = LiftTask(stature=args.stature, mass=args.mass, symmetry=args.symmetry)
+    task.validate()
+    model = task.model()
+    t0 = time.perf_counter()
+    problem = cached_problem(model, ProblemOptions(hessian=args.hessian, compiled="build"), task.objective,
+                             task.solve_symmetric(model))
+    names, missing = compile_problem(problem)
+    print(f"{len(names) - len(missing)} of {len(names)} per-point functions as machine code "
+          f"({problem.point_key()}) in {time.perf_counter() - t0:.1f} s")
+    if missing:
+        print(f"exo-predict: error: not compiled (they run in CasADi's virtual machine): {', '.join(missing)}",
+              file=sys.stderr)
         return 1
     return 0
 
@@ -187,10 +209,10 @@ def _add_task_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--hessian", choices=("quasi-static", "exact"), default="quasi-static",
                    help="Hessian of the Lagrangian: quasi-static (default, fast) or exact (several times the cost "
                         "per iteration, slightly lower efforts; README, Solver performance)")
-    p.add_argument("--compiled", action="store_true",
-                   help="evaluate the per-point functions compiled with gcc (same results, faster per evaluation; "
-                        "the first use per subject and mode compiles for minutes, then cached; README, Solver "
-                        "performance)")
+    p.add_argument("--compiled", choices=COMPILED, default=COMPILED[0],
+                   help="per-point functions as machine code (same results, faster): the cached libraries (default; "
+                        "exo-predict compile builds them), build the missing ones first (about half a minute per "
+                        "subject and mode), or off (CasADi's virtual machine); README, Solver performance")
     p.add_argument("--max-time", type=float, default=120.0, help="solver wall-time limit per solve in s")
 
 
@@ -202,6 +224,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--stature", type=float, default=None, help="subject stature in m (default 1.755)")
     p.add_argument("--mass", type=float, default=None, help="subject body mass in kg (default 78)")
     p.set_defaults(func=_model)
+    p = sub.add_parser("compile", help="build the per-point functions' machine code of a subject and mode "
+                       "(the set-up does for the default subject)")
+    p.add_argument("--stature", type=float, default=None, help="subject stature in m (default 1.755)")
+    p.add_argument("--mass", type=float, default=None, help="subject body mass in kg (default 78)")
+    p.add_argument("--symmetry", choices=SYMMETRY, default="auto",
+                   help="the mode to build: auto or on (mirror-symmetric, default) or off (the full mode)")
+    p.add_argument("--hessian", choices=("quasi-static", "exact"), default="quasi-static")
+    p.set_defaults(func=_compile)
     p = sub.add_parser("lift", help="predict a lift and print a summary")
     p.add_argument("--load", type=float, default=15.0, help="load mass in kg (default 15)")
     p.add_argument("--waist-assist", type=float, default=0.0, help="hip extension assist per side, N·m")

@@ -7,7 +7,10 @@ CasADi's virtual machine in the same order (no -ffast-math, no contraction into 
 compiled functions return the same values bit for bit and a solve takes the same iterates. A library is named
 by a hash of what determines its source (the modules that build the graphs and the body data, the CasADi
 version, the function name and the problem's ``key``) and of the compiler command, so it is built once per
-subject, symmetry mode, Hessian kind and form of the dynamics. Without a compiler, or when a compilation
+subject, symmetry mode, Hessian kind and form of the dynamics. ``COMPILED`` are ProblemOptions.compiled's
+modes: "cached" loads the libraries the cache has (``exo-predict compile`` builds them; the set-up does for the
+default subject) and leaves the others in the virtual machine, "build" compiles what is missing first (about
+half a minute for the default mode on two cores), "off" uses none. Without a compiler, or when a compilation
 fails, the functions stay in the virtual machine (same results, slower) and a warning says why.
 """
 
@@ -19,11 +22,13 @@ import os
 import shutil
 import subprocess
 import tempfile
+from functools import lru_cache
 from pathlib import Path
 from typing import Sequence
 
 import casadi as ca
 
+COMPILED = ("cached", "build", "off")
 FLAGS = ("-O1", "-ffp-contract=off", "-fPIC", "-shared")
 """-O1; -O0 compiles faster but runs little faster than the virtual machine (README, Solver performance)."""
 JOBS = 2
@@ -45,27 +50,46 @@ def _sources_digest() -> str:
     return h.hexdigest()
 
 
-def _compiler() -> list[str] | None:
+def _compiler() -> tuple[str, ...] | None:
     cc = shutil.which(os.environ.get("CC", "gcc"))
-    return None if cc is None else [cc]
+    return None if cc is None else (cc,)
 
 
-def compile_functions(fns: Sequence[ca.Function], key: str, flags: Sequence[str] = FLAGS) -> list[ca.Function]:
-    """`fns` compiled (or loaded from the cache); the virtual-machine functions themselves when that fails."""
+def compile_functions(fns: Sequence[ca.Function], key: str, build: bool = True,
+                      flags: Sequence[str] = FLAGS) -> list[ca.Function]:
+    """`fns` as machine code from the cache, those it lacks compiled first if `build`; a function without a
+    library (not built, or its compilation failed) stays the virtual-machine function itself."""
     cc = _compiler()
     if cc is None:
-        _LOG.warning("no C compiler (%s): the per-point functions run in CasADi's virtual machine",
-                     os.environ.get("CC", "gcc"))
+        if build:
+            _LOG.warning("no C compiler (%s): the per-point functions run in CasADi's virtual machine",
+                         os.environ.get("CC", "gcc"))
         return list(fns)
+    libs = [cache_dir() / f"{fn.name()}-{_digest(cc, key, tuple(flags))}.so" for fn in fns]
+    missing = [(fn, lib) for fn, lib in zip(fns, libs) if not lib.exists()]
+    if build and missing:
+        failed = _build(cc, flags, missing)
+        if failed:
+            _LOG.warning("compiling %s failed (%s): those functions run in CasADi's virtual machine",
+                         ", ".join(failed), cc[0])
+    return [ca.external(fn.name(), str(lib)) if lib.exists() else fn for fn, lib in zip(fns, libs)]
+
+
+@lru_cache(maxsize=None)
+def _digest(cc: tuple[str, ...], key: str, flags: tuple[str, ...]) -> str:
+    """What names a library: the sources and data, the problem's key, the compiler's version and flags."""
     version = subprocess.run([*cc, "--version"], capture_output=True, text=True).stdout
-    digest = hashlib.sha256("\0".join([_sources_digest(), key, version, *flags]).encode()).hexdigest()[:20]
+    return hashlib.sha256("\0".join([_sources_digest(), key, version, *flags]).encode()).hexdigest()[:20]
+
+
+def _build(cc: tuple[str, ...], flags: Sequence[str], missing: list[tuple[ca.Function, Path]]) -> list[str]:
+    """Generate and compile the `missing` functions' libraries, JOBS compilers at a time; the names that
+    failed."""
     out_dir = cache_dir()
     out_dir.mkdir(parents=True, exist_ok=True)
-    libs = [out_dir / f"{fn.name()}-{digest}.so" for fn in fns]
-    missing = [(fn, lib) for fn, lib in zip(fns, libs) if not lib.exists()]
+    failed: list[str] = []
     with tempfile.TemporaryDirectory(dir=out_dir) as tmp:
         running: list[tuple[subprocess.Popen, Path, Path]] = []
-        failed = []
         for fn, lib in missing:
             cg = ca.CodeGenerator(f"{fn.name()}.c", {"with_header": False})
             cg.add(fn)
@@ -77,11 +101,7 @@ def compile_functions(fns: Sequence[ca.Function], key: str, flags: Sequence[str]
                                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True), part, lib))
         for job in running:
             failed += _finish(*job)
-    if failed:
-        _LOG.warning("compiling %s failed (%s): the per-point functions run in CasADi's virtual machine",
-                     ", ".join(failed), cc[0])
-        return list(fns)
-    return [ca.external(fn.name(), str(lib)) for fn, lib in zip(fns, libs)]
+    return failed
 
 
 def _finish(proc: subprocess.Popen, part: Path, lib: Path) -> list[str]:

@@ -18,7 +18,9 @@ only the Hessian approximation lags (README, Solver performance, for what that s
 torque rows, and the exact Hessian, evaluate the full Jacobian at every iterate. ``reset`` (at the start
 of each solve) makes the next iterate a full evaluation, so a solve does not depend on earlier ones.
 
-With ``ProblemOptions.compiled`` the three per-point functions are machine code (compiled.py), else they run
+The solvers' objective and constraint values come from here too (``values``: the outputs F alone, mapped over
+the grid), so a trial point of the line search costs one evaluation of F, not the NLP's graph twice.
+The per-point functions are machine code where ``ProblemOptions.compiled`` allows (compiled.py), else they run
 in CasADi's virtual machine: the same values bit for bit (the virtual machine is the tested reference).
 """
 
@@ -31,18 +33,22 @@ from .compiled import compile_functions
 from .problem import N_PRM, OBJECTIVE_SCALE, LiftProblem
 
 
+POINT_FUNCTIONS = ("F", "FJ", "F_lite", "FH")
+"""The LiftProblem functions Oracle evaluates: the outputs, with their Jacobian, the lighter Jacobian, the Hessian."""
+PATH_FUNCTIONS = ("F_kinematic", "FKJ", "FKH")
+"""Those PathOracle evaluates: the kinematic rows, their Jacobian and their Hessian w.r.t. q."""
+
+
 class Oracle:
     """The last iterate's objective, constraints and their derivatives in the NLP variables z; ``callbacks``
-    gives the CasADi functions the solvers call."""
+    gives the CasADi functions the solvers call; ``machine_code`` names the functions of POINT_FUNCTIONS that
+    run compiled."""
 
     def __init__(self, problem: LiftProblem) -> None:
         p = problem
         self.p = p
         n, nt = p.n, p.nt
-        fns = (p.FJ, p.F_lite, p.FH)
-        if p.options.compiled:
-            fns = compile_functions(fns, p.point_key())
-        self.fj, self.fl, self.fh = (_Buffered(fn.map(nt, p.mode, p.options.threads)) for fn in fns)
+        (self.fv, self.fj, self.fl, self.fh), self.machine_code = _mapped(p, POINT_FUNCTIONS)
         self.period = 1 if p.options.hessian == "exact" else p.options.gauss_newton_period
         self.nz, self.npar, self.ng, self.torque_rows = p.nz, p.npar, p.lbg.size, p.torque_rows
         self.par_rows = p.parameter_rows
@@ -58,13 +64,14 @@ class Oracle:
         self.Mq = np.stack([np.kron(p.basis.N[k][None, :], np.eye(n)) @ p.E for k in range(nt)])
         self.My = p.My
         self.reg0 = p.E.T @ p.regularization_matrix() @ p.E
-        self.limit = p.F_limit.map(nt)
+        self.limit = _Buffered(p.F_limit.map(nt))
         sj = np.asarray(ca.DM(p.FJ.sparsity_out(1), 1.0).full()) != 0
         self.pattern = np.vstack([(sj.astype(float) @ (self.My[k] != 0)) > 0 for k in range(nt)])
 
     def reset(self) -> None:
         """Forget the last iterate: the next evaluation is a full one."""
         self.key: bytes | None = None
+        self.value_key: bytes | None = None
         self.evaluations = 0
         self.full = False
 
@@ -78,20 +85,11 @@ class Oracle:
             self.evaluations += 1
         full = torque_rows or (self.evaluations - 1) % self.period == 0
         p = self.p
-        n, ns, nt, no, nb = p.n, p.ns, p.nt, p.n_out, p.nb
-        rows = self.par_rows
-        T = float(par[rows["duration"]][0])
-        # a copy: par may be a view of the solver's buffer, which is gone when the Hessian is asked for
-        prm = par[rows["points"]].reshape(N_PRM, nt, order="F").copy()
-        w = par[rows["joint_weights"]][p.body]
-        c_limit = float(par[rows["joint_limit_weight"]][0])
-        Q = p.control_points(x)
-        b = p.basis
-        X = np.vstack([Q @ b.N.T, Q @ b.dN.T / T, Q @ b.ddN.T / T ** 2])
+        ns, nt, no, nb = p.ns, p.nt, p.n_out, p.nb
+        T, prm, c_limit, quad, w_pos, w_neg = self._task(par)
+        X = self._states(x, T)
         Z = np.asarray(x, float).reshape(ns, p.nc - 2, order="F")
         Y = np.vstack([Z @ m.T * f for m, f in zip(p.basis_z, (1.0, 1.0 / T, 1.0 / T ** 2))])
-        quad = p.quadrature * T / OBJECTIVE_SCALE
-        w_pos, w_neg = (np.repeat((w / lim2)[:, None], nt, axis=1) for lim2 in self.limits2)
         scale = np.repeat([1.0, 1.0 / T, 1.0 / T ** 2], ns)
         if full:
             out, jac = self.fj(Y, prm)
@@ -105,13 +103,8 @@ class Oracle:
             JZ = np.concatenate([np.full((nt, nb, p.nz), np.nan), np.matmul(J, self.My)], axis=1)
         out = out.copy()
         tau = out[:nb, :]
-        W = np.where(tau >= 0, w_pos, w_neg)
-        eps = p.options.regularization
-        qd_body = X[n:2 * n][p.body]
-        phi, phi_g, phi_h = (np.asarray(v) for v in self.limit(X[:n]))
-        self.f = float(np.sum(quad * ((W * tau ** 2).sum(axis=0) + eps * (qd_body ** 2).sum(axis=0)
-                                      + c_limit * phi.ravel())))
-        reg = (2 * eps / (OBJECTIVE_SCALE * T)) * self.reg0
+        self.f, W, phi_g, phi_h = self._objective(tau, X, quad, w_pos, w_neg, c_limit)
+        reg = (2 * p.options.regularization / (OBJECTIVE_SCALE * T)) * self.reg0
         limit_grad = np.einsum("kq,kqz->z", (c_limit * quad * phi_g).T, self.Mq)
         if full:
             self.grad = np.einsum("ko,koz->z", (2 * W * tau * quad).T, self.JZ_tau) + reg @ x + limit_grad
@@ -122,6 +115,50 @@ class Oracle:
         self.jac = JZ.reshape(nt * no, p.nz)
         self.key, self.full, self.Y, self.prm, self.W, self.quad, self.reg = key, full, Y, prm, W, quad, reg
         self.T, self.tau, self.limit_h = T, tau, c_limit * quad * phi_h
+
+    def values(self, x: np.ndarray, par: np.ndarray) -> tuple[float, np.ndarray]:
+        """Objective and constraints at x (a trial point of the line search, or an iterate) from the outputs F
+        alone, without derivatives; the last iterate's when x is that iterate."""
+        key = x.tobytes() + par.tobytes()
+        if key == self.key:
+            return self.f, self.g
+        if key != self.value_key:
+            T, prm, c_limit, quad, w_pos, w_neg = self._task(par)
+            X = self._states(x, T)
+            out = self.fv(X, prm)[0]
+            f = self._objective(out[:self.p.nb, :], X, quad, w_pos, w_neg, c_limit)[0]
+            self.value_key, self.value = key, (f, out.ravel(order="F"))
+        return self.value
+
+    def _task(self, par: np.ndarray) -> tuple[float, np.ndarray, float, np.ndarray, np.ndarray, np.ndarray]:
+        """Duration T, per-point parameters, joint-limit weight, quadrature weights ∫dt/OBJECTIVE_SCALE and the
+        effort weights where τ ≥ 0 and where τ < 0 (n_body × n_times) of the NLP parameters `par`."""
+        p, rows = self.p, self.par_rows
+        T = float(par[rows["duration"]][0])
+        # a copy: par may be a view of the solver's buffer, which is gone when the Hessian is asked for
+        prm = par[rows["points"]].reshape(N_PRM, p.nt, order="F").copy()
+        w = par[rows["joint_weights"]][p.body]
+        w_pos, w_neg = (np.repeat((w / lim2)[:, None], p.nt, axis=1) for lim2 in self.limits2)
+        return (T, prm, float(par[rows["joint_limit_weight"]][0]), p.quadrature * T / OBJECTIVE_SCALE,
+                w_pos, w_neg)
+
+    def _states(self, x: np.ndarray, T: float) -> np.ndarray:
+        """(q, q̇, q̈) at every grid point (3 n × n_times) of the NLP variables x (Eq. 11)."""
+        Q, b = self.p.control_points(x), self.p.basis
+        return np.vstack([Q @ b.N.T, Q @ b.dN.T / T, Q @ b.ddN.T / T ** 2])
+
+    def _objective(self, tau: np.ndarray, X: np.ndarray, quad: np.ndarray, w_pos: np.ndarray, w_neg: np.ndarray,
+                   c_limit: float) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
+        """The objective (problem.py's f) of the torques and states; also the weights W of each torque and the
+        joint-limit term's gradient and Hessian diagonal w.r.t. q at every grid point."""
+        p = self.p
+        n = p.n
+        W = np.where(tau >= 0, w_pos, w_neg)
+        qd_body = X[n:2 * n][p.body]
+        phi, phi_g, phi_h = self.limit(X[:n])
+        f = float(np.sum(quad * ((W * tau ** 2).sum(axis=0) + p.options.regularization * (qd_body ** 2).sum(axis=0)
+                                 + c_limit * phi.ravel())))
+        return f, W, phi_g, phi_h
 
     def hessian(self, lam_f: float, lam_g: np.ndarray) -> np.ndarray:
         p = self.p
@@ -141,14 +178,16 @@ class Oracle:
         return H
 
     def callbacks(self, rows: np.ndarray | None = None) -> dict[str, ca.Callback]:
-        """grad_f, jac_g and hess_lag (upper triangle, for IPOPT) and hess_full (the symmetric matrix, for
-        sqpmethod) for the constraint rows `rows` (default: all), sharing this oracle's evaluations."""
+        """fg (the values f and g), grad_f, jac_g and hess_lag (upper triangle, for IPOPT) and hess_full (the
+        symmetric matrix, for sqpmethod) for the constraint rows `rows` (default: all), sharing this oracle's
+        evaluations."""
         return _callbacks(self, rows)
 
 
 def _callbacks(cache: "Oracle | PathOracle", rows: np.ndarray | None) -> dict[str, ca.Callback]:
     rows = np.arange(cache.ng) if rows is None else np.asarray(rows)
-    return {"grad_f": _Oracle("nlp_grad_f", cache, "grad", rows), "jac_g": _Oracle("nlp_jac_g", cache, "jac", rows),
+    return {"fg": _Oracle("nlp_fg", cache, "fg", rows),
+            "grad_f": _Oracle("nlp_grad_f", cache, "grad", rows), "jac_g": _Oracle("nlp_jac_g", cache, "jac", rows),
             "hess_lag": _Oracle("nlp_hess_l", cache, "hess", rows),
             "hess_full": _Oracle("nlp_hess_l", cache, "hess", rows, False)}
 
@@ -165,21 +204,25 @@ class PathOracle:
         p = problem
         self.p = p
         n, nt = p.n, p.nt
-        q, prm = ca.SX.sym("q", n), ca.SX.sym("prm", N_PRM)
-        kin = p.F_kinematic(q, prm)
-        sigma = ca.SX.sym("sigma", kin.numel())
-        fj = ca.Function("kinematic_jac", [q, prm], [kin, ca.jacobian(kin, q)])
-        fh = ca.Function("kinematic_hess", [q, prm, sigma], [ca.hessian(ca.dot(sigma, kin), q)[0]])
-        self.fj = _Buffered(fj.map(nt, p.mode, p.options.threads))
-        self.fh = _Buffered(fh.map(nt, p.mode, p.options.threads))
-        self.nk = kin.numel()
+        (self.fv, self.fj, self.fh), self.machine_code = _mapped(p, PATH_FUNCTIONS)
+        self.nk = p.kinematic_rows.size
         self.nz, self.npar, self.ng, self.torque_rows = p.nz, n * p.nc + N_PRM * nt, self.nk * nt, np.zeros(0, int)
         eye = np.eye(n)
         self.M = np.stack([np.kron(p.basis.N[k][None, :], eye) @ p.E for k in range(nt)])  # ∂q_k/∂z: (nt, n, nz)
         self.EtE2 = 2 * p.E.T @ p.E
-        sj = np.asarray(ca.DM(fj.sparsity_out(1), 1.0).full()) != 0
+        sj = np.asarray(ca.DM(p.FKJ.sparsity_out(1), 1.0).full()) != 0
         self.pattern = np.vstack([(sj.astype(float) @ (self.M[k] != 0)) > 0 for k in range(nt)])
         self.key: bytes | None = None
+
+    def values(self, x: np.ndarray, par: np.ndarray) -> tuple[float, np.ndarray]:
+        """Objective and constraints at x (as Oracle.values)."""
+        if x.tobytes() + par.tobytes() != self.key:
+            n, nt = self.p.n, self.p.nt
+            npts = n * self.p.nc
+            r = self.p.E @ x - par[:npts]
+            out = self.fv(self.p.control_points(x) @ self.p.basis.N.T, par[npts:].reshape(N_PRM, nt, order="F"))[0]
+            return float(r @ r), out.ravel(order="F")
+        return self.f, self.g
 
     def update(self, x: np.ndarray, par: np.ndarray, torque_rows: bool = False) -> None:
         """Evaluate at iterate x (once per iterate; ``torque_rows`` is Oracle's, unused here)."""
@@ -207,8 +250,30 @@ class PathOracle:
         return lam_f * self.EtE2 + np.tensordot(self.M, np.matmul(hs, self.M), axes=([0, 1], [0, 1]))
 
     def callbacks(self) -> dict[str, ca.Callback]:
-        """grad_f, jac_g and hess_lag of the path projection (as Oracle.callbacks)."""
+        """fg, grad_f, jac_g and hess_lag of the path projection (as Oracle.callbacks)."""
         return _callbacks(self, None)
+
+
+def compile_problem(problem: LiftProblem) -> tuple[list[str], list[str]]:
+    """Build (or find in the cache) the machine code of every per-point function the oracles evaluate: their
+    names, and those left in the virtual machine (no compiler, or a failed compilation)."""
+    fns = [getattr(problem, f) for f in (*POINT_FUNCTIONS, *PATH_FUNCTIONS)]
+    compiled = compile_functions(fns, problem.point_key(), build=True)
+    return [f.name() for f in fns], [f.name() for c, f in zip(compiled, fns) if c is f]
+
+
+def _mapped(p: LiftProblem, names: tuple[str, ...]) -> tuple[list["_Buffered"], tuple[str, ...]]:
+    """The LiftProblem functions `names` mapped over the grid, and the names of those that are machine code:
+    compiled where ``ProblemOptions.compiled`` allows, and then mapped serially (starting the map's threads
+    costs about as much as they save on such short calls: README, Solver performance), else in the virtual
+    machine in ``options.threads`` threads."""
+    fns = [getattr(p, f) for f in names]
+    compiled = fns
+    if p.options.compiled != "off":
+        compiled = compile_functions(fns, p.point_key(), build=p.options.compiled == "build")
+    mapped = [_Buffered(c.map(p.nt, "serial") if c is not f else f.map(p.nt, p.mode, p.options.threads))
+              for c, f in zip(compiled, fns)]
+    return mapped, tuple(n for n, c, f in zip(names, compiled, fns) if c is not f)
 
 
 class _Buffered:
@@ -244,8 +309,8 @@ def _write(buf, values: np.ndarray) -> None:
 
 
 class _Oracle(ca.Callback):
-    """A CasADi callback exposing one of the three derivative functions of the shared cache for the constraint
-    rows ``rows`` of the problem."""
+    """A CasADi callback exposing, for the constraint rows ``rows`` of the problem, one of the shared cache's
+    functions: the values (f, g: "fg") or one of the three derivative functions."""
 
     def __init__(self, name: str, cache: "Oracle | PathOracle", kind: str, rows: np.ndarray,
                  upper: bool = True) -> None:
@@ -272,12 +337,15 @@ class _Oracle(ca.Callback):
         return ("x", "p", "lam_f", "lam_g")[i]
 
     def get_name_out(self, i: int) -> str:
-        return {"grad": ("f", "grad_f_x"), "jac": ("g", "jac_g_x"), "hess": ("hess_gamma_x_x",)}[self.kind][i]
+        return {"fg": ("f", "g"), "grad": ("f", "grad_f_x"), "jac": ("g", "jac_g_x"),
+                "hess": ("hess_gamma_x_x",)}[self.kind][i]
 
     def get_sparsity_in(self, i: int) -> ca.Sparsity:
         return ca.Sparsity.dense((self.nx, self.npar, 1, self.ng)[i], 1)
 
     def get_sparsity_out(self, i: int) -> ca.Sparsity:
+        if self.kind == "fg":
+            return ca.Sparsity.dense(1, 1) if i == 0 else ca.Sparsity.dense(self.ng, 1)
         if self.kind == "grad":
             return ca.Sparsity.dense(1, 1) if i == 0 else ca.Sparsity.dense(1, self.nx)
         if self.kind == "jac":
@@ -287,10 +355,26 @@ class _Oracle(ca.Callback):
     def has_eval_buffer(self) -> bool:
         return True
 
+    def has_jacobian(self) -> bool:
+        return self.kind == "fg"
+
+    def get_jacobian(self, name: str, inames: list[str], onames: list[str], opts: dict) -> ca.Callback:
+        """The solvers' set-up asks for a Jacobian of the values; they are differentiated by the other callbacks
+        instead, so this one only fails loudly if it is ever evaluated."""
+        ins = [self.sparsity_in(i) for i in range(2)] + [self.sparsity_out(i) for i in range(2)]
+        outs = [ca.Sparsity.dense(o.numel(), i.numel()) for o in ins[2:] for i in ins[:2]]
+        self.no_jacobian = _NoDerivatives(name, ins, outs)
+        return self.no_jacobian
+
     def eval_buffer(self, arg, res) -> int:  # noqa: D401 - CasADi API
         c = self.cache
-        x = np.frombuffer(arg[0], dtype=np.float64)
-        c.update(x, np.frombuffer(arg[1], dtype=np.float64), self.torque_rows)
+        x, par = np.frombuffer(arg[0], dtype=np.float64), np.frombuffer(arg[1], dtype=np.float64)
+        if self.kind == "fg":
+            f, g = c.values(x, par)
+            _write(res[0], np.array([f]))
+            _write(res[1], g[self.rows])
+            return 0
+        c.update(x, par, self.torque_rows)
         if self.kind == "grad":
             _write(res[0], np.array([c.f]))
             _write(res[1], c.grad)
@@ -303,3 +387,27 @@ class _Oracle(ca.Callback):
             H = c.hessian(float(np.frombuffer(arg[2], dtype=np.float64)[0]), lam)
             _write(res[0], np.take(H, self.hess_flat))
         return 0
+
+
+class _NoDerivatives(ca.Callback):
+    """Stands in for the Jacobian of the "fg" callback, which the solvers' set-up creates but never evaluates."""
+
+    def __init__(self, name: str, ins: list[ca.Sparsity], outs: list[ca.Sparsity]) -> None:
+        ca.Callback.__init__(self)
+        self.ins, self.outs = ins, outs
+        self.construct(name, {})
+
+    def get_n_in(self) -> int:
+        return len(self.ins)
+
+    def get_n_out(self) -> int:
+        return len(self.outs)
+
+    def get_sparsity_in(self, i: int) -> ca.Sparsity:
+        return self.ins[i]
+
+    def get_sparsity_out(self, i: int) -> ca.Sparsity:
+        return self.outs[i]
+
+    def eval(self, arg):  # noqa: D401 - CasADi API
+        raise RuntimeError("the oracle's f and g are differentiated by its grad_f, jac_g and hess_lag callbacks")

@@ -56,6 +56,7 @@ import casadi as ca
 import numpy as np
 
 from .body_model import ASSIST_DOF, ASSIST_JOINTS, HumanModel
+from .compiled import COMPILED
 from .dynamics import DYNAMICS, check_method, frames_for, standing_dynamics
 from .kinematics import foot_frames, hand_points, point
 from .splines import SplineBasis, basis
@@ -82,10 +83,11 @@ class ProblemOptions:
     rotation, cost almost no torque and would otherwise wander); at ε = 1 it is ~10⁻⁴ of the effort. The
     reported objective values exclude it. ``gauss_newton_period`` n: with the quasi-static Hessian, the torque
     Jacobian of its Gauss–Newton term is evaluated at every n-th iterate and kept in between (oracle.py; 1: at
-    every iterate); the gradient and the constraint Jacobian are exact at every iterate. ``compiled``: the
-    oracle evaluates the per-point functions compiled to machine code (compiled.py: built once per subject,
-    symmetry mode, Hessian kind and form of the dynamics, then cached; the same values bit for bit), else in
-    CasADi's virtual machine. ``dynamics``: the form of the torques (``dynamics.DYNAMICS``): recursive Newton–Euler (default,
+    every iterate); the gradient and the constraint Jacobian are exact at every iterate. ``compiled``
+    (``compiled.COMPILED``): the oracle evaluates the per-point functions as machine code (compiled.py: built
+    once per subject, symmetry mode, Hessian kind and form of the dynamics, then cached; the same values bit
+    for bit) where the cache has them ("cached", default; the set-up builds the default subject's), after
+    building what it lacks ("build"), or in CasADi's virtual machine ("off"). ``dynamics``: the form of the torques (``dynamics.DYNAMICS``): recursive Newton–Euler (default,
     the smaller graph) or the chapter's Eq. (10) (the reference); the same values to rounding."""
 
     n_control: int = 6
@@ -94,7 +96,7 @@ class ProblemOptions:
     hessian: str = "quasi-static"
     regularization: float = 1.0
     gauss_newton_period: int = 3
-    compiled: bool = False
+    compiled: str = COMPILED[0]
     dynamics: str = DYNAMICS[0]
 
     def validate(self) -> None:
@@ -110,8 +112,8 @@ class ProblemOptions:
             raise ValueError(f"hessian must be one of {HESSIANS}, got {self.hessian!r}")
         if not isinstance(self.gauss_newton_period, int) or not 1 <= self.gauss_newton_period <= 100:
             raise ValueError(f"gauss_newton_period must be an integer within [1, 100], got {self.gauss_newton_period!r}")
-        if not isinstance(self.compiled, bool):
-            raise ValueError(f"compiled must be a bool, got {self.compiled!r}")
+        if self.compiled not in COMPILED:
+            raise ValueError(f"compiled must be one of {COMPILED}, got {self.compiled!r}")
         check_method(self.dynamics)
 
 
@@ -197,6 +199,10 @@ class LiftProblem:
         self.F_static = ca.Function("point_static", [q, prm], [static])
         kin = static[self.kinematic_rows.tolist()]
         self.F_kinematic = ca.Function("point_kinematic", [q, prm], [kin])
+        # the path projection's derivatives (oracle.PathOracle), w.r.t. q
+        sigma_kin = ca.SX.sym("sigma", kin.numel())
+        self.FKJ = ca.Function("kinematic_jac", [q, prm], [kin, ca.jacobian(kin, q)])
+        self.FKH = ca.Function("kinematic_hess", [q, prm, sigma_kin], [ca.hessian(ca.dot(sigma_kin, kin), q)[0]])
         y = ca.SX.sym("y", 3 * ns)
         S = ca.sparsify(ca.DM(self.S))
         qy, qdy, qddy = (ca.mtimes(S, y[k * ns:(k + 1) * ns]) for k in range(3))

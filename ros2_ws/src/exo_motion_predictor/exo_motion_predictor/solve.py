@@ -151,10 +151,14 @@ class Solver:
         self.build_time = time.perf_counter() - t0
 
     def _build(self, rows: str, warm: bool) -> ca.Function:
-        o = self.options
-        nlp = {**self.problem.nlp, "g": self.problem.nlp["g"][self.rows[rows].tolist()]}
+        o, p = self.options, self.problem
         derivatives = self.callbacks[rows]
-        common = {"iteration_callback": self.hooks[rows], "print_time": False, "error_on_fail": False}
+        z, par = ca.MX.sym("z", p.nz), ca.MX.sym("par", p.npar)
+        f, g = derivatives["fg"](z, par)
+        nlp = {"x": z, "p": par, "f": f, "g": g}
+        # the oracle's callbacks have no derivatives of their own: no multipliers of the parameters
+        common = {"iteration_callback": self.hooks[rows], "print_time": False, "error_on_fail": False,
+                  "calc_lam_p": False, "grad_f": derivatives["grad_f"], "jac_g": derivatives["jac_g"]}
         if o.solver == "ipopt":
             ipopt = {"tol": o.tol, "constr_viol_tol": o.constraint_tol, "acceptable_tol": o.acceptable_tol,
                      "acceptable_obj_change_tol": o.objective_change_tol, "acceptable_iter": 5,
@@ -166,8 +170,7 @@ class Solver:
                 ipopt.update({"warm_start_init_point": "yes", "warm_start_bound_push": 1e-8,
                               "warm_start_slack_bound_push": 1e-8, "warm_start_mult_bound_push": 1e-8,
                               "mu_init": 1e-6})
-            callbacks = {k: derivatives[k] for k in ("grad_f", "jac_g", "hess_lag")}
-            return ca.nlpsol("lift", "ipopt", nlp, {**common, **callbacks, "ipopt": ipopt})
+            return ca.nlpsol("lift", "ipopt", nlp, {**common, "hess_lag": derivatives["hess_lag"], "ipopt": ipopt})
         sqp = {"qpsol": "qpoases", "qpsol_options": {"printLevel": "none", "error_on_fail": False},
                "max_iter": o.max_iter, "tol_pr": o.constraint_tol, "tol_du": o.tol, "print_header": False,
                "print_iteration": o.verbose, "convexify_strategy": "regularize", "convexify_margin": 1e-4, "max_iter_ls": 20}
@@ -257,18 +260,13 @@ def _initial_guess(solver: Solver, task: LiftTask, prm: np.ndarray) -> np.ndarra
 def _path_solver(problem: LiftProblem, callbacks: dict[str, ca.Callback],
                  linear: dict[str, str | int]) -> ca.Function:
     """Least-squares projection of control points onto the kinematic constraints (hands on the box, feet
-    planted, clearance) at every grid point: a cheap NLP, kinematics only, with the derivatives of
+    planted, clearance) at every grid point: a cheap NLP, kinematics only, with the values and derivatives of
     oracle.PathOracle (`callbacks`) and IPOPT's linear-solver options `linear`."""
-    n, nc, nt = problem.n, problem.nc, problem.nt
-    z = ca.MX.sym("z", problem.nz)
-    P0 = ca.MX.sym("P0", n * nc)
-    PRMS = ca.MX.sym("prm", N_PRM * nt)
-    P = ca.mtimes(ca.sparsify(ca.DM(problem.E)), z)
-    Q = ca.reshape(P, n, nc)
-    kin = problem.F_kinematic.map(nt)(ca.mtimes(Q, ca.DM(problem.basis.N.T)), ca.reshape(PRMS, N_PRM, nt))
+    z, par = ca.MX.sym("z", problem.nz), ca.MX.sym("par", problem.n * problem.nc + N_PRM * problem.nt)
+    f, g = callbacks["fg"](z, par)
     opts = {"ipopt": {"print_level": 0, "sb": "yes", "tol": 1e-8, "max_iter": 200, **linear}, "print_time": False,
-            "error_on_fail": False}
-    return ca.nlpsol("path", "ipopt", {"x": z, "p": ca.vertcat(P0, PRMS), "f": ca.sumsqr(P - P0), "g": ca.vec(kin)},
+            "error_on_fail": False, "calc_lam_p": False}
+    return ca.nlpsol("path", "ipopt", {"x": z, "p": par, "f": f, "g": g},
                      {**opts, **{k: callbacks[k] for k in ("grad_f", "jac_g", "hess_lag")}})
 
 

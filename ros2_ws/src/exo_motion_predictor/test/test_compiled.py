@@ -1,7 +1,8 @@
 """Compiled per-point functions (compiled.py) against CasADi's virtual machine, the tested Eq. (10) reference:
-the same values bit for bit at 200 random states with load, ground reaction and exo moments, a cache hit, and
-the fallback without a compiler. (The lift's own FJ, F_lite and FH take minutes to compile: the benchmark
-bench_dynamics.py checks them; here the point outputs and a Jacobian of the same graph.)"""
+the same values bit for bit at 200 random states with load, ground reaction and exo moments, a cache hit, the
+modes of ProblemOptions.compiled, and the fallback without a compiler; then the oracles' own functions of the
+default subject (the set-up compiles them into the user's cache) bit for bit, and a solve that takes the same
+iterates with them as in the virtual machine."""
 
 from __future__ import annotations
 
@@ -14,8 +15,9 @@ import pytest
 
 from exo_motion_predictor.body_model import subject_model
 from exo_motion_predictor.compiled import compile_functions
+from exo_motion_predictor.oracle import PATH_FUNCTIONS, POINT_FUNCTIONS, Oracle, compile_problem
 from exo_motion_predictor.problem import N_PRM, LiftProblem, ProblemOptions
-from exo_motion_predictor.solve import task_parameters
+from exo_motion_predictor.solve import predict_lift, task_parameters
 from exo_motion_predictor.tasks import Assist, LiftTask
 
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="no C compiler")
@@ -60,8 +62,27 @@ def test_compiled_functions_equal_the_virtual_machine(problem, tmp_path, monkeyp
         np.testing.assert_array_equal(val, ref)
     tau = np.asarray(problem.F.map(200)(x, prm))[:problem.nb]
     assert np.ptp(tau, axis=1).max() > 50.0  # the states differ
-    again = compile_functions(fns, problem.point_key())  # from the cache
+    again = compile_functions(fns, problem.point_key(), build=False)  # from the cache
+    assert all(c is not f for c, f in zip(again, fns))
     np.testing.assert_array_equal(np.asarray(again[0](x[:, 0], prm[:, 0])), np.asarray(problem.F(x[:, 0], prm[:, 0])))
+
+
+def test_cached_mode_uses_what_the_cache_has_and_builds_nothing(problem, tmp_path, monkeypatch):
+    monkeypatch.setenv("EXO_CODEGEN_CACHE", str(tmp_path))
+    kept = compile_functions((problem.F, problem.F_kinematic), problem.point_key(), build=False)
+    assert kept[0] is problem.F and kept[1] is problem.F_kinematic
+    assert list(tmp_path.iterdir()) == []
+    compile_functions((problem.F_kinematic,), problem.point_key())
+    mixed = compile_functions((problem.F, problem.F_kinematic), problem.point_key(), build=False)
+    assert mixed[0] is problem.F and mixed[1] is not problem.F_kinematic
+    # the oracle reports what runs compiled (`problem` is in the default mode, "cached")
+    assert problem.options.compiled == "cached"
+    assert Oracle(problem).machine_code == ()  # F_kinematic is PathOracle's, not Oracle's
+    compile_functions((problem.F,), problem.point_key())
+    assert Oracle(problem).machine_code == ("F",)
+    off = LiftProblem(problem.model, ProblemOptions(n_control=4, n_times=3, threads=1, compiled="off"), "effort",
+                      True)
+    assert Oracle(off).machine_code == ()
 
 
 def test_without_a_compiler_the_virtual_machine_functions_are_used(problem, tmp_path, monkeypatch, caplog):
@@ -71,3 +92,43 @@ def test_without_a_compiler_the_virtual_machine_functions_are_used(problem, tmp_
         fns = compile_functions((problem.F,), problem.point_key())
     assert fns[0] is problem.F
     assert "no C compiler" in caplog.text
+
+
+@pytest.fixture(scope="module")
+def default_problem() -> LiftProblem:
+    """The default task's problem on a small grid: its per-point functions are those of the default grid (the set-up
+    compiles them into the user's cache; built here, about half a minute, if missing)."""
+    task = LiftTask()
+    model = task.model()
+    p = LiftProblem(model, ProblemOptions(n_control=4, n_times=5), task.objective, task.solve_symmetric(model))
+    names, missing = compile_problem(p)
+    assert missing == [] and len(names) == len(POINT_FUNCTIONS) + len(PATH_FUNCTIONS)
+    return p
+
+
+def test_the_oracles_compiled_functions_equal_the_virtual_machine(default_problem):
+    p = default_problem
+    fns = [getattr(p, f) for f in (*POINT_FUNCTIONS, *PATH_FUNCTIONS)]
+    compiled = compile_functions(fns, p.point_key(), build=False)
+    x, prm = _states(p, 20)
+    rng = np.random.default_rng(3)
+    ys = np.linalg.lstsq(np.kron(np.eye(3), p.S), x, rcond=None)[0]  # the states' free coordinates
+    w = rng.uniform(0.5, 2.0, (p.nb, 20))
+    inputs = {"F": (x, prm), "FJ": (ys, prm), "F_lite": (ys, prm, w, w),
+              "FH": (ys[:p.ns], prm, rng.normal(size=(p.n_out, 20))), "F_kinematic": (x[:p.n], prm),
+              "FKJ": (x[:p.n], prm), "FKH": (x[:p.n], prm, rng.normal(size=(p.kinematic_rows.size, 20)))}
+    for name, fn, c in zip((*POINT_FUNCTIONS, *PATH_FUNCTIONS), fns, compiled):
+        assert c is not fn, name
+        ref, val = fn.map(20)(*inputs[name]), c.map(20)(*inputs[name])
+        ref, val = ([r] if isinstance(r, ca.DM) else r for r in (ref, val))
+        assert max(float(np.abs(np.asarray(r)).max()) for r in ref) > 1.0, name
+        for r, v in zip(ref, val):
+            np.testing.assert_array_equal(np.asarray(v), np.asarray(r), err_msg=name)
+
+
+def test_a_solve_takes_the_same_iterates_compiled_and_in_the_virtual_machine(default_problem):
+    task = LiftTask(assist=Assist(waist=20.0, knee=10.0))
+    runs = {mode: predict_lift(task, ProblemOptions(n_control=4, n_times=5, compiled=mode)) for mode in ("cached", "off")}
+    assert all(r.success for r in runs.values())
+    assert runs["cached"].iterations == runs["off"].iterations
+    np.testing.assert_array_equal(runs["cached"].control_points, runs["off"].control_points)
