@@ -60,13 +60,11 @@ class Oracle:
             tl, tu = p.model.torque_limits()
             self.limits2 = (tu[p.body] ** 2, tl[p.body] ** 2)
         self.reset()
-        # ∂q_k/∂z: (nt, n, nz); ∂(y, ẏ·T, ÿ·T²)_k/∂z of the point coordinates y (problem.py): (nt, 3 ns, nz)
-        self.Mq = np.stack([np.kron(p.basis.N[k][None, :], np.eye(n)) @ p.E for k in range(nt)])
-        self.My = p.My
+        self.chain = _SplineChain(p)
         self.reg0 = p.E.T @ p.regularization_matrix() @ p.E
         self.limit = _Buffered(p.F_limit.map(nt))
         sj = np.asarray(ca.DM(p.FJ.sparsity_out(1), 1.0).full()) != 0
-        self.pattern = np.vstack([(sj.astype(float) @ (self.My[k] != 0)) > 0 for k in range(nt)])
+        self.pattern = np.vstack([(sj.astype(float) @ (p.My[k] != 0)) > 0 for k in range(nt)])
 
     def reset(self) -> None:
         """Forget the last iterate: the next evaluation is a full one."""
@@ -74,6 +72,7 @@ class Oracle:
         self.value_key: bytes | None = None
         self.evaluations = 0
         self.full = False
+        self.gauss_newton: tuple[bytes, np.ndarray] | None = None
 
     def update(self, x: np.ndarray, par: np.ndarray, torque_rows: bool = False) -> None:
         """Evaluate at iterate x (once per iterate): fully (with the torque rows' Jacobian) at the first iterate
@@ -93,24 +92,24 @@ class Oracle:
         scale = np.repeat([1.0, 1.0 / T, 1.0 / T ** 2], ns)
         if full:
             out, jac = self.fj(Y, prm)
-            J = jac.reshape(no, 3 * ns, nt, order="F").transpose(2, 0, 1) * scale
-            JZ = np.matmul(J, self.My)  # (nt, no, nz)
-            self.JZ_tau = JZ[:, :nb, :]
+            J = jac.reshape(no, 3 * ns, nt, order="F").transpose(2, 0, 1) * scale  # w.r.t. (y, ẏ·T, ÿ·T²)
+            JZ = self.chain.jacobian(J)  # (nt, no, nz)
+            self.J_tau = J[:, :nb, :]
+            self.gauss_newton = None
         else:
             out, jac, grad = self.fl(Y, prm, w_pos * quad, w_neg * quad)
             J = jac.reshape(no - nb, 3 * ns, nt, order="F").transpose(2, 0, 1) * scale
             # the torque rows are not evaluated: NaN, so that a reader who needs them fails loudly
-            JZ = np.concatenate([np.full((nt, nb, p.nz), np.nan), np.matmul(J, self.My)], axis=1)
+            JZ = np.concatenate([np.full((nt, nb, p.nz), np.nan), self.chain.jacobian(J)], axis=1)
         out = out.copy()
         tau = out[:nb, :]
         self.f, W, phi_g, phi_h = self._objective(tau, X, quad, w_pos, w_neg, c_limit)
         reg = (2 * p.options.regularization / (OBJECTIVE_SCALE * T)) * self.reg0
-        limit_grad = np.einsum("kq,kqz->z", (c_limit * quad * phi_g).T, self.Mq)
+        limit_grad = self.chain.gradient((c_limit * quad * phi_g).T @ p.S)
         if full:
-            self.grad = np.einsum("ko,koz->z", (2 * W * tau * quad).T, self.JZ_tau) + reg @ x + limit_grad
+            self.grad = np.einsum("ko,koz->z", (2 * W * tau * quad).T, JZ[:, :nb, :]) + reg @ x + limit_grad
         else:
-            self.grad = (np.einsum("ka,kaz->z", grad.reshape(3 * ns, nt, order="F").T * scale, self.My) + reg @ x
-                         + limit_grad)
+            self.grad = self.chain.gradient(grad.reshape(3 * ns, nt, order="F").T * scale) + reg @ x + limit_grad
         self.g = out.ravel(order="F")
         self.jac = JZ.reshape(nt * no, p.nz)
         self.key, self.full, self.Y, self.prm, self.W, self.quad, self.reg = key, full, Y, prm, W, quad, reg
@@ -163,19 +162,28 @@ class Oracle:
     def hessian(self, lam_f: float, lam_g: np.ndarray) -> np.ndarray:
         p = self.p
         ns, nt, no, nb = p.ns, p.nt, p.n_out, p.nb
-        JZt = (self.JZ_tau * np.sqrt(2 * self.W.T * self.quad[:, None])[:, :, None]).reshape(nt * nb, p.nz)
-        H = lam_f * (JZt.T @ JZt + self.reg)
+        H = lam_f * (self._gauss_newton() + self.reg)
         sig = lam_g.reshape(no, nt, order="F").copy()
         sig[:nb, :] += lam_f * 2 * self.W * self.tau * self.quad
         if p.options.hessian == "exact":
             hs = self.fh(self.Y, self.prm, sig)[0].reshape(3 * ns, 3 * ns, nt, order="F").transpose(2, 0, 1)
-            M = self.My * np.repeat([1.0, 1.0 / self.T, 1.0 / self.T ** 2], ns)[None, :, None]
+            scale = np.repeat([1.0, 1.0 / self.T, 1.0 / self.T ** 2], ns)
+            hs = hs * scale[None, :, None] * scale[None, None, :]
         else:
             hs = self.fh(self.Y[:ns], self.prm, sig)[0].reshape(ns, ns, nt, order="F").transpose(2, 0, 1)
-            M = self.My[:, :ns, :]
-        H += np.einsum("kai,kab,kbj->ij", M, hs, M, optimize=True)
-        H += lam_f * np.einsum("kai,ka,kaj->ij", self.Mq, self.limit_h.T, self.Mq, optimize=True)
+        H += self.chain.hessian(hs)
+        H += lam_f * self.chain.hessian((p.S.T[None, :, :] * self.limit_h.T[:, None, :]) @ p.S)  # Sᵀ diag(h_k) S
         return H
+
+    def _gauss_newton(self) -> np.ndarray:
+        """Σ_k (∂τ_k/∂z)ᵀ diag(2 W_k ∫dt) ∂τ_k/∂z, kept while the torque Jacobian and the weights are those it was
+        made of (between full evaluations, ``gauss_newton_period``)."""
+        w = (2 * self.W * self.quad).T  # (nt, nb)
+        key = w.tobytes()
+        if self.gauss_newton is None or self.gauss_newton[0] != key:
+            G = np.matmul(self.J_tau.transpose(0, 2, 1) * w[:, None, :], self.J_tau)  # (nt, 3 ns, 3 ns)
+            self.gauss_newton = (key, self.chain.hessian(G))
+        return self.gauss_newton[1]
 
     def callbacks(self, rows: np.ndarray | None = None) -> dict[str, ca.Callback]:
         """fg (the values f and g), grad_f, jac_g and hess_lag (upper triangle, for IPOPT) and hess_full (the
@@ -207,11 +215,11 @@ class PathOracle:
         (self.fv, self.fj, self.fh), self.machine_code = _mapped(p, PATH_FUNCTIONS)
         self.nk = p.kinematic_rows.size
         self.nz, self.npar, self.ng, self.torque_rows = p.nz, n * p.nc + N_PRM * nt, self.nk * nt, np.zeros(0, int)
-        eye = np.eye(n)
-        self.M = np.stack([np.kron(p.basis.N[k][None, :], eye) @ p.E for k in range(nt)])  # ∂q_k/∂z: (nt, n, nz)
+        self.chain = _SplineChain(p)
         self.EtE2 = 2 * p.E.T @ p.E
         sj = np.asarray(ca.DM(p.FKJ.sparsity_out(1), 1.0).full()) != 0
-        self.pattern = np.vstack([(sj.astype(float) @ (self.M[k] != 0)) > 0 for k in range(nt)])
+        Mq = p.My[:, :p.ns, :]  # ∂q_k/∂z = (∂y_k/∂z) through S: the same non-zero columns
+        self.pattern = np.vstack([(sj.astype(float) @ (p.S != 0) @ (Mq[k] != 0)) > 0 for k in range(nt)])
         self.key: bytes | None = None
 
     def values(self, x: np.ndarray, par: np.ndarray) -> tuple[float, np.ndarray]:
@@ -240,14 +248,14 @@ class PathOracle:
         self.grad = 2 * (p.E.T @ r)
         self.g = out.ravel(order="F")
         J = jac.reshape(nk, n, nt, order="F").transpose(2, 0, 1)
-        self.jac = np.matmul(J, self.M).reshape(nt * nk, p.nz)
+        self.jac = self.chain.jacobian(J @ p.S).reshape(nt * nk, p.nz)
         self.key = key
 
     def hessian(self, lam_f: float, lam_g: np.ndarray) -> np.ndarray:
-        n, nt = self.p.n, self.p.nt
-        hs = self.fh(self.Xq, self.prm, lam_g.reshape(self.nk, nt, order="F"))[0]
-        hs = hs.reshape(n, n, nt, order="F").transpose(2, 0, 1)
-        return lam_f * self.EtE2 + np.tensordot(self.M, np.matmul(hs, self.M), axes=([0, 1], [0, 1]))
+        p = self.p
+        hs = self.fh(self.Xq, self.prm, lam_g.reshape(self.nk, p.nt, order="F"))[0]
+        hs = hs.reshape(p.n, p.n, p.nt, order="F").transpose(2, 0, 1)
+        return lam_f * self.EtE2 + self.chain.hessian(p.S.T @ hs @ p.S)
 
     def callbacks(self) -> dict[str, ca.Callback]:
         """fg, grad_f, jac_g and hess_lag of the path projection (as Oracle.callbacks)."""
@@ -274,6 +282,43 @@ def _mapped(p: LiftProblem, names: tuple[str, ...]) -> tuple[list["_Buffered"], 
     mapped = [_Buffered(c.map(p.nt, "serial") if c is not f else f.map(p.nt, p.mode, p.options.threads))
               for c, f in zip(compiled, fns)]
     return mapped, tuple(n for n, c, f in zip(names, compiled, fns) if c is not f)
+
+
+class _SplineChain:
+    """The chain rule through the spline basis (Eq. 11) in Kronecker form. At grid point k the point coordinates
+    are y_k⁽ʲ⁾ = Z B_j[k]ᵀ (j = 0, 1, 2: the values and the first and second derivatives in normalised time,
+    ``LiftProblem.basis_z``; z = vec(Z), Z: ns × m, m = n_control − 2), so ∂y_k⁽ʲ⁾/∂z = B_j[k] ⊗ I_ns
+    (``LiftProblem.My``), and ∂q_k/∂z = B_0[k] ⊗ S: a Jacobian block chains as Σ_j B_j[k] ⊗ J_k⁽ʲ⁾ and a
+    Hessian as Σ_k Σ_jl (B_j[k]ᵀ B_l[k]) ⊗ H_k⁽ʲˡ⁾ (q-space terms through S first), without products of
+    nz-wide dense matrices."""
+
+    def __init__(self, p: LiftProblem) -> None:
+        self.B = np.stack(p.basis_z, axis=1)  # (nt, 3, m)
+        self.ns = p.ns
+        nt, _, m = self.B.shape
+        # Σ over k of B_j[k]ᵀ B_l[k], per (j, l, k): (nj² nt, m²), for one (quasi-static) and three blocks
+        self.K = {nj: np.einsum("kjc,kld->jlkcd", self.B[:, :nj], self.B[:, :nj]).reshape(nj * nj * nt, m * m)
+                  for nj in (1, 3)}
+
+    def jacobian(self, J: np.ndarray) -> np.ndarray:
+        """(nt, rows, nj·ns) w.r.t. the point coordinates (nj = 1: y; 3: y, ẏ, ÿ) → (nt, rows, nz)."""
+        nt, rows, cols = J.shape
+        nj = cols // self.ns
+        return np.einsum("kjc,koja->koca", self.B[:, :nj], J.reshape(nt, rows, nj, self.ns)).reshape(nt, rows, -1)
+
+    def gradient(self, g: np.ndarray) -> np.ndarray:
+        """Σ_k of (nt, nj·ns) w.r.t. the point coordinates → (nz,)."""
+        nt, cols = g.shape
+        nj = cols // self.ns
+        return np.einsum("kjc,kja->ca", self.B[:, :nj], g.reshape(nt, nj, self.ns)).ravel()
+
+    def hessian(self, H: np.ndarray) -> np.ndarray:
+        """Σ_k of (nt, nj·ns, nj·ns) w.r.t. the point coordinates → (nz, nz)."""
+        nt, cols = H.shape[:2]
+        ns, m = self.ns, self.B.shape[2]
+        nj = cols // ns
+        H6 = H.reshape(nt, nj, ns, nj, ns).transpose(1, 3, 0, 2, 4).reshape(nj * nj * nt, ns * ns)
+        return (self.K[nj].T @ H6).reshape(m, m, ns, ns).transpose(0, 2, 1, 3).reshape(m * ns, m * ns)
 
 
 class _Buffered:
