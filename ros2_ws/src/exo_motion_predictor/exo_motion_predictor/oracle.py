@@ -26,6 +26,8 @@ in CasADi's virtual machine: the same values bit for bit (the virtual machine is
 
 from __future__ import annotations
 
+from typing import Sequence
+
 import casadi as ca
 import numpy as np
 
@@ -263,11 +265,21 @@ class PathOracle:
 
 
 def compile_problem(problem: LiftProblem) -> tuple[list[str], list[str]]:
-    """Build (or find in the cache) the machine code of every per-point function the oracles evaluate: their
-    names, and those left in the virtual machine (no compiler, or a failed compilation)."""
+    """Build (or find in the cache) the machine code of every per-point function the oracles evaluate and of the
+    initial guess's inverse-kinematics derivatives: their names, and those left in the virtual machine (no
+    compiler, or a failed compilation)."""
     fns = [getattr(problem, f) for f in (*POINT_FUNCTIONS, *PATH_FUNCTIONS)]
+    fns += [fn for ik in problem.ik_problems() for fn in ik.derivatives]
     compiled = compile_functions(fns, problem.point_key(), build=True)
     return [f.name() for f in fns], [f.name() for c, f in zip(compiled, fns) if c is f]
+
+
+def machine_code(p: LiftProblem, fns: Sequence[ca.Function]) -> list[ca.Function]:
+    """`fns` (functions of `p`'s graphs) as machine code where ``ProblemOptions.compiled`` allows, else
+    themselves."""
+    if p.options.compiled == "off":
+        return list(fns)
+    return compile_functions(fns, p.point_key(), build=p.options.compiled == "build")
 
 
 def _mapped(p: LiftProblem, names: tuple[str, ...]) -> tuple[list["_Buffered"], tuple[str, ...]]:
@@ -276,9 +288,7 @@ def _mapped(p: LiftProblem, names: tuple[str, ...]) -> tuple[list["_Buffered"], 
     costs about as much as they save on such short calls: README, Solver performance), else in the virtual
     machine in ``options.threads`` threads."""
     fns = [getattr(p, f) for f in names]
-    compiled = fns
-    if p.options.compiled != "off":
-        compiled = compile_functions(fns, p.point_key(), build=p.options.compiled == "build")
+    compiled = machine_code(p, fns)
     mapped = [_Buffered(c.map(p.nt, "serial") if c is not f else f.map(p.nt, p.mode, p.options.threads))
               for c, f in zip(compiled, fns)]
     return mapped, tuple(n for n, c, f in zip(names, compiled, fns) if c is not f)

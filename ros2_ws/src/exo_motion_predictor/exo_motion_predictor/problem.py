@@ -76,6 +76,18 @@ _SMOOTH = 1e-4  # m: smoothing of the box distance's norm, sqrt(d² + ε²) − 
 
 
 @dataclass(frozen=True)
+class IKProblem:
+    """One of the initial guess's inverse-kinematics NLPs (``LiftProblem.ik_problems``): its name, the NLP
+    {x, p, f, g} (SX), the per-point rows it keeps, and its derivatives as the solver's options take them
+    (grad_f, jac_g, hess_lag: upper triangle)."""
+
+    name: str
+    nlp: dict[str, ca.SX]
+    rows: list[int]
+    derivatives: tuple[ca.Function, ca.Function, ca.Function]
+
+
+@dataclass(frozen=True)
 class ProblemOptions:
     """Discretisation and derivative options: control points per DOF, time-grid points, threads, Hessian, and
     the weight ε (N²·m²·s²) of a velocity regularisation ε ∫ Σ q̇_i² dt over the body DOF. The regularisation
@@ -227,6 +239,40 @@ class LiftProblem:
         phi = limit_discomfort(body_q, lo[self.body], hi[self.body], DEFAULTS["joint_limit_zone"])
         grad, hess = ca.gradient(phi, q), ca.hessian(phi, q)[0]
         self.F_limit = ca.Function("limit", [q], [phi, grad, ca.diag(hess)])
+
+    def ik_problems(self) -> list["IKProblem"]:
+        """The initial guess's three small NLPs, each over the start and end postures q = S y of this mode
+        (``posture_basis``) at once, with the per-point rows each keeps: the ZMP and the kinematic rows (hands on the
+        box handles, feet planted, static ZMP in the support region, body clear of the box). The postures nearest
+        the zero posture without the clearance rows (an easy feasible point, symmetric for a symmetric task), the
+        same with them, then the postures of least static effort and joint-limit discomfort (near the optimal
+        lift's end postures). Parameters: the start's and the end's per-point parameters, the body joints'
+        effort weights, the joint-limit weight."""
+        S = ca.DM(self.S)
+        ny, nb = self.S.shape[1], self.nb
+        ys, ye = ca.SX.sym("ys", ny), ca.SX.sym("ye", ny)
+        qs, qe = ca.mtimes(S, ys), ca.mtimes(S, ye)
+        prm_s, prm_e = ca.SX.sym("prm_s", N_PRM), ca.SX.sym("prm_e", N_PRM)
+        w, c_limit = ca.SX.sym("w", nb), ca.SX.sym("c_limit")
+        out_s, out_e = self.F_static(qs, prm_s), self.F_static(qe, prm_e)
+        rows = [self.point_names.index("zmp_x"), self.point_names.index("zmp_y"), *self.kinematic_rows]
+        x = ca.vertcat(ys, ye)
+        p = ca.vertcat(prm_s, prm_e, w, c_limit)
+        discomfort = self.F_limit(qs)[0] + self.F_limit(qe)[0]
+        effort = (ca.sum1(w * out_s[:nb] ** 2) + ca.sum1(w * out_e[:nb] ** 2) + c_limit * discomfort) / OBJECTIVE_SCALE
+        free = [r for r in rows if not self.point_names[r].startswith("clearance:")]
+        out = []
+        for name, kept, f in (("ik_nearest_unobstructed", free, ca.sumsqr(ca.vertcat(qs, qe))),
+                              ("ik_nearest", rows, ca.sumsqr(ca.vertcat(qs, qe))),
+                              ("ik_least_effort", rows, effort + 1e-4 * ca.sumsqr(qe - qs))):
+            g = ca.vertcat(out_s[kept], out_e[kept])
+            lam_f, lam_g = ca.SX.sym("lam_f"), ca.SX.sym("lam_g", g.numel())
+            derivatives = (ca.Function(f"{name}_grad_f", [x, p], [f, ca.gradient(f, x).T]),
+                           ca.Function(f"{name}_jac_g", [x, p], [g, ca.jacobian(g, x)]),
+                           ca.Function(f"{name}_hess_l", [x, p, lam_f, lam_g],
+                                       [ca.triu(ca.hessian(lam_f * f + ca.dot(lam_g, g), x)[0])]))
+            out.append(IKProblem(name, {"x": x, "p": p, "f": f, "g": g}, kept, derivatives))
+        return out
 
     def point_key(self) -> str:
         """What the per-point functions depend on besides the code: subject, symmetry mode, Hessian kind, form

@@ -21,7 +21,7 @@ from scipy.integrate import trapezoid
 from threadpoolctl import OpenBLASController, register, threadpool_limits
 
 from .body_model import HumanModel
-from .oracle import Oracle, PathOracle
+from .oracle import Oracle, PathOracle, machine_code
 from .problem import N_PRM, OBJECTIVE_SCALE, PRM, LiftProblem, ProblemOptions, cached_problem
 from .results import Prediction, evaluate, objective_values
 from .tasks import LiftTask, TaskError, assist_function
@@ -182,39 +182,17 @@ def cached_solver(problem: LiftProblem, options: SolverOptions) -> Solver:
     return Solver(problem, options)
 
 
-def _ik_rows(problem: LiftProblem) -> list[int]:
-    """Per-point rows of the start and end postures' inverse kinematics: the ZMP and the kinematic rows."""
-    return [problem.point_names.index("zmp_x"), problem.point_names.index("zmp_y"), *problem.kinematic_rows]
-
-
 def _ik_solvers(problem: LiftProblem, linear: dict[str, str | int]) -> list[tuple[ca.Function, list[int]]]:
-    """Three small NLPs for the initial guess, each over the start and end postures q = S y of this mode
-    (``LiftProblem.posture_basis``) at once, with the per-point rows each keeps: those of ``_ik_rows`` (hands on
-    the box handles, feet planted, static ZMP in the support region, body clear of the box). The postures
-    nearest the zero posture without the clearance rows (an easy feasible point, symmetric for a symmetric
-    task), the same with them, then the postures of least static effort and joint-limit discomfort (near the
-    optimal lift's end postures). `linear`: IPOPT's linear-solver options (``MUMPS_ORDERINGS``)."""
-    S = ca.DM(problem.S)
-    ny, nb = problem.S.shape[1], problem.nb
-    ys, ye = ca.SX.sym("ys", ny), ca.SX.sym("ye", ny)
-    qs, qe = ca.mtimes(S, ys), ca.mtimes(S, ye)
-    prm_s, prm_e = ca.SX.sym("prm_s", N_PRM), ca.SX.sym("prm_e", N_PRM)
-    w, c_limit = ca.SX.sym("w", nb), ca.SX.sym("c_limit")
-    out_s, out_e = problem.F_static(qs, prm_s), problem.F_static(qe, prm_e)
-    rows = _ik_rows(problem)
-    x = ca.vertcat(ys, ye)
-    p = ca.vertcat(prm_s, prm_e, w, c_limit)
-    discomfort = problem.F_limit(qs)[0] + problem.F_limit(qe)[0]
-    effort = (ca.sum1(w * out_s[:nb] ** 2) + ca.sum1(w * out_e[:nb] ** 2) + c_limit * discomfort) / OBJECTIVE_SCALE
+    """The initial guess's three inverse-kinematics NLPs (``LiftProblem.ik_problems``), each with its kept rows,
+    as IPOPT solvers with their derivatives (machine code where ``ProblemOptions.compiled`` allows, as the
+    oracles' functions). `linear`: IPOPT's linear-solver options (``MUMPS_ORDERINGS``)."""
     opts = {"ipopt": {"print_level": 0, "sb": "yes", "tol": 1e-8, "max_iter": 500, **linear}, "print_time": False,
             "error_on_fail": False}
-    free = [r for r in rows if not problem.point_names[r].startswith("clearance:")]
     out = []
-    for name, kept, f in (("ik_nearest_unobstructed", free, ca.sumsqr(ca.vertcat(qs, qe))),
-                          ("ik_nearest", rows, ca.sumsqr(ca.vertcat(qs, qe))),
-                          ("ik_least_effort", rows, effort + 1e-4 * ca.sumsqr(qe - qs))):
-        g = ca.vertcat(out_s[kept], out_e[kept])
-        out.append((ca.nlpsol(name, "ipopt", {"x": x, "p": p, "f": f, "g": g}, opts), kept))
+    for ik in problem.ik_problems():
+        grad_f, jac_g, hess_lag = machine_code(problem, ik.derivatives)
+        out.append((ca.nlpsol(ik.name, "ipopt", ik.nlp,
+                              {**opts, "grad_f": grad_f, "jac_g": jac_g, "hess_lag": hess_lag}), ik.rows))
     return out
 
 

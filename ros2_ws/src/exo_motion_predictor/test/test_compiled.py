@@ -1,8 +1,8 @@
 """Compiled per-point functions (compiled.py) against CasADi's virtual machine, the tested Eq. (10) reference:
 the same values bit for bit at 200 random states with load, ground reaction and exo moments, a cache hit, the
 modes of ProblemOptions.compiled, and the fallback without a compiler; then the oracles' own functions of the
-default subject (the set-up compiles them into the user's cache) bit for bit, and a solve that takes the same
-iterates with them as in the virtual machine."""
+default subject and its inverse-kinematics derivatives (the set-up compiles them into the user's cache) bit for
+bit, and a solve that takes the same iterates with them as in the virtual machine."""
 
 from __future__ import annotations
 
@@ -102,7 +102,7 @@ def default_problem() -> LiftProblem:
     model = task.model()
     p = LiftProblem(model, ProblemOptions(n_control=4, n_times=5), task.objective, task.solve_symmetric(model))
     names, missing = compile_problem(p)
-    assert missing == [] and len(names) == len(POINT_FUNCTIONS) + len(PATH_FUNCTIONS)
+    assert missing == [] and len(names) == len(POINT_FUNCTIONS) + len(PATH_FUNCTIONS) + 3 * len(p.ik_problems())
     return p
 
 
@@ -124,6 +124,23 @@ def test_the_oracles_compiled_functions_equal_the_virtual_machine(default_proble
         assert max(float(np.abs(np.asarray(r)).max()) for r in ref) > 1.0, name
         for r, v in zip(ref, val):
             np.testing.assert_array_equal(np.asarray(v), np.asarray(r), err_msg=name)
+
+
+def test_the_inverse_kinematics_derivatives_compiled_equal_the_virtual_machine(default_problem):
+    p = default_problem
+    rng = np.random.default_rng(5)
+    _, prm = _states(p, 1)
+    for ik in p.ik_problems():
+        nx, ng = ik.nlp["x"].numel(), ik.nlp["g"].numel()
+        par = np.concatenate([prm[:, 0], prm[:, 0], rng.uniform(0.5, 2.0, p.nb), [1e3]])
+        for fn, c in zip(ik.derivatives, compile_functions(ik.derivatives, p.point_key(), build=False)):
+            assert c is not fn, fn.name()
+            for _ in range(5):
+                args = [rng.uniform(-0.5, 0.5, nx), par, 1.0, rng.normal(size=ng)][:fn.n_in()]
+                for r, v in zip(fn(*args) if fn.n_out() > 1 else [fn(*args)],
+                                c(*args) if c.n_out() > 1 else [c(*args)]):
+                    np.testing.assert_array_equal(np.asarray(ca.densify(v)), np.asarray(ca.densify(r)),
+                                                  err_msg=fn.name())
 
 
 def test_a_solve_takes_the_same_iterates_compiled_and_in_the_virtual_machine(default_problem):
