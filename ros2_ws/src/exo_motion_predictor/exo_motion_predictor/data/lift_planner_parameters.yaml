@@ -43,6 +43,13 @@ lift_planner:
       description: Hessian of the Lagrangian
       validation:
         one_of<>: [{from: HESSIANS}]
+    compiled:
+      type: string
+      default_value: {from: ProblemOptions.compiled}
+      description: "per-point functions as machine code: the cached libraries, build the missing ones first (about a
+        minute per subject and mode), or off (CasADi's virtual machine); the same results"
+      validation:
+        one_of<>: [{from: COMPILED}]
   solver:
     name:
       type: string

@@ -55,6 +55,7 @@ from exo_msgs.msg import Prediction as PredictionMsg
 from exo_msgs.srv import PredictLift
 
 from ..body_model import subject_model
+from ..compiled import COMPILED
 from ..problem import HESSIANS, ProblemOptions
 from ..remote.protocol import ResultCode
 from ..solve import SOLVERS, SolverOptions, predict_lift
@@ -74,7 +75,7 @@ RESULT_TIMEOUT = 30.0
 
 SCHEMA = ParameterSchema.load("lift_planner", refs={
     "ProblemOptions": ProblemOptions(), "SolverOptions": SolverOptions(), "HESSIANS": HESSIANS, "SOLVERS": SOLVERS,
-    "MAX_QUEUED_GOALS": MAX_QUEUED_GOALS})
+    "COMPILED": COMPILED, "MAX_QUEUED_GOALS": MAX_QUEUED_GOALS})
 
 
 class LiftPlannerNode(Node):
@@ -127,7 +128,8 @@ class LiftPlannerNode(Node):
 
     def _options(self) -> tuple[ProblemOptions, SolverOptions, float]:
         problem = ProblemOptions(n_control=self._p("problem.n_control"), n_times=self._p("problem.n_times"),
-                                 threads=self._p("problem.threads"), hessian=self._p("problem.hessian"))
+                                 threads=self._p("problem.threads"), hessian=self._p("problem.hessian"),
+                                 compiled=self._p("problem.compiled"))
         max_time = float(self._p("max_solve_time"))
         solver = SolverOptions(solver=self._p("solver.name"), tol=self._p("solver.tol"),
                                constraint_tol=self._p("solver.constraint_tol"), max_iter=self._p("solver.max_iter"),
