@@ -21,7 +21,7 @@ help:
 	@echo "make test   set up, then run all tests (pytest, ROS environment sourced)"
 	@echo "make soak   set up, then the long soak and fault-injection run (SOAK_SECONDS=$(SOAK_SECONDS)); report in build/soak"
 	@echo "make setup  create .venv (pinned packages, ROS 2 Jazzy wheels) and colcon-build ros2_ws"
-	@echo "make clean  remove .venv, ros2_ws/{build,install,log} and build/"
+	@echo "make clean  remove .venv, .venv-peers, ros2_ws/{build,install,log} and build/"
 
 setup:
 	@scripts/setup.sh
@@ -40,4 +40,4 @@ soak: setup
 	@scripts/run.sh python tests/soak/soak.py --seconds $(SOAK_SECONDS) --out build/soak
 
 clean:
-	rm -rf .venv ros2_ws/build ros2_ws/install ros2_ws/log build
+	rm -rf .venv .venv-peers ros2_ws/build ros2_ws/install ros2_ws/log build
