@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Inverse dynamics of the 55-DOF body model: our CasADi Eq. (10) versus Pinocchio, side by side.
+"""Inverse dynamics of the 55-DOF body model: our CasADi Eq. (10) versus Pinocchio (and biorbd-casadi), side by side.
 
 At one random state of the default model this measures, per call from Python (median of many):
 
@@ -10,7 +10,13 @@ At one random state of the default model this measures, per call from Python (me
   Function built from ``kinematics.recursion`` and ``dynamics.lagrangian_torques`` (Eq. (10)), and the same
   from ``dynamics.newton_euler_torques`` (the fast path), in the VM and compiled (CasADi code generation,
   ``gcc -shared -fPIC``, loaded with ``casadi.external``);
-* Pinocchio on the model's URDF: ``pin.rnea`` and ``pin.computeRNEADerivatives``.
+* Pinocchio on the model's URDF: ``pin.rnea`` and ``pin.computeRNEADerivatives``;
+* biorbd-casadi (bioptim's dynamics engine), an optional peer: if ``.venv-peers`` exists
+  (``benchmarks/peers/setup_biorbd.sh``; it needs casadi 3.8.1, the project pins 3.8.2), the model's URDF
+  converted to a bioMod (``peers/biomod.py``) and ``--peer-states`` states (the timing state first) go to
+  ``peers/biorbd_peer.py`` in that venv: its InverseDynamics torques and SX torques + Jacobian in the VM, timed
+  the same way; its torques and Jacobians must equal ours and Pinocchio's (to ``PEER_TOL`` relative) at every
+  state, or the run exits 1. Without the peer one line says it was skipped.
 
 The Eq. (10) tau + Jacobian Function has ~640k SX instructions in one C function (~17 MB of C); gcc -O2 needs
 several minutes for it (register allocation), so it compiles in the background while the rest is
@@ -18,11 +24,13 @@ measured, and is skipped with a note if it does not finish within ``--compile-ti
 300). An unoptimised -O0 build (about a minute) is measured as well unless ``--no-fallback``. Usage::
 
     python benchmarks/bench_dynamics.py [--compile-timeout 300] [--cflags "-O2"] [--seconds 0.5] [--keep]
+        [--no-compile] [--peer-states 20]
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import shutil
 import signal
@@ -43,6 +51,13 @@ import pinocchio as pin  # noqa: E402
 from exo_motion_predictor import dynamics, kinematics  # noqa: E402
 from exo_motion_predictor.body_model import HumanModel, random_state  # noqa: E402
 from exo_motion_predictor.dynamics import ExternalForce, ExternalMoment  # noqa: E402
+from peers.biomod import model_biomod  # noqa: E402
+
+PEER_PYTHON = REPO / ".venv-peers" / "bin" / "python"
+PEER_SCRIPT = REPO / "benchmarks" / "peers" / "biorbd_peer.py"
+PEER_TOL = 1e-8
+"""Largest relative difference (max |Δ| / max |value| over a state) allowed between biorbd's torques or
+Jacobian and ours or Pinocchio's."""
 
 
 def per_call(fn, seconds: float, samples: int = 15) -> float:
@@ -110,6 +125,33 @@ class Compile:
             Compile.running.remove(self)
 
 
+def run_biorbd(model: HumanModel, states: list[tuple[np.ndarray, ...]], seconds: float, workdir: Path) -> dict:
+    """The biorbd peer's output (biorbd_peer.py in .venv-peers) for the model's bioMod at `states` (q, q̇, q̈),
+    timed at the first; SystemExit if it fails or numbers its coordinates otherwise than ``model.dof_names``."""
+    text, names = model_biomod(model)
+    peer_dir = workdir / "biorbd"
+    peer_dir.mkdir()
+    (peer_dir / "model.bioMod").write_text(text, encoding="utf-8")
+    spec = {"biomod_path": str(peer_dir / "model.bioMod"), "seconds": seconds, "time_state": 0}
+    for k, key in enumerate(("q", "qd", "qdd")):
+        spec[key] = [x[k].tolist() for x in states]
+    (peer_dir / "in.json").write_text(json.dumps(spec), encoding="utf-8")
+    cmd = [str(PEER_PYTHON), str(PEER_SCRIPT), str(peer_dir / "in.json"), "--out", str(peer_dir / "out.json")]
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise SystemExit(f"bench_dynamics: error: the biorbd peer failed ({proc.returncode}): {proc.stderr[-800:]}")
+    out = json.loads((peer_dir / "out.json").read_text(encoding="utf-8"))
+    expected = [f"{name}_link_{'TransZ' if d.prismatic else 'RotZ'}" for name, d in zip(names, model.dofs)]
+    if out["dof_names"] != expected:
+        raise SystemExit(f"bench_dynamics: error: biorbd's coordinates are not the model's DOF: {out['dof_names']}")
+    return out
+
+
+def max_relative(a: np.ndarray, b: np.ndarray) -> float:
+    """max |a − b| / max |b|."""
+    return float(np.max(np.abs(a - b)) / np.max(np.abs(b)))
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--compile-timeout", type=float, default=300.0,
@@ -119,7 +161,11 @@ def main(argv: list[str] | None = None) -> int:
                         help="do not also compile tau + Jacobian with -O0 (fast to compile, slow to run)")
     parser.add_argument("--seconds", type=float, default=0.5, help="measuring time per row (default 0.5 s)")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--no-compile", action="store_true",
+                        help="no C builds: the VM rows, Pinocchio and biorbd-casadi, no gcc in the background")
     parser.add_argument("--keep", action="store_true", help="keep the generated C and .so files")
+    parser.add_argument("--peer-states", type=int, default=20,
+                        help="random states at which biorbd-casadi is checked against ours and Pinocchio (default 20)")
     args = parser.parse_args(argv)
     t_run = time.perf_counter()
 
@@ -151,9 +197,8 @@ def main(argv: list[str] | None = None) -> int:
     # the long compile starts first and runs in the background while everything else is measured
     workdir = Path(tempfile.mkdtemp(prefix="bench_dynamics_"))
     cflags = args.cflags.split()
-    job_jac = Compile(jac_fn, workdir, cflags, {})
-    job_tau = Compile(tau_fn, workdir, cflags, {})
-    job_ne = Compile(ne_jac_fn, workdir, cflags, {})
+    job_jac, job_tau, job_ne = (None if args.no_compile else Compile(fn, workdir, cflags, {})
+                                for fn in (jac_fn, tau_fn, ne_jac_fn))
 
     # ---------------------------------------------------------------- Pinocchio
     pm = pin.buildModelFromXML(model.to_urdf())
@@ -167,27 +212,33 @@ def main(argv: list[str] | None = None) -> int:
 
     qp, vp, ap = to_pin(q), to_pin(qd), to_pin(qdd)
 
+    def pin_tau_jac(x: tuple[np.ndarray, ...]) -> tuple[np.ndarray, np.ndarray]:
+        """Pinocchio's torques and ∂τ/∂(q, q̇, q̈) at state x = (q, q̇, q̈), in our DOF order."""
+        xp = [to_pin(v) for v in x]
+        dq, dv, da = (np.asarray(m) for m in pin.computeRNEADerivatives(pm, pd, *xp))
+        da = np.triu(da) + np.triu(da, 1).T  # Pinocchio fills the upper triangle of ∂τ/∂q̈ = M
+        return pin.rnea(pm, pd, *xp)[idx], np.hstack([d[np.ix_(idx, idx)] for d in (dq, dv, da)])
+
     # ---------------------------------------------------------------- correctness at this state
     e = np.zeros((3, 0))
     tau_ours = np.asarray(free(q, qd, qdd, e, e, e)).ravel()
-    tau_pin = pin.rnea(pm, pd, qp, vp, ap)[idx]
+    tau_pin, jac_pin = pin_tau_jac((q, qd, qdd))
     tau_j, jac = (np.asarray(v) for v in jac_fn(q, qd, qdd))
-    dq, dv, da = (np.asarray(m) for m in pin.computeRNEADerivatives(pm, pd, qp, vp, ap))
-    da = np.triu(da) + np.triu(da, 1).T  # Pinocchio fills the upper triangle of ∂τ/∂q̈ = M
-    jac_pin = np.hstack([d[np.ix_(idx, idx)] for d in (dq, dv, da)])
-    err_tau = np.max(np.abs(tau_ours - tau_pin)) / np.max(np.abs(tau_pin))
-    err_jac = np.max(np.abs(jac - jac_pin)) / np.max(np.abs(jac_pin))
+    err_tau = max_relative(tau_ours, tau_pin)
+    err_jac = max_relative(jac, jac_pin)
     tau_ne, jac_ne = (np.asarray(v) for v in ne_jac_fn(q, qd, qdd))
-    err_ne = max(np.max(np.abs(tau_ne.ravel() - tau_pin)) / np.max(np.abs(tau_pin)),
-                 np.max(np.abs(jac_ne - jac_pin)) / np.max(np.abs(jac_pin)))
+    err_ne = max(max_relative(tau_ne.ravel(), tau_pin), max_relative(jac_ne, jac_pin))
 
     def compiled_check(ext: ca.Function, reference: list[np.ndarray]) -> float:
         outs = [np.asarray(v) for v in ext.call([q, qd, qdd])]
         return max(float(np.max(np.abs(a.reshape(b.shape) - b)) / max(np.max(np.abs(b)), 1.0))
                    for a, b in zip(outs, reference))
 
-    def compiled_row(rows: list, job: Compile, label: str, check: str, reference: list[np.ndarray]) -> None:
+    def compiled_row(rows: list, job: Compile | None, label: str, check: str, reference: list[np.ndarray]) -> None:
         """Wait for a compilation; check its outputs against the VM's and time it, or note why it is missing."""
+        if job is None:
+            rows.append((label, None, "not compiled (--no-compile)"))
+            return
         ext = job.wait(args.compile_timeout)
         if ext is None:
             rows.append((label, None, job.note))
@@ -218,12 +269,32 @@ def main(argv: list[str] | None = None) -> int:
                      per_call(lambda: dynamics.standing_inverse_dynamics(model, q, qd, qdd, 15.0), sec), ""))
     t_pin_rnea = per_call(lambda: pin.rnea(pm, pd, qp, vp, ap), sec)
     tau_rows.append(("Pinocchio: pin.rnea", t_pin_rnea, ""))
+
+    # ---------------------------------------------------------------- biorbd-casadi, the optional peer
+    # (timed here, while the compiles run, as our VM rows are)
+    peer: dict | None = None
+    peer_errors: dict[str, float] = {}
+    if PEER_PYTHON.exists():
+        states = [(q, qd, qdd)] + [(random_state(model, rng, 0.05), rng.uniform(-2, 2, n), rng.uniform(-10, 10, n))
+                                   for _ in range(args.peer_states - 1)]
+        peer = run_biorbd(model, states, sec, workdir)
+        for x, tau_b, jac_b in zip(states, peer["tau"], peer["jac"]):
+            tau_p, jac_p = pin_tau_jac(x)
+            tau_o, jac_o = (np.asarray(v) for v in jac_fn(*x))
+            for key, a, b in (("tau vs ours", tau_b, tau_o.ravel()), ("tau vs pin.rnea", tau_b, tau_p),
+                              ("Jacobian vs ours", jac_b, jac_o),
+                              ("Jacobian vs computeRNEADerivatives", jac_b, jac_p)):
+                peer_errors[key] = max(peer_errors.get(key, 0.0), max_relative(np.asarray(a), b))
+        symbolic = f"{peer['symbolic']}, casadi {peer['versions']['casadi']}"
+        tau_rows.append((f"biorbd-casadi: InverseDynamics ({symbolic}, VM)", peer["per_call_s"]["tau"], ""))
+        tau_rows.append(("biorbd-casadi: InverseDynamics (its MX graph, VM)", peer["per_call_s"]["tau_mx"], ""))
+
     jac_rows.append(("ours, Eq. (10): tau + Jacobian (VM)", per_call(lambda: jac_fn(q, qd, qdd), max(sec, 2.0), 7), ""))
     jac_rows.append(("ours, N-E: tau + Jacobian (VM)", per_call(lambda: ne_jac_fn(q, qd, qdd), max(sec, 2.0), 7), ""))
     compiled_row(jac_rows, job_ne, f"ours, N-E: tau + Jacobian compiled (gcc {args.cflags})",
                  "compiled Newton–Euler tau + Jacobian", [tau_ne, jac_ne])
-    jobs = [("tau", job_tau), ("tau_jac", job_jac), ("ne_tau_jac", job_ne)]
-    if not args.no_fallback:  # unoptimised build: compiles in about a minute
+    jobs = [(key, job) for key, job in (("tau", job_tau), ("tau_jac", job_jac), ("ne_tau_jac", job_ne)) if job]
+    if not (args.no_fallback or args.no_compile):  # unoptimised build: compiles in about a minute
         fb_dir = workdir / "O0"
         fb_dir.mkdir()
         job_fb = Compile(jac_fn, fb_dir, ["-O0"], {})
@@ -234,6 +305,8 @@ def main(argv: list[str] | None = None) -> int:
                  f"compiled ({args.cflags}) tau + Jacobian", [tau_j, jac])
     t_pin_der = per_call(lambda: pin.computeRNEADerivatives(pm, pd, qp, vp, ap), sec)
     jac_rows.append(("Pinocchio: pin.computeRNEADerivatives", t_pin_der, ""))
+    if peer is not None:
+        jac_rows.append((f"biorbd-casadi: tau + Jacobian ({symbolic}, VM)", peer["per_call_s"]["tau_jac"], ""))
 
     # ---------------------------------------------------------------- report
     print(f"model: {model.summary()}")
@@ -243,6 +316,12 @@ def main(argv: list[str] | None = None) -> int:
           f"tau and Jacobian {err_ne:.1e} (max abs difference / max abs value)")
     for c in checks:
         print(f"check: {c}")
+    if peer is None:
+        print("biorbd-casadi: skipped (optional peer: benchmarks/peers/setup_biorbd.sh)")
+    else:
+        print(f"check: biorbd-casadi {peer['versions']['biorbd_casadi']} at {args.peer_states} states (the first is "
+              "the timing state): " + "; ".join(f"{k} {v:.1e}" for k, v in peer_errors.items())
+              + f" (max over the states; tolerance {PEER_TOL:.0e})")
     print()
     print("SX instructions:")
     print(f"  Eq. (10) inverse_dynamics     {free.n_instructions():>9,d}   (built with standing in {build_ours:.2f} s)")
@@ -252,15 +331,22 @@ def main(argv: list[str] | None = None) -> int:
           f"Jacobian nonzeros {jac_sx.nnz()} of {55 * 165})")
     print(f"  Newton–Euler tau              {ne_tau_fn.n_instructions():>9,d}")
     print(f"  Newton–Euler tau + Jacobian   {ne_jac_fn.n_instructions():>9,d}")
+    if peer is not None:
+        ni = peer["n_instructions"]
+        print(f"  biorbd tau, MX graph          {ni['tau_mx']:>9,d}   (MX instructions; built, expanded to SX and "
+              f"differentiated in {peer['build_s']:.2f} s)")
+        print(f"  biorbd tau, SX                {ni['tau']:>9,d}")
+        print(f"  biorbd tau + Jacobian         {ni['tau_jac']:>9,d}")
     print()
-    print("compile (CasADi codegen, then gcc FLAGS -shared -fPIC; the tau + Jacobian build runs in the "
-          "background during the measurements):")
-    for key, job in jobs:
-        size = job.c_file.stat().st_size / 1e6
-        took = f"gcc {' '.join(job.cmd[1:-5])}: {job.compile_s:.1f} s" if job.compile_s is not None else job.note
-        print(f"  {key:<12} codegen {job.codegen_s:4.1f} s, C file {size:5.1f} MB, {took}")
-    print()
-    header = f"{'':56s} {'µs/call':>10s} {'ours/Pinocchio':>15s}"
+    if jobs:
+        print("compile (CasADi codegen, then gcc FLAGS -shared -fPIC; the tau + Jacobian build runs in the "
+              "background during the measurements):")
+        for key, job in jobs:
+            size = job.c_file.stat().st_size / 1e6
+            took = f"gcc {' '.join(job.cmd[1:-5])}: {job.compile_s:.1f} s" if job.compile_s is not None else job.note
+            print(f"  {key:<12} codegen {job.codegen_s:4.1f} s, C file {size:5.1f} MB, {took}")
+        print()
+    header = f"{'':56s} {'µs/call':>10s} {'/ Pinocchio':>15s}"
     print(header)
     print("-" * len(header))
     for title, rows, ref_t in (("joint torques (ratio to pin.rnea)", tau_rows, t_pin_rnea),
@@ -277,6 +363,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"generated files kept in {workdir}")
     else:
         shutil.rmtree(workdir, ignore_errors=True)
+    if any(v > PEER_TOL for v in peer_errors.values()):
+        print(f"bench_dynamics: error: biorbd-casadi differs from ours or Pinocchio by more than {PEER_TOL:.0e}: "
+              + ", ".join(f"{k} {v:.1e}" for k, v in peer_errors.items()), file=sys.stderr)
+        return 1
     return 0
 
 

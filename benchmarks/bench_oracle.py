@@ -10,8 +10,8 @@ default 15 kg task (its symmetric problem), in one run:
 * the per-point functions of the oracle (FJ: outputs + Jacobian, F_lite, FH: quasi-static Hessian): SX
   instructions and time per call in each configuration (the compile time, or "cached", apart), next to
   Pinocchio's rnea and computeRNEADerivatives at the same state (free body, no load: the dynamics core
-  only); biorbd-casadi if installed; the largest difference Newton–Euler − Eq. (10) and compiled − VM over
-  200 random states;
+  only; biorbd-casadi, an optional peer, is compared in bench_dynamics.py); the largest difference
+  Newton–Euler − Eq. (10) and compiled − VM over 200 random states;
 * the initial guess's path projection: CasADi's derivatives of the MX graph (the former evaluation, rebuilt
   here) against oracle.PathOracle, same inputs: time, iterations, largest difference of the solutions;
 * cold solves of the default task, the configurations alternately (--repeats each): medians, iterations,
@@ -38,7 +38,7 @@ import pinocchio as pin
 from threadpoolctl import threadpool_limits
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench_dynamics import per_call  # noqa: E402
+from bench_dynamics import PEER_PYTHON, per_call  # noqa: E402
 from bench_lift import TRANSITION_BASES  # noqa: E402
 
 from exo_motion_predictor import solve  # noqa: E402
@@ -135,11 +135,11 @@ def main() -> None:
     t_der = per_call(lambda: pin.computeRNEADerivatives(pm, pd, qp, vp, ap_), args.seconds, 7)
     print(f"  Pinocchio rnea {t_rnea * 1e6:.1f} µs, computeRNEADerivatives {t_der * 1e6:.1f} µs (free body); FJ / "
           "computeRNEADerivatives: " + ", ".join(f"{key} {t / t_der:.1f}x" for key, t in per_point["FJ"].items()))
-    try:
-        import biorbd_casadi  # noqa: F401
-        print("  biorbd-casadi is installed but not wired into this benchmark")
-    except ImportError:
-        print("  biorbd-casadi: not installed, skipped")
+    if PEER_PYTHON.exists():
+        print("  biorbd-casadi: compared in benchmarks/bench_dynamics.py (free body, torques + Jacobian)")
+    else:
+        print("  biorbd-casadi: skipped (optional peer: benchmarks/peers/setup_biorbd.sh; compared in "
+              "bench_dynamics.py)")
 
     # ---------------------------------------------------------------- path projection of the initial guess
     solver = cached_solver(problem, SolverOptions())
