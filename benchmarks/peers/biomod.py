@@ -46,8 +46,13 @@ def _origin(elem: ET.Element | None) -> np.ndarray:
     return t
 
 
+def _num(v: float) -> str:
+    """The shortest text that reads back as the same double."""
+    return repr(float(v))
+
+
 def _rows(m: np.ndarray, indent: str) -> list[str]:
-    return [indent + " ".join(f"{v:.17g}" for v in row) for row in m]
+    return [indent + " ".join(_num(v) for v in row) for row in m]
 
 
 def urdf_to_biomod(urdf: str, gravity: np.ndarray) -> tuple[str, list[str]]:
@@ -56,7 +61,7 @@ def urdf_to_biomod(urdf: str, gravity: np.ndarray) -> tuple[str, list[str]]:
     links = {link.get("name"): link for link in robot.findall("link")}
     root = set(links) - {j.find("child").get("link") for j in robot.findall("joint")}
     out = ["version 4", "", f"// converted from the URDF of {robot.get('name')} (benchmarks/peers/biomod.py)", "",
-           "gravity " + " ".join(f"{g:.17g}" for g in gravity), ""]
+           "gravity " + " ".join(_num(g) for g in gravity), ""]
     names = []
     for joint in robot.findall("joint"):
         kind = joint.get("type")
@@ -69,7 +74,7 @@ def urdf_to_biomod(urdf: str, gravity: np.ndarray) -> tuple[str, list[str]]:
         out.append("    translations z" if kind == "prismatic" else "    rotations z")
         limit = joint.find("limit")
         if limit is not None:
-            out.append(f"    rangesQ {float(limit.get('lower')):.17g} {float(limit.get('upper')):.17g}")
+            out.append(f"    rangesQ {_num(limit.get('lower'))} {_num(limit.get('upper'))}")
         inertial = links[child].find("inertial")
         if inertial is None:
             out += ["    mass 0", "    com 0 0 0", "    inertia", *_rows(np.zeros((3, 3)), " " * 8)]
@@ -79,8 +84,8 @@ def urdf_to_biomod(urdf: str, gravity: np.ndarray) -> tuple[str, list[str]]:
             tensor = np.array([[i["ixx"], i["ixy"], i["ixz"]], [i["ixy"], i["iyy"], i["iyz"]],
                                [i["ixz"], i["iyz"], i["izz"]]])
             tensor = pose[:3, :3] @ tensor @ pose[:3, :3].T  # to link axes (the export writes rpy 0 0 0)
-            out += [f"    mass {float(inertial.find('mass').get('value')):.17g}",
-                    "    com " + " ".join(f"{v:.17g}" for v in pose[:3, 3]), "    inertia", *_rows(tensor, " " * 8)]
+            out += [f"    mass {_num(inertial.find('mass').get('value'))}",
+                    "    com " + " ".join(_num(v) for v in pose[:3, 3]), "    inertia", *_rows(tensor, " " * 8)]
         out += ["endsegment", ""]
         names.append(joint.get("name"))
     return "\n".join(out), names
