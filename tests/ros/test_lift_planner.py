@@ -1,9 +1,10 @@
 """The planning node lift_planner over real DDS: a planner process (small grid from its config file
 plus overrides) and clients in this process and in other processes, on this run's isolated domain.
 
-The planner runs n_times=5 and solver.max_iter=8 so that a solve takes seconds; such solves stop
-at the iteration limit (SOLVER_FAILED), which is deterministic and compared with the core API's
-prediction for the same task and options. publish_unconverged makes them reach the latched topics.
+The planner runs n_times=5 and solver.max_iter=MAX_ITER so that a solve is short (a fraction of a
+second) yet long enough for several SOLVING feedback messages (the planner sends at most one per
+20 ms poll); such solves stop at the iteration limit (SOLVER_FAILED), which is deterministic and
+compared with the core API's prediction for the same task and options. publish_unconverged makes them reach the latched topics.
 """
 import json
 import math
@@ -38,7 +39,8 @@ TASK_C = (20.0, 20.0, 10.0)
 # lift_planner too.
 NS = '/plan_test_' + uuid.uuid4().hex[:8]
 PLANNER = NS + '/lift_planner'
-SMALL = ['-p', 'problem.n_times:=5', '-p', 'solver.max_iter:=8', '-p', 'publish_unconverged:=true']
+MAX_ITER = 25
+SMALL = ['-p', 'problem.n_times:=5', '-p', f'solver.max_iter:={MAX_ITER}', '-p', 'publish_unconverged:=true']
 
 
 def task_msg(load, waist, knee, **kw):
@@ -75,11 +77,11 @@ def core(client):
     from exo_motion_predictor.solve import SolverOptions, predict_lift
     from exo_motion_predictor.tasks import Assist
     from exo_motion_predictor.tasks import LiftTask as CoreTask
-    names = ['problem.n_control', 'problem.n_times', 'problem.threads', 'problem.hessian', 'solver.name',
-             'solver.tol', 'solver.constraint_tol', 'solver.max_iter', 'max_solve_time']
+    names = ['problem.n_control', 'problem.n_times', 'problem.threads', 'problem.hessian', 'problem.compiled',
+             'solver.name', 'solver.tol', 'solver.constraint_tol', 'solver.max_iter', 'max_solve_time']
     p = client.get_parameters(PLANNER, names)
     po = ProblemOptions(n_control=p['problem.n_control'], n_times=p['problem.n_times'],
-                        threads=p['problem.threads'], hessian=p['problem.hessian'])
+                        threads=p['problem.threads'], hessian=p['problem.hessian'], compiled=p['problem.compiled'])
     so = SolverOptions(solver=p['solver.name'], tol=p['solver.tol'], constraint_tol=p['solver.constraint_tol'],
                        max_iter=p['solver.max_iter'], max_time=p['max_solve_time'])
     done = {}
@@ -197,7 +199,7 @@ def test_cancel_mid_solve_returns_within_half_a_second(client, core):
         res = client.wait(handle.get_result_async(), 5.0)
         latency = time.monotonic() - t0
     finally:
-        client.set_parameters(PLANNER, {'solver.max_iter': 8})
+        client.set_parameters(PLANNER, {'solver.max_iter': MAX_ITER})
     print(f'\ncancel latency (request -> CANCELED result): {latency * 1e3:.0f} ms')
     assert len(cancel.goals_canceling) == 1
     assert res.status == GoalStatus.STATUS_CANCELED
@@ -251,7 +253,7 @@ def test_with_no_queue_a_second_goal_is_rejected_and_the_service_is_busy(client)
         client.wait(handle.cancel_goal_async(), 5.0)
         assert client.wait(handle.get_result_async(), 5.0).result.error_code == R.CANCELED
     finally:
-        client.set_parameters(PLANNER, {'solver.max_iter': 8, 'max_queued_goals': 2})
+        client.set_parameters(PLANNER, {'solver.max_iter': MAX_ITER, 'max_queued_goals': 2})
 
 
 INVALID = {
@@ -304,7 +306,7 @@ def test_maximum_solve_time_gives_timed_out_with_the_last_iterate(client):
     try:
         res, feedback = plan(client, task_msg(*TASK_A))
     finally:
-        client.set_parameters(PLANNER, {'solver.max_iter': 8, 'max_solve_time': 120.0})
+        client.set_parameters(PLANNER, {'solver.max_iter': MAX_ITER, 'max_solve_time': 120.0})
     r = res.result
     assert res.status == GoalStatus.STATUS_ABORTED and r.error_code == R.TIMED_OUT, r.error_string
     assert 'maximum solve time' in r.error_string and not r.prediction.success
