@@ -211,7 +211,7 @@ def _add_task_arguments(p: argparse.ArgumentParser) -> None:
                         "per iteration, slightly lower efforts; README, Solver performance)")
     p.add_argument("--compiled", choices=COMPILED, default=COMPILED[0],
                    help="per-point functions as machine code (same results, faster): the cached libraries (default; "
-                        "exo-predict compile builds them), build the missing ones first (about half a minute per "
+                        "exo-predict compile builds them), build the missing ones first (under two minutes per "
                         "subject and mode), or off (CasADi's virtual machine); README, Solver performance")
     p.add_argument("--max-time", type=float, default=120.0, help="solver wall-time limit per solve in s")
 

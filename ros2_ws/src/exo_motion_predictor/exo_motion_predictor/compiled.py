@@ -9,8 +9,8 @@ by a hash of what determines its source (the modules that build the graphs and t
 version, the function name and the problem's ``key``) and of the compiler command, so it is built once per
 subject, symmetry mode, Hessian kind and form of the dynamics. ``COMPILED`` are ProblemOptions.compiled's
 modes: "cached" loads the libraries the cache has (``exo-predict compile`` builds them; the set-up does for the
-default subject) and leaves the others in the virtual machine, "build" compiles what is missing first (about
-half a minute for the default mode on two cores), "off" uses none. Without a compiler, or when a compilation
+default subject) and leaves the others in the virtual machine, "build" compiles what is missing first (under
+two minutes for the default mode on two cores), "off" uses none. Without a compiler, or when a compilation
 fails, the functions stay in the virtual machine (same results, slower) and a warning says why.
 """
 

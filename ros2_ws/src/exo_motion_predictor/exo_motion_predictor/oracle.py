@@ -49,7 +49,6 @@ class Oracle:
     def __init__(self, problem: LiftProblem) -> None:
         p = problem
         self.p = p
-        n, nt = p.n, p.nt
         (self.fv, self.fj, self.fl, self.fh), self.machine_code = _mapped(p, POINT_FUNCTIONS)
         self.period = 1 if p.options.hessian == "exact" else p.options.gauss_newton_period
         self.nz, self.npar, self.ng, self.torque_rows = p.nz, p.npar, p.lbg.size, p.torque_rows
@@ -64,9 +63,9 @@ class Oracle:
         self.reset()
         self.chain = _SplineChain(p)
         self.reg0 = p.E.T @ p.regularization_matrix() @ p.E
-        self.limit = _Buffered(p.F_limit.map(nt))
+        self.limit = _Buffered(p.F_limit.map(p.nt))
         sj = np.asarray(ca.DM(p.FJ.sparsity_out(1), 1.0).full()) != 0
-        self.pattern = np.vstack([(sj.astype(float) @ (p.My[k] != 0)) > 0 for k in range(nt)])
+        self.pattern = np.vstack([(sj.astype(float) @ (p.My[k] != 0)) > 0 for k in range(p.nt)])
 
     def reset(self) -> None:
         """Forget the last iterate: the next evaluation is a full one."""

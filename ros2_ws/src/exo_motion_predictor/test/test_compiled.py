@@ -97,7 +97,7 @@ def test_without_a_compiler_the_virtual_machine_functions_are_used(problem, tmp_
 @pytest.fixture(scope="module")
 def default_problem() -> LiftProblem:
     """The default task's problem on a small grid: its per-point functions are those of the default grid (the set-up
-    compiles them into the user's cache; built here, about half a minute, if missing)."""
+    compiles them into the user's cache; built here, under two minutes, if missing)."""
     task = LiftTask()
     model = task.model()
     p = LiftProblem(model, ProblemOptions(n_control=4, n_times=5), task.objective, task.solve_symmetric(model))

@@ -46,8 +46,8 @@ lift_planner:
     compiled:
       type: string
       default_value: {from: ProblemOptions.compiled}
-      description: "per-point functions as machine code: the cached libraries, build the missing ones first (about a
-        minute per subject and mode), or off (CasADi's virtual machine); the same results"
+      description: "per-point functions as machine code: the cached libraries, build the missing ones first (under two
+        minutes per subject and mode), or off (CasADi's virtual machine); the same results"
       validation:
         one_of<>: [{from: COMPILED}]
   solver:
