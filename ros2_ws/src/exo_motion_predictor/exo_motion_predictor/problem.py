@@ -50,7 +50,7 @@ per-point outputs.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cached_property, lru_cache
 
 import casadi as ca
 import numpy as np
@@ -389,6 +389,27 @@ class LiftProblem:
         self.f_eval = ca.Function("f", [z, par], [f])
         self.g_eval = ca.Function("g", [z, par], [self.nlp["g"]])
         self._bounds_and_names()
+        self._symbols = (z, par, T, PRMS, wb, c_limit, quad, PHI_H)
+
+    @cached_property
+    def jac_g(self) -> ca.Function:
+        """The constraint Jacobian as a CasADi graph (``nlp_jac_g``: the reference tests check oracle.py with)."""
+        return self._reference_derivatives[0]
+
+    @cached_property
+    def hess(self) -> ca.Function:
+        """The Lagrangian Hessian (module docstring) as a CasADi graph (``nlp_hess_l``, upper triangle: the
+        reference tests check oracle.py with)."""
+        return self._reference_derivatives[1]
+
+    @cached_property
+    def _reference_derivatives(self) -> tuple[ca.Function, ca.Function]:
+        """jac_g and hess, built on first use (the solvers use oracle.py; the graphs cost build time and memory)."""
+        n, nc, nt, nb, no = self.n, self.nc, self.nt, self.nb, self.n_out
+        b = self.basis
+        z, par, T, PRMS, wb, c_limit, quad, PHI_H = self._symbols
+        E = ca.sparsify(ca.DM(self.E))
+        eps = self.options.regularization
         # exact constraint Jacobian: one mapped Jacobian per time point in the point coordinates y, chained through
         # ∂y_k/∂z (the spline basis)
         ns = self.ns
@@ -406,7 +427,7 @@ class LiftProblem:
             blocks.append(ca.mtimes(Jk[:, :ns], by[0]) + ca.mtimes(Jk[:, ns:2 * ns], by[1]) / T
                           + ca.mtimes(Jk[:, 2 * ns:], by[2]) / T ** 2)
         jac = ca.vertcat(*blocks)
-        self.jac_g = ca.Function("nlp_jac_g", [z, par], [ca.vec(OUT_J), jac], ["x", "p"], ["g", "jac_g_x"])
+        jac_g = ca.Function("nlp_jac_g", [z, par], [ca.vec(OUT_J), jac], ["x", "p"], ["g", "jac_g_x"])
         # Hessian of the Lagrangian (module docstring): the joint-limit and regularisation terms in the control
         # points P (then Eᵀ H_P E), the Gauss–Newton and per-point terms in z
         lam_f = ca.MX.sym("lam_f")
@@ -429,8 +450,9 @@ class LiftProblem:
             else:
                 Hz = Hz + ca.mtimes([by[0].T, HS[:, ns * k:ns * (k + 1)], by[0]])
         H = H + lam_f * (2 * eps / (OBJECTIVE_SCALE * T)) * ca.sparsify(ca.DM(self.regularization_matrix()))
-        self.hess = ca.Function("nlp_hess_l", [z, par, lam_f, lam_g], [ca.triu(ca.mtimes([E.T, H, E]) + Hz)],
-                                ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"])
+        hess = ca.Function("nlp_hess_l", [z, par, lam_f, lam_g], [ca.triu(ca.mtimes([E.T, H, E]) + Hz)],
+                           ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"])
+        return jac_g, hess
 
     def regularization_matrix(self) -> np.ndarray:
         """R with Pᵀ R P = ∫₀¹ Σ_body ṗ_i(s)² ds (trapezoidal rule on the grid, normalised time)."""
