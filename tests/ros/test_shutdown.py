@@ -290,8 +290,8 @@ def test_exo_suite_exits_0_on_sigint_with_a_goal_waiting_behind_the_prebuild(tmp
     # the exact Hessian's build on a 41-point grid (several seconds; on the 11-point grid it could end before the goal
     # arrived): the goal arrives while it runs
     suite = Proc([sys.executable, '-m', 'exo_motion_predictor.ros.suite', '--params-dir', str(CONFIG),
-                  '--namespace', ns, '--nodes', 'lift_planner,exo_controller', '-p', 'lift_planner:problem.hessian:=exact',
-                  '-p', 'lift_planner:problem.n_times:=41'],
+                  '--namespace', ns, '--nodes', 'lift_planner,exo_controller',
+                  '-p', 'lift_planner:problem.hessian:=exact', '-p', 'lift_planner:problem.n_times:=41'],
                  node_environment(ros_domain_id), tmp_path / 'exo-suite.log')
     client = Client('shutdown_suite_test')
     action = ActionClient(client.node, PlanLift, f'{ns}/lift_planner/plan_lift')

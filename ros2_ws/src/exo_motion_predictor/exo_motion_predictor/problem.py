@@ -99,8 +99,9 @@ class ProblemOptions:
     (``compiled.COMPILED``): the oracle evaluates the per-point functions as machine code (compiled.py: built
     once per subject, symmetry mode, Hessian kind and form of the dynamics, then cached; the same values bit
     for bit) where the cache has them ("cached", default; the set-up builds the default subject's), after
-    building what it lacks ("build"), or in CasADi's virtual machine ("off"). ``dynamics``: the form of the torques (``dynamics.DYNAMICS``): recursive Newton–Euler (default,
-    the smaller graph) or the chapter's Eq. (10) (the reference); the same values to rounding."""
+    building what it lacks ("build"), or in CasADi's virtual machine ("off"). ``dynamics``: the form of the
+    torques (``dynamics.DYNAMICS``): recursive Newton–Euler (default, the smaller graph) or the chapter's
+    Eq. (10) (the reference); the same values to rounding."""
 
     n_control: int = 6
     n_times: int = 11
@@ -391,12 +392,12 @@ class LiftProblem:
         self._bounds_and_names()
         self._symbols = (z, par, T, PRMS, wb, c_limit, quad, PHI_H)
 
-    @cached_property
+    @property
     def jac_g(self) -> ca.Function:
         """The constraint Jacobian as a CasADi graph (``nlp_jac_g``: the reference tests check oracle.py with)."""
         return self._reference_derivatives[0]
 
-    @cached_property
+    @property
     def hess(self) -> ca.Function:
         """The Lagrangian Hessian (module docstring) as a CasADi graph (``nlp_hess_l``, upper triangle: the
         reference tests check oracle.py with)."""
