@@ -2,7 +2,7 @@
 # Set up the workspace: .venv/ with the pinned Python packages (ROS 2 Jazzy
 # from the package index wheels, CasADi, ...) and a colcon build of ros2_ws.
 #
-# Idempotent. Two stages, each with a completion stamp holding a hash of its
+# Idempotent. Three stages, each with a completion stamp holding a hash of its
 # inputs; a stage whose stamp is missing (half-finished) or whose hash differs
 # (changed requirement, interface or package file) is redone from scratch:
 #   deps   .venv/.exo-setup-deps            requirements*.txt, requirements.lock,
@@ -91,7 +91,7 @@ code_inputs_hash() {
 
 stamp_ok() { [ -f "$1" ] && [ "$(cat "$1")" = "$2" ]; }
 
-# --- fast path: both stamps current -----------------------------------------
+# --- fast path: the three stamps current ------------------------------------
 if [ "${EXO_SETUP_FORCE:-0}" != 1 ] && [ -x "$VENV/bin/python" ] && [ -f "$DEPS_STAMP" ] \
     && [ -f "$WS/install/local_setup.bash" ]; then
     recorded_py=$(sed -n 's/^# python=//p' "$VENV/.exo-setup-python" 2>/dev/null)
