@@ -153,13 +153,12 @@ class Solver:
     def _build(self, rows: str, warm: bool) -> ca.Function:
         o, p = self.options, self.problem
         derivatives = self.callbacks[rows]
-        z, par = ca.MX.sym("z", p.nz), ca.MX.sym("par", p.npar)
-        f, g = derivatives["fg"](z, par)
-        nlp = {"x": z, "p": par, "f": f, "g": g}
-        # the oracle's callbacks have no derivatives of their own: no multipliers of the parameters
-        common = {"iteration_callback": self.hooks[rows], "print_time": False, "error_on_fail": False,
-                  "calc_lam_p": False, "grad_f": derivatives["grad_f"], "jac_g": derivatives["jac_g"]}
+        common = {"iteration_callback": self.hooks[rows], "print_time": False, "error_on_fail": False}
         if o.solver == "ipopt":
+            z, par = ca.MX.sym("z", p.nz), ca.MX.sym("par", p.npar)
+            f, g = derivatives["fg"](z, par)
+            # the oracle's callbacks have no derivatives of their own: no multipliers of the parameters
+            common.update({"calc_lam_p": False, "grad_f": derivatives["grad_f"], "jac_g": derivatives["jac_g"]})
             ipopt = {"tol": o.tol, "constr_viol_tol": o.constraint_tol, "acceptable_tol": o.acceptable_tol,
                      "acceptable_obj_change_tol": o.objective_change_tol, "acceptable_iter": 5,
                      "acceptable_constr_viol_tol": o.constraint_tol, "max_iter": o.max_iter,
@@ -170,7 +169,11 @@ class Solver:
                 ipopt.update({"warm_start_init_point": "yes", "warm_start_bound_push": 1e-8,
                               "warm_start_slack_bound_push": 1e-8, "warm_start_mult_bound_push": 1e-8,
                               "mu_init": 1e-6})
-            return ca.nlpsol("lift", "ipopt", nlp, {**common, "hess_lag": derivatives["hess_lag"], "ipopt": ipopt})
+            return ca.nlpsol("lift", "ipopt", {"x": z, "p": par, "f": f, "g": g},
+                             {**common, "hess_lag": derivatives["hess_lag"], "ipopt": ipopt})
+        # sqpmethod takes the gradient and the Jacobian as one function (jac_fg), which the oracle does not
+        # provide: it differentiates the NLP's graph
+        nlp = {**p.nlp, "g": p.nlp["g"][self.rows[rows].tolist()]}
         sqp = {"qpsol": "qpoases", "qpsol_options": {"printLevel": "none", "error_on_fail": False},
                "max_iter": o.max_iter, "tol_pr": o.constraint_tol, "tol_du": o.tol, "print_header": False,
                "print_iteration": o.verbose, "convexify_strategy": "regularize", "convexify_margin": 1e-4, "max_iter_ls": 20}

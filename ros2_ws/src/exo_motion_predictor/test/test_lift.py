@@ -321,6 +321,18 @@ def test_mumps_orderings_reach_the_same_optimum(solved):
         predict_lift(LiftTask(), GRID, SolverOptions(mumps_ordering="metis"))
 
 
+def test_the_sqp_solver_runs_on_the_oracles_hessian():
+    """SolverOptions(solver="sqp") (the chapter's method: sqpmethod with qpOASES, the oracle's full Hessian,
+    the NLP graph's own gradient and Jacobian): 60 iterations on a small grid reach a feasible motion whose
+    effort is within 15 % of IPOPT's optimum (it converges slowly along the arms' flat directions)."""
+    small = ProblemOptions(n_control=4, n_times=5)
+    sqp = predict_lift(LiftTask(), small, SolverOptions(solver="sqp", max_iter=60))
+    ipopt = predict_lift(LiftTask(), small)
+    assert sqp.iterations == 60 or sqp.success, sqp.status
+    assert sqp.max_violation < 1e-4, sqp.most_violated
+    assert ipopt.success and 1.0 <= sqp.effort_objective / ipopt.effort_objective < 1.15
+
+
 def test_failed_solve_returns_status_not_traceback():
     pred = predict_lift(LiftTask(), GRID, SolverOptions(max_iter=2))
     assert not pred.success
