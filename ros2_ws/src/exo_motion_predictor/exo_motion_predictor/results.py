@@ -9,9 +9,11 @@ from __future__ import annotations
 import csv
 import json
 from dataclasses import asdict, dataclass, field
+from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
+import casadi as ca
 import numpy as np
 from scipy.integrate import trapezoid
 
@@ -49,20 +51,19 @@ def evaluate(model: HumanModel, control_points: np.ndarray, duration: float, tim
     feet; ``assist_fn(q) -> (4,)`` gives the assist extension moments at a posture and time index."""
     b = basis(control_points.shape[1], duration, times)
     q, qd, qdd = (m.T for m in b.evaluate(control_points))
-    sd, fk = standing_function(model), fk_function(model)
-    rows: dict[str, list] = {k: [] for k in ("tau", "zmp", "grf_right", "grf_left", "assist", "com", "rg", "lg",
-                                             "rf", "lf")}
-    for k in range(len(times)):
-        a = np.asarray(assist_fn(q[k], k), float)
-        tau, zmp, fr, fl, _, _ = (np.asarray(v) for v in sd(q[k], qd[k], qdd[k], load_mass, a))
-        rg, lg, rf, lf, com, _ = (np.asarray(v) for v in fk(q[k]))
-        for key, val in (("tau", tau.ravel()), ("zmp", zmp.ravel()), ("grf_right", fr.ravel()),
-                         ("grf_left", fl.ravel()), ("assist", a), ("com", com.ravel()), ("rg", rg.ravel()),
-                         ("lg", lg.ravel()), ("rf", rf), ("lf", lf)):
-            rows[key].append(val)
-    arr = {k: np.array(v) for k, v in rows.items()}
-    return Trajectory(np.asarray(times, float), q, qd, qdd, arr["tau"], arr["assist"], arr["grf_right"],
-                      arr["grf_left"], arr["zmp"], arr["com"], arr["rg"], arr["lg"], arr["rf"], arr["lf"])
+    nt = len(times)
+    assist = np.array([np.asarray(assist_fn(q[k], k), float) for k in range(nt)])
+    sd, fk = _over_the_grid(model, nt)
+    tau, zmp, fr, fl, _, _ = (np.asarray(v).T for v in sd(q.T, qd.T, qdd.T, load_mass, assist.T))
+    rg, lg, rf, lf, com, _ = (np.asarray(v) for v in fk(q.T))
+    feet = [m.reshape(4, nt, 4).transpose(1, 0, 2) for m in (rf, lf)]  # the maps' 4 × 4n → (n, 4, 4)
+    return Trajectory(np.asarray(times, float), q, qd, qdd, tau, assist, fr, fl, zmp, com.T, rg.T, lg.T, *feet)
+
+
+@lru_cache(maxsize=32)
+def _over_the_grid(model: HumanModel, n: int) -> tuple[ca.Function, ca.Function]:
+    """The standing inverse dynamics and the forward kinematics mapped over n time points (one call each)."""
+    return standing_function(model).map(n), fk_function(model).map(n)
 
 
 def objective_values(model: HumanModel, traj: Trajectory, weights: np.ndarray) -> tuple[float, float]:

@@ -48,16 +48,9 @@ def basis(n_control: int, duration: float, times: np.ndarray) -> SplineBasis:
     """Eq. (11)'s N_j(t) and derivatives for a clamped cubic B-spline at the given times (s)."""
     knots = clamped_knots(n_control, duration)
     times = np.asarray(times, float)
-    mats = []
-    for nu in (0, 1, 2):
-        cols = []
-        for j in range(n_control):
-            c = np.zeros(n_control)
-            c[j] = 1.0
-            spl = BSpline(knots, c, DEGREE, extrapolate=False)
-            cols.append(spl.derivative(nu)(times) if nu else spl(times))
-        m = np.nan_to_num(np.column_stack(cols))
-        mats.append(m)
+    # all basis functions at once: the spline whose coefficients are the identity (column j: N_j)
+    spl = BSpline(knots, np.eye(n_control), DEGREE, extrapolate=False)
+    mats = [np.nan_to_num((spl.derivative(nu) if nu else spl)(times)) for nu in (0, 1, 2)]
     # BSpline leaves the right end point open; the clamped spline's value there is the last control point
     at_end = np.isclose(times, knots[-1])
     if at_end.any():
@@ -67,14 +60,8 @@ def basis(n_control: int, duration: float, times: np.ndarray) -> SplineBasis:
 
 
 def _end_row(knots: np.ndarray, n_control: int, nu: int) -> np.ndarray:
-    eps = 1e-12 * knots[-1]
-    row = np.zeros(n_control)
-    for j in range(n_control):
-        c = np.zeros(n_control)
-        c[j] = 1.0
-        spl = BSpline(knots, c, DEGREE)
-        row[j] = (spl.derivative(nu) if nu else spl)(knots[-1] - eps)
-    return row
+    spl = BSpline(knots, np.eye(n_control), DEGREE)
+    return (spl.derivative(nu) if nu else spl)(knots[-1] - 1e-12 * knots[-1])
 
 
 def fit(values: np.ndarray, times: np.ndarray, n_control: int, duration: float) -> np.ndarray:
