@@ -3,8 +3,9 @@ exo-suite) on this run's isolated ROS domain, a second bridge with authenticatio
 control on, and Zenoh clients on loopback. Both bridges listen on free TCP ports of 127.0.0.1. The processes are module-scoped: they are
 stopped before other test modules run (tests/ros starts its own /lift_planner on the same domain).
 
-The planner runs a small grid (n_times=5, n_control=4) with solver.max_iter=8: a solve takes a
-few seconds and stops at the iteration limit (SOLVER_FAILED, a prediction all the same), which is
+The planner runs a small grid (n_times=5, n_control=4) with solver.max_iter=MAX_ITER: a solve takes a
+fraction of a second, long enough for several SOLVING feedback messages (the planner sends at most one per
+20 ms poll), and stops at the iteration limit (SOLVER_FAILED, a prediction all the same), which is
 deterministic, so remote and ROS answers can be compared number by number.
 """
 import socket
@@ -17,7 +18,8 @@ import pytest
 REPO = Path(__file__).resolve().parents[2]
 CONFIG = REPO / 'ros2_ws' / 'src' / 'exo_motion_predictor' / 'config'
 NAMESPACE = 'test'
-PLANNER_PARAMS = ['problem.n_times:=5', 'problem.n_control:=4', 'solver.max_iter:=8',
+MAX_ITER = 25  # with machine code 8 iterations took under a tenth of a second: too few feedback messages
+PLANNER_PARAMS = ['problem.n_times:=5', 'problem.n_control:=4', f'solver.max_iter:={MAX_ITER}',
                   'publish_unconverged:=true']
 
 sys.path.insert(0, str(REPO / 'tests' / 'ros'))  # ros_helpers

@@ -17,6 +17,7 @@ from cdr_strict import check_exact_cdr
 from exo_motion_predictor.remote.client import NoReply, RemoteError, RemotePlanner
 
 NAMESPACE = 'test'  # the bridges' namespace parameter in conftest.py
+MAX_ITER = 25  # the planner's solver.max_iter in conftest.py
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow, pytest.mark.timeout(240)]
 
@@ -244,7 +245,7 @@ def test_four_clients_at_once_get_correct_answers_or_busy(suite):
     for i, o in answers.items():
         assert o is not None and o.code == 'SOLVER_FAILED', o
         assert o.prediction['task']['load_mass'] == CONCURRENT[i]['load_mass']
-        assert o.prediction['iterations'] == 8
+        assert o.prediction['iterations'] == MAX_ITER
         assert np.all(np.isfinite(o.array('tau')))
         assert {f['request_id'] for f in o.feedback} <= {o.request_id}
     queued = [o for o in answers.values() if any(f['phase'] == 'QUEUED' for f in o.feedback)]
@@ -330,7 +331,7 @@ def test_exo_remote_plan_watch_list_without_ros(suite, first_plan, tmp_path):
     out = tmp_path / 'prediction.json'
     r = exo_remote('plan', '--connect', suite.endpoint, '--namespace', NAMESPACE, '--load', '15',
                    '--waist-assist', '20', '--knee-assist', '30', '--out', str(out))
-    assert r.returncode == 1, r.stdout + r.stderr   # 1: a prediction that did not converge (max_iter 8)
+    assert r.returncode == 1, r.stdout + r.stderr   # 1: a prediction that did not converge (MAX_ITER)
     assert r.stdout.startswith('SOLVER_FAILED (cached)'), r.stdout
     reply = json.loads(out.read_text())
     assert reply['schema'] == 'exo.plan_reply/1' and reply['code'] == 'SOLVER_FAILED'
