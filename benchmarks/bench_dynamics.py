@@ -34,7 +34,6 @@ import json
 import os
 import shutil
 import signal
-import statistics
 import subprocess
 import sys
 import tempfile
@@ -52,28 +51,13 @@ from exo_motion_predictor import dynamics, kinematics  # noqa: E402
 from exo_motion_predictor.body_model import HumanModel, random_state  # noqa: E402
 from exo_motion_predictor.dynamics import ExternalForce, ExternalMoment  # noqa: E402
 from peers.biomod import model_biomod  # noqa: E402
+from timing import per_call  # noqa: E402
 
 PEER_PYTHON = REPO / ".venv-peers" / "bin" / "python"
 PEER_SCRIPT = REPO / "benchmarks" / "peers" / "biorbd_peer.py"
 PEER_TOL = 1e-8
 """Largest relative difference (max |Δ| / max |value| over a state) allowed between biorbd's torques or
 Jacobian and ours or Pinocchio's."""
-
-
-def per_call(fn, seconds: float, samples: int = 15) -> float:
-    """Median time per call (s) over `samples` batches filling about `seconds` in total."""
-    fn()
-    t0 = time.perf_counter()
-    fn()
-    once = max(time.perf_counter() - t0, 1e-7)
-    batch = max(1, int(seconds / samples / once))
-    times = []
-    for _ in range(samples):
-        t0 = time.perf_counter()
-        for _ in range(batch):
-            fn()
-        times.append((time.perf_counter() - t0) / batch)
-    return statistics.median(times)
 
 
 class Compile:

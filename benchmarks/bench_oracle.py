@@ -38,7 +38,8 @@ import pinocchio as pin
 from threadpoolctl import threadpool_limits
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench_dynamics import PEER_PYTHON, per_call  # noqa: E402
+from bench_dynamics import PEER_PYTHON  # noqa: E402
+from timing import per_call  # noqa: E402
 from bench_lift import TRANSITION_BASES  # noqa: E402
 
 from exo_motion_predictor import solve  # noqa: E402

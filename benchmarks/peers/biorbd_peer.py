@@ -8,7 +8,7 @@ casadi 3.8.1, the project pins 3.8.2), so it imports only numpy, casadi and bior
 biorbd-casadi builds ``Model.InverseDynamics(q, q̇, q̈)`` (RBDL's recursive Newton–Euler, free body: no
 contact, no external force) as a CasADi MX graph; it is expanded to an SX Function (``Function.expand``), and
 the torques + Jacobian w.r.t. (q, q̇, q̈) are one SX Function of that SX graph, as our own are. Times are per
-call from Python in CasADi's virtual machine, median of batches (the method of bench_dynamics.per_call), at
+call from Python in CasADi's virtual machine, median of batches (timing.per_call), at
 the state ``time_state``; the MX graph's torques are timed too.
 
 Input JSON: ``{"biomod": TEXT}`` or ``{"biomod_path": PATH}``, and ``"q"``, ``"qd"``, ``"qdd"``: lists of
@@ -23,32 +23,17 @@ from __future__ import annotations
 
 import argparse
 import json
-import statistics
 import sys
 import tempfile
 import time
 from pathlib import Path
-from typing import Callable
 
 import biorbd_casadi as biorbd
 import casadi as ca
 import numpy as np
 
-
-def per_call(fn: Callable[[], object], seconds: float, samples: int = 15) -> float:
-    """Median time per call (s) over `samples` batches filling about `seconds` (as bench_dynamics.per_call)."""
-    fn()
-    t0 = time.perf_counter()
-    fn()
-    once = max(time.perf_counter() - t0, 1e-7)
-    batch = max(1, int(seconds / samples / once))
-    times = []
-    for _ in range(samples):
-        t0 = time.perf_counter()
-        for _ in range(batch):
-            fn()
-        times.append((time.perf_counter() - t0) / batch)
-    return statistics.median(times)
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from timing import per_call  # noqa: E402  (benchmarks/timing.py: no project imports)
 
 
 def load_model(spec: dict) -> biorbd.Model:
