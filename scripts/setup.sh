@@ -9,9 +9,9 @@
 #                                          set-up scripts, Python version, mode
 #   build  ros2_ws/install/.exo-setup-build deps hash + exo_msgs sources +
 #                                          exo_motion_predictor packaging files
-#   code   $EXO_CODEGEN_CACHE/.exo-setup-code  deps hash + the modules that build
-#          (default ~/.cache/exo_motion_predictor/   the per-point functions +
-#          codegen)                         body data + the C compiler: their
+#   code   $EXO_CODEGEN_CACHE/.exo-setup-code  deps hash + the core's modules
+#          (default ~/.cache/exo_motion_predictor/   (the per-point functions' among
+#          codegen)                         them) + body data + the C compiler: their
 #                                          machine code for the default subject
 #                                          (exo-predict compile; without a
 #                                          compiler a warning, and the solver
@@ -77,14 +77,11 @@ build_inputs_hash() {
     } | sha256sum | cut -c1-64
 }
 
-code_inputs_hash() {
-    local pkg="$WS/src/exo_motion_predictor/exo_motion_predictor" m
+code_inputs_hash() {  # every module of the core (a superset of compiled.py's graph modules: no list to keep in step)
+    local pkg="$WS/src/exo_motion_predictor/exo_motion_predictor"
     {
         echo "$1"
-        for m in body_model kinematics dynamics splines tasks problem oracle compiled; do
-            hash_files "$pkg/$m.py"
-        done
-        hash_files "$pkg"/data/*.csv
+        hash_files "$pkg"/*.py "$pkg"/data/*.csv
         "${CC:-gcc}" --version 2>/dev/null | head -n 1
     } | sha256sum | cut -c1-64
 }
