@@ -302,11 +302,15 @@ def test_valid_goal_after_invalid_ones_is_planned_normally(client, core):
 
 
 def test_maximum_solve_time_gives_timed_out_with_the_last_iterate(client):
-    client.set_parameters(PLANNER, {'solver.max_iter': 3000, 'max_solve_time': 1.0})
+    # a tolerance the solver cannot reach: only the time limit ends the solve (with machine code the default one
+    # converges within 1 s)
+    tol = client.get_parameters(PLANNER, ['solver.tol', 'solver.constraint_tol'])
+    client.set_parameters(PLANNER, {'solver.max_iter': 100000, 'max_solve_time': 1.0,
+                                    'solver.tol': 1e-12, 'solver.constraint_tol': 1e-12})
     try:
         res, feedback = plan(client, task_msg(*TASK_A))
     finally:
-        client.set_parameters(PLANNER, {'solver.max_iter': MAX_ITER, 'max_solve_time': 120.0})
+        client.set_parameters(PLANNER, {'solver.max_iter': MAX_ITER, 'max_solve_time': 120.0, **tol})
     r = res.result
     assert res.status == GoalStatus.STATUS_ABORTED and r.error_code == R.TIMED_OUT, r.error_string
     assert 'maximum solve time' in r.error_string and not r.prediction.success

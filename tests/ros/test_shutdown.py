@@ -220,9 +220,9 @@ def test_planner_sigint_with_a_goal_solving_and_two_queued_cancels_all(tmp_path,
 @pytest.mark.parametrize('run', range(3))
 def test_planner_sigint_during_the_prebuild_cancels_the_goals_waiting_for_it(tmp_path, ros_domain_id, run):
     ns = '/shutdown_prebuild_' + uuid.uuid4().hex[:8]
-    # the default 11-point grid with the exact Hessian: its build takes ~8 s (the quasi-static one's ~3 s can end
-    # before the goals arrive), without iteration callbacks
-    proc = _planner(tmp_path, node_environment(ros_domain_id), ns, '-p', 'problem.n_times:=11',
+    # the exact Hessian's build on a 101-point grid, ~25 s without iteration callbacks (the 11-point grid's 2.5 s
+    # ended before the goals arrived in a CI run): the goals arrive while it runs
+    proc = _planner(tmp_path, node_environment(ros_domain_id), ns, '-p', 'problem.n_times:=101',
                     '-p', 'problem.hessian:=exact')
     client = Client('shutdown_prebuild_test')
     action = ActionClient(client.node, PlanLift, f'{ns}/lift_planner/plan_lift')
@@ -287,11 +287,11 @@ def test_exo_suite_exits_0_on_sigint_with_a_goal_waiting_behind_the_prebuild(tmp
     import sys
     from processes import Proc
     ns = '/shutdown_suite_' + uuid.uuid4().hex[:8]
-    # the exact Hessian's build on a 41-point grid (several seconds; on the 11-point grid it could end before the goal
+    # the exact Hessian's build on a 101-point grid (~25 s; on the 11-point grid it could end before the goal
     # arrived): the goal arrives while it runs
     suite = Proc([sys.executable, '-m', 'exo_motion_predictor.ros.suite', '--params-dir', str(CONFIG),
                   '--namespace', ns, '--nodes', 'lift_planner,exo_controller',
-                  '-p', 'lift_planner:problem.hessian:=exact', '-p', 'lift_planner:problem.n_times:=41'],
+                  '-p', 'lift_planner:problem.hessian:=exact', '-p', 'lift_planner:problem.n_times:=101'],
                  node_environment(ros_domain_id), tmp_path / 'exo-suite.log')
     client = Client('shutdown_suite_test')
     action = ActionClient(client.node, PlanLift, f'{ns}/lift_planner/plan_lift')
