@@ -6,6 +6,7 @@ second) yet long enough for several SOLVING feedback messages (the planner sends
 20 ms poll); such solves stop at the iteration limit (SOLVER_FAILED), which is deterministic and
 compared with the core API's prediction for the same task and options. publish_unconverged makes them reach the latched topics.
 """
+import contextlib
 import json
 import math
 import subprocess
@@ -178,8 +179,22 @@ def test_late_subscriber_gets_the_latched_results(client, planner):
     assert qos.reliability == ReliabilityPolicy.RELIABLE
 
 
+@contextlib.contextmanager
+def _unending_solves(client, **parameters):
+    """The planner's solves end only when canceled or timed out (a tolerance they cannot reach; with machine code
+    the tasks here converge within a second), with the other `parameters` set; the test's values afterwards."""
+    names = ['solver.max_iter', 'solver.tol', 'solver.constraint_tol', *parameters]
+    before = client.get_parameters(PLANNER, names)
+    client.set_parameters(PLANNER, {'solver.max_iter': 100000, 'solver.tol': 1e-12, 'solver.constraint_tol': 1e-12,
+                                    **parameters})
+    try:
+        yield
+    finally:
+        client.set_parameters(PLANNER, before)
+
+
 def _start_long_goal(client, task):
-    """Send a goal (the planner has a high max_iter); return (handle, feedback list) once it is solving."""
+    """Send a goal (inside ``_unending_solves``); return (handle, feedback list) once it is solving."""
     feedback = []
     handle = client.wait(client.action.send_goal_async(
         PlanLift.Goal(task=task), feedback_callback=lambda m: feedback.append(m.feedback)), 20.0)
@@ -190,16 +205,13 @@ def _start_long_goal(client, task):
 
 
 def test_cancel_mid_solve_returns_within_half_a_second(client, core):
-    client.set_parameters(PLANNER, {'solver.max_iter': 3000})
-    try:
+    with _unending_solves(client):
         handle, feedback = _start_long_goal(client, task_msg(*TASK_A))
         time.sleep(0.3)
         t0 = time.monotonic()
         cancel = client.wait(handle.cancel_goal_async(), 5.0)
         res = client.wait(handle.get_result_async(), 5.0)
         latency = time.monotonic() - t0
-    finally:
-        client.set_parameters(PLANNER, {'solver.max_iter': MAX_ITER})
     print(f'\ncancel latency (request -> CANCELED result): {latency * 1e3:.0f} ms')
     assert len(cancel.goals_canceling) == 1
     assert res.status == GoalStatus.STATUS_CANCELED
@@ -243,8 +255,7 @@ def test_two_clients_at_once_get_their_own_answers(core, client, ros_domain_id):
 
 
 def test_with_no_queue_a_second_goal_is_rejected_and_the_service_is_busy(client):
-    client.set_parameters(PLANNER, {'solver.max_iter': 3000, 'max_queued_goals': 0})
-    try:
+    with _unending_solves(client, max_queued_goals=0):
         handle, _ = _start_long_goal(client, task_msg(*TASK_A))
         second = client.wait(client.action.send_goal_async(PlanLift.Goal(task=task_msg(*TASK_B))), 10.0)
         assert not second.accepted
@@ -252,8 +263,6 @@ def test_with_no_queue_a_second_goal_is_rejected_and_the_service_is_busy(client)
         assert resp.error_code == PredictLift.Response.BUSY and 'does not queue' in resp.error_string
         client.wait(handle.cancel_goal_async(), 5.0)
         assert client.wait(handle.get_result_async(), 5.0).result.error_code == R.CANCELED
-    finally:
-        client.set_parameters(PLANNER, {'solver.max_iter': MAX_ITER, 'max_queued_goals': 2})
 
 
 INVALID = {
@@ -302,15 +311,8 @@ def test_valid_goal_after_invalid_ones_is_planned_normally(client, core):
 
 
 def test_maximum_solve_time_gives_timed_out_with_the_last_iterate(client):
-    # a tolerance the solver cannot reach: only the time limit ends the solve (with machine code the default one
-    # converges within 1 s)
-    tol = client.get_parameters(PLANNER, ['solver.tol', 'solver.constraint_tol'])
-    client.set_parameters(PLANNER, {'solver.max_iter': 100000, 'max_solve_time': 1.0,
-                                    'solver.tol': 1e-12, 'solver.constraint_tol': 1e-12})
-    try:
+    with _unending_solves(client, max_solve_time=1.0):
         res, feedback = plan(client, task_msg(*TASK_A))
-    finally:
-        client.set_parameters(PLANNER, {'solver.max_iter': MAX_ITER, 'max_solve_time': 120.0, **tol})
     r = res.result
     assert res.status == GoalStatus.STATUS_ABORTED and r.error_code == R.TIMED_OUT, r.error_string
     assert 'maximum solve time' in r.error_string and not r.prediction.success
