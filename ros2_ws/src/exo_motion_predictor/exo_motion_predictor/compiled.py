@@ -9,8 +9,8 @@ by a hash of what determines its source (the modules that build the graphs and t
 version, the function name and the problem's ``key``) and of the compiler command, so it is built once per
 subject, symmetry mode, Hessian kind and form of the dynamics. ``COMPILED`` are ProblemOptions.compiled's
 modes: "cached" loads the libraries the cache has (``exo-predict compile`` builds them; the set-up does for the
-default subject) and leaves the others in the virtual machine, "build" compiles what is missing first (under
-two minutes for the default mode on two cores), "off" uses none. Without a compiler, or when a compilation
+default subject) and leaves the others in the virtual machine (a warning names them once), "build" compiles
+what is missing first (under two minutes for the default mode on two cores), "off" uses none. Without a compiler, or when a compilation
 fails, the functions stay in the virtual machine (same results, slower) and a warning says why.
 """
 
@@ -72,7 +72,18 @@ def compile_functions(fns: Sequence[ca.Function], key: str, build: bool = True,
         if failed:
             _LOG.warning("compiling %s failed (%s): those functions run in CasADi's virtual machine",
                          ", ".join(failed), cc[0])
+    elif missing:
+        _not_cached(str(cache_dir()), key, tuple(fn.name() for fn, _ in missing))
     return [ca.external(fn.name(), str(lib)) if lib.exists() else fn for fn, lib in zip(fns, libs)]
+
+
+@lru_cache(maxsize=None)
+def _not_cached(cache: str, key: str, names: tuple[str, ...]) -> None:
+    """Say once per cache and problem key which functions the cache lacks (a new subject or mode, or sources
+    changed since the set-up compiled them): they run in the virtual machine, several times slower."""
+    _LOG.warning("no machine code in %s for %s of this problem (%s): they run in CasADi's virtual machine; "
+                 "`exo-predict compile` (or ProblemOptions.compiled='build') builds them", cache, ", ".join(names),
+                 key)
 
 
 @lru_cache(maxsize=None)

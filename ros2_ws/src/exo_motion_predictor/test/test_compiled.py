@@ -67,11 +67,18 @@ def test_compiled_functions_equal_the_virtual_machine(problem, tmp_path, monkeyp
     np.testing.assert_array_equal(np.asarray(again[0](x[:, 0], prm[:, 0])), np.asarray(problem.F(x[:, 0], prm[:, 0])))
 
 
-def test_cached_mode_uses_what_the_cache_has_and_builds_nothing(problem, tmp_path, monkeypatch):
+def test_cached_mode_uses_what_the_cache_has_and_builds_nothing(problem, tmp_path, monkeypatch, caplog):
     monkeypatch.setenv("EXO_CODEGEN_CACHE", str(tmp_path))
-    kept = compile_functions((problem.F, problem.F_kinematic), problem.point_key(), build=False)
-    assert kept[0] is problem.F and kept[1] is problem.F_kinematic
-    assert list(tmp_path.iterdir()) == []
+    with caplog.at_level(logging.WARNING):
+        kept = compile_functions((problem.F, problem.F_kinematic), problem.point_key(), build=False)
+        assert kept[0] is problem.F and kept[1] is problem.F_kinematic
+        assert list(tmp_path.iterdir()) == []
+        # said once, naming the functions and how to build them
+        assert caplog.text.count("no machine code") == 1
+        assert f"{problem.F.name()}, {problem.F_kinematic.name()}" in caplog.text
+        assert "exo-predict compile" in caplog.text and str(tmp_path) in caplog.text
+        compile_functions((problem.F, problem.F_kinematic), problem.point_key(), build=False)
+        assert caplog.text.count("no machine code") == 1
     compile_functions((problem.F_kinematic,), problem.point_key())
     mixed = compile_functions((problem.F, problem.F_kinematic), problem.point_key(), build=False)
     assert mixed[0] is problem.F and mixed[1] is not problem.F_kinematic
