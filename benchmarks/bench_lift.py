@@ -7,7 +7,7 @@ Prints, for the default 15 kg task without assist on the full 55-DOF model:
   the set-up compiled);
 * problem build time and the median cold solve time (build excluded) over --repeats solves;
 * a warm re-solve after a 10 N·m change of the waist assist, and the spread of twelve such re-solves (+10 N·m
-  waist or knee from six tasks of 15 and 30 kg);
+  waist or knee from six tasks of 15 and 30 kg), with their efforts against cold solves of the same tasks;
 * peak resident memory of the process;
 * the same NLP (the same 161 variables, where a first user would more likely keep all 330 control points
   and 157 equality rows) solved the way a first CasADi user would write it (the
@@ -57,12 +57,12 @@ def main() -> None:
     ref = cold[0]
     warm = predict_lift(LiftTask(assist=Assist(waist=10.0)), options, warm_start=ref)
     cold_10 = predict_lift(LiftTask(assist=Assist(waist=10.0)), options)
-    transitions = []  # (cold, warm) of +10 N·m waist or knee from neighbouring tasks
+    transitions = []  # (cold base, warm, cold) of +10 N·m waist or knee from neighbouring tasks
     for load, waist, knee in TRANSITION_BASES:
         base = predict_lift(LiftTask(load_mass=load, assist=Assist(waist=waist, knee=knee)), options)
         for dw, dk in ((10.0, 0.0), (0.0, 10.0)):
             new = LiftTask(load_mass=load, assist=Assist(waist=waist + dw, knee=knee + dk))
-            transitions.append((base, predict_lift(new, options, warm_start=base)))
+            transitions.append((base, predict_lift(new, options, warm_start=base), predict_lift(new, options)))
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
     # the naive formulation: same NLP, CasADi's automatic derivatives of the MX graph, L-BFGS Hessian
@@ -90,12 +90,16 @@ def main() -> None:
     print(f"warm re-solve after +10 N·m waist assist: {warm.solve_time:.2f} s, {warm.iterations} iterations, "
           f"effort {warm.effort_objective:.1f} (cold: {cold_10.solve_time:.2f} s, {cold_10.iterations} iterations, "
           f"effort {cold_10.effort_objective:.1f})")
-    wt = [w.solve_time for _, w in transitions]
+    wt = [w.solve_time for _, w, _ in transitions]
     print(f"warm re-solves after +10 N·m waist or knee from {len(TRANSITION_BASES)} tasks (kg, waist, knee N·m: "
           f"{', '.join('/'.join(f'{v:g}' for v in b) for b in TRANSITION_BASES)}): median {statistics.median(wt):.2f} s "
-          f"({min(wt):.2f}-{max(wt):.2f} s), iterations {statistics.median([w.iterations for _, w in transitions]):.0f} "
-          f"median, {sum(not w.success for _, w in transitions)} failed; their cold solves: median "
-          f"{statistics.median([c.solve_time for c, _ in transitions[::2]]):.2f} s")
+          f"({min(wt):.2f}-{max(wt):.2f} s), iterations {', '.join(str(w.iterations) for _, w, _ in transitions)} "
+          f"(median {statistics.median([w.iterations for _, w, _ in transitions]):.0f}), "
+          f"{sum(not w.success for _, w, _ in transitions)} failed; their bases' cold solves: median "
+          f"{statistics.median([b.solve_time for b, _, _ in transitions[::2]]):.2f} s")
+    rel = [w.effort_objective / c.effort_objective - 1 for _, w, c in transitions]
+    print(f"their efforts against cold solves of the same tasks: {', '.join(f'{r:+.2%}' for r in rel)} "
+          f"(cold median {statistics.median([c.solve_time for _, _, c in transitions]):.2f} s)")
     print(f"peak memory: {peak_mb:.0f} MB")
     print(f"naive (MX graph, CasADi derivatives, limited-memory Hessian): {naive_time:.1f} s, "
           f"{naive_stats.get('iter_count')} iterations, status {naive_stats.get('return_status')}, effort {naive_f:.1f}")

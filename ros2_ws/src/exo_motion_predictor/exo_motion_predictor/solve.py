@@ -166,9 +166,11 @@ class Solver:
                      "nlp_scaling_method": "gradient-based", "constr_mult_init_max": 0.0,
                      **MUMPS_ORDERINGS[o.mumps_ordering]}
             if warm:
+                # a monotone barrier from 1e-5: the adaptive one first drops μ to ~1e-9 at the near-complementary
+                # start and then recovers for ~10 short steps (README, Solver performance: warm-start options)
                 ipopt.update({"warm_start_init_point": "yes", "warm_start_bound_push": 1e-8,
                               "warm_start_slack_bound_push": 1e-8, "warm_start_mult_bound_push": 1e-8,
-                              "mu_init": 1e-6})
+                              "mu_strategy": "monotone", "mu_init": 1e-5})
             return ca.nlpsol("lift", "ipopt", {"x": z, "p": par, "f": f, "g": g},
                              {**common, "hess_lag": derivatives["hess_lag"], "ipopt": ipopt})
         # sqpmethod takes the gradient and the Jacobian as one function (jac_fg), which the oracle does not
