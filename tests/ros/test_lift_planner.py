@@ -345,3 +345,31 @@ def test_planner_exits_cleanly_on_sigint_canceling_a_running_service_solve(plann
     log = planner.log_path.read_text(errors='replace')
     assert code == 0, log[-3000:]
     assert 'shutting down: canceled 1 running solve(s)' in log, log[-3000:]
+
+
+def test_goals_sent_during_the_prebuild_are_admitted_as_when_idle(tmp_path, ros_domain_id):
+    """The start-up prebuild takes no goal's place: of four goals sent while it builds the problem, three are
+    accepted (the first solves once the build is done, two wait) and the fourth is rejected, as when idle."""
+    ns = '/plan_prebuild_' + uuid.uuid4().hex[:8]
+    # the exact Hessian's build on a 101-point grid, ~25 s without iteration callbacks: the goals arrive while it runs
+    proc = NodeProcess('exo_motion_predictor.ros.lift_planner_node',
+                       ['-r', '__node:=lift_planner', '-r', f'__ns:={ns}', '--params-file',
+                        str(CONFIG / 'lift_planner.yaml'), '-p', 'problem.n_times:=101',
+                        '-p', 'problem.hessian:=exact'],
+                       node_environment(ros_domain_id), tmp_path / 'lift_planner.log')
+    client = Client('prebuild_admission_test')
+    action = ActionClient(client.node, PlanLift, f'{ns}/lift_planner/plan_lift')
+    try:
+        assert action.wait_for_server(timeout_sec=30.0), proc.log()[-3000:]
+        futures = [action.send_goal_async(PlanLift.Goal(task=task_msg(10.0 + i, 20.0, 10.0))) for i in range(4)]
+        handles = [client.wait(f, 20.0) for f in futures]
+        assert 'prebuild: problem built' not in proc.log(), 'the prebuild finished too early for this test'
+        assert sorted(h.accepted for h in handles) == [False, True, True, True], proc.log()[-3000:]
+        for h in handles:
+            if h.accepted:
+                client.wait(h.cancel_goal_async(), 5.0)
+                assert client.wait(h.get_result_async(), 5.0).result.error_code == R.CANCELED
+    finally:
+        action.destroy()
+        proc.stop()
+        client.close()

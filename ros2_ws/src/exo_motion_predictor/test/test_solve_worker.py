@@ -56,6 +56,22 @@ def test_service_gets_the_slot_only_when_idle():
     assert slot.try_acquire() is not None
 
 
+def test_a_background_solve_takes_no_goals_place():
+    slot = SolveSlot(max_waiting=2)
+    prebuild = slot.try_acquire(background=True)
+    assert prebuild is not None and slot.busy
+    assert slot.try_acquire() is None                            # a service call is BUSY meanwhile
+    assert slot.reserve() and slot.reserve() and slot.reserve()  # as when idle: the next solve + 2 waiting
+    assert not slot.reserve()
+    a, b, c = slot.enqueue(), slot.enqueue(), slot.enqueue()
+    assert not slot.wait_turn(a, 0.01)                           # the background solve holds the solver
+    slot.release(prebuild)
+    assert slot.wait_turn(a, 0.01)
+    assert not slot.reserve()                                    # a goal solves, 2 wait
+    slot.release(a)
+    assert slot.reserve()
+
+
 def test_zero_queue_admits_only_when_idle():
     slot = SolveSlot(max_waiting=0)
     assert slot.reserve()

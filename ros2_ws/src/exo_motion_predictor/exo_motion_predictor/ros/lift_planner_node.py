@@ -5,11 +5,12 @@ Interfaces (names relative to the node, default node name ``lift_planner``):
 * action ``~/plan_lift`` (exo_msgs/action/PlanLift): goal = a LiftTask; feedback while it waits
   (phase QUEUED), builds (BUILDING) and at every solver iteration (SOLVING); result = the
   Prediction with an error code. Goal policy: goals are solved one at a time in arrival order;
-  a goal is accepted while fewer than ``max_queued_goals`` goals wait (always when idle), and
-  rejected otherwise. Cancel: the result CANCELED is returned within the 20 ms polling period
-  of the execute loop; the solver stops at its next iteration (on the default grid one
-  iteration takes ~0.2 s; no iteration callbacks run while a subject's problem is first
-  built, ~4 s), and the next goal starts only after that.
+  a goal is accepted while fewer than ``max_queued_goals`` goals wait behind a solving one (always
+  when idle), and rejected otherwise. The start-up prebuild takes no goal's place: goals sent
+  during it are admitted as when idle, the first one waiting for the build. Cancel: the result
+  CANCELED is returned within the 20 ms polling period of the execute loop; the solver stops at
+  its next iteration (on the default grid one iteration takes ~0.2 s; no iteration callbacks run
+  while a subject's problem is first built, ~4 s), and the next goal starts only after that.
 * service ``~/predict_lift`` (exo_msgs/srv/PredictLift): the same, blocking. Not queued: while a
   solve runs or goals wait it answers BUSY at once. Invalid tasks are answered INVALID_TASK
   even then.
@@ -178,10 +179,11 @@ class LiftPlannerNode(Node):
         return True
 
     def _prebuild(self) -> None:
-        if not self._slot.reserve():
+        # a background solve: goals that arrive meanwhile are admitted as when idle, the first one waits for the
+        # build instead of doing it. None: a goal or call came first (this thread ran late) and builds it itself
+        ticket = self._slot.try_acquire(background=True)
+        if ticket is None:
             return
-        ticket = self._slot.enqueue()
-        self._slot.wait_turn(ticket, None)
         task = LiftTask(stature=self._p("subject.stature") or None, mass=self._p("subject.mass") or None)
         job = self._job(task, ticket)
         job.cancel()  # stops at the first iteration: only the build and the initial guess run
@@ -243,7 +245,7 @@ class LiftPlannerNode(Node):
         if self._slot.reserve():
             return GoalResponse.ACCEPT
         self.get_logger().warn(f"goal rejected: {self._slot.waiting} goals already wait "
-                               f"(max_queued_goals {self._slot.max_waiting})")
+                               f"(max_queued_goals {self._slot.max_waiting} behind a solving goal)")
         return GoalResponse.REJECT
 
     def _on_cancel(self, goal_handle) -> CancelResponse:

@@ -6,7 +6,8 @@ No rclpy here (unit-testable with a fake solve function):
   and not re-entrant, so exactly one solve runs at a time. Action goals take a place in a FIFO
   queue (``reserve`` when the goal arrives, refused when ``max_waiting`` goals already wait;
   ``enqueue`` + ``wait_turn`` in the execute callback). A blocking service call only takes the
-  slot when nothing runs or waits (``try_acquire``), else it is answered BUSY.
+  slot when nothing runs or waits (``try_acquire``), else it is answered BUSY. The start-up prebuild
+  takes it the same way as a background solve, which holds the solver but no goal's place.
 * ``SolveJob`` runs ``predict_lift`` in its own thread. ``cancel()`` sets a threading.Event that
   the progress callback returns to the solver, so the solver stops at its next iteration; the
   caller does not wait for that. The job keeps the slot until its thread has really finished, so
@@ -31,6 +32,7 @@ class SolveSlot:
         self._queue: deque[int] = deque()
         self._reserved = 0
         self._running: int | None = None
+        self._background = False  # the running solve is a background one (takes no goal's place)
         self._tickets = itertools.count(1)
 
     @property
@@ -51,9 +53,10 @@ class SolveSlot:
 
     def reserve(self) -> bool:
         """Admit one more solve (an action goal) if it can run now or be one of at most ``max_waiting``
-        solves that wait for the running one."""
+        solves that wait for the running one. A background solve is not counted: while it runs,
+        ``max_waiting`` + 1 goals are admitted, as when idle."""
         with self._cv:
-            admitted = self._reserved + len(self._queue) + (self._running is not None)
+            admitted = self._reserved + len(self._queue) + (self._running is not None and not self._background)
             if admitted < self.max_waiting + 1:
                 self._reserved += 1
                 return True
@@ -104,11 +107,13 @@ class SolveSlot:
                 pass
             self._cv.notify_all()
 
-    def try_acquire(self) -> int | None:
-        """Take the slot now if nothing runs or waits (a service call), else None."""
+    def try_acquire(self, background: bool = False) -> int | None:
+        """Take the slot now if nothing runs or waits (a service call), else None. A ``background`` solve
+        (the start-up prebuild) takes no goal's place (see ``reserve``)."""
         with self._cv:
             if self._running is None and not self._queue and self._reserved == 0:
                 self._running = next(self._tickets)
+                self._background = background
                 return self._running
             return None
 
@@ -116,6 +121,7 @@ class SolveSlot:
         with self._cv:
             if self._running == ticket:
                 self._running = None
+                self._background = False
             self._cv.notify_all()
 
 
