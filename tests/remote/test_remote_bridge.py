@@ -2,6 +2,7 @@
 a second bridge with authentication run as processes; the clients are real Zenoh sessions on
 loopback (exo_motion_predictor.remote, no rclpy), next to an rclpy action client for comparison.
 """
+import collections
 import json
 import subprocess
 import sys
@@ -257,6 +258,51 @@ def test_four_clients_at_once_get_correct_answers_or_busy(suite):
         for i, o in answers.items():
             alone = rp.plan(CONCURRENT[i], cache=False, timeout=200.0)
             np.testing.assert_allclose(o.array('tau'), alone.array('tau'), rtol=0, atol=1e-9)
+
+
+BURSTS = 30  # a BUSY too many in one burst of ten shows in 30 bursts with probability 1 - 0.9^30 = 96 %
+
+
+def test_repeated_bursts_of_four_plans_get_at_most_one_busy_each(suite):
+    """BURSTS bursts of four simultaneous plans, each once the previous one is answered (four sessions, opened
+    once): every burst gets at most one BUSY (one goal solves, max_queued_goals 2 wait, the fourth is refused)
+    and correct answers otherwise. The refusals' messages are printed: they name the component that said BUSY.
+    (Goals sent during the planner's start-up prebuild: tests/ros/test_lift_planner.py.)"""
+    n = len(CONCURRENT)
+    planners = [RemotePlanner(suite.endpoint, NAMESPACE) for _ in range(n)]
+    barrier = threading.Barrier(n)
+    outcomes = [[None] * n for _ in range(BURSTS)]
+
+    def client(i):
+        for b in range(BURSTS):
+            barrier.wait(60.0)
+            try:
+                outcomes[b][i] = planners[i].plan(CONCURRENT[i], cache=False, timeout=60.0)
+            except (RemoteError, NoReply) as exc:
+                outcomes[b][i] = exc
+
+    t0 = time.monotonic()
+    try:
+        threads = [threading.Thread(target=client, args=(i,)) for i in range(n)]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join(200.0)
+    finally:
+        for rp in planners:
+            rp.close()
+    refused = {b: [str(o) for o in burst if isinstance(o, Exception)] for b, burst in enumerate(outcomes)}
+    messages = collections.Counter(m for ms in refused.values() for m in ms)
+    print(f'\n{BURSTS} bursts of {n} plans in {time.monotonic() - t0:.1f} s, refusals: {dict(messages)}')
+    assert all(o is not None for burst in outcomes for o in burst), 'a client did not finish'
+    assert all(isinstance(o, RemoteError) and o.code == 'BUSY' for burst in outcomes for o in burst
+               if isinstance(o, Exception)), dict(messages)
+    assert all(len(ms) <= 1 for ms in refused.values()), {b: ms for b, ms in refused.items() if len(ms) > 1}
+    for burst in outcomes:
+        for i, o in enumerate(burst):
+            if not isinstance(o, Exception):
+                assert o.code == 'SOLVER_FAILED' and o.prediction['iterations'] == MAX_ITER, (o.code, o.error_string)
+                assert o.prediction['task']['load_mass'] == CONCURRENT[i]['load_mass']
 
 
 # ---------------------------------------------------------------------------- authentication, access control
