@@ -30,6 +30,7 @@ import resource
 import statistics
 import sys
 import time
+from functools import partial
 from pathlib import Path
 
 import casadi as ca
@@ -44,7 +45,7 @@ from bench_lift import TRANSITION_BASES  # noqa: E402
 
 from exo_motion_predictor import solve  # noqa: E402
 from exo_motion_predictor.body_model import random_state  # noqa: E402
-from exo_motion_predictor.compiled import compile_functions  # noqa: E402
+from exo_motion_predictor.oracle import machine_code  # noqa: E402
 from exo_motion_predictor.problem import N_PRM, ProblemOptions, cached_problem  # noqa: E402
 from exo_motion_predictor.solve import SolverOptions, cached_solver, predict_lift, task_parameters  # noqa: E402
 from exo_motion_predictor.tasks import Assist, LiftTask  # noqa: E402
@@ -81,16 +82,16 @@ def main() -> None:
         t0 = time.perf_counter()
         problems[key] = p = cached_problem(model, opts, task.objective, task.solve_symmetric(model))
         build = time.perf_counter() - t0
-        fns[key] = (p.FJ, p.F_lite, p.FH)
+        t0 = time.perf_counter()
+        fns[key], _ = machine_code(p, ("FJ", "F_lite", "FH"), partial(getattr, p))  # "off": the graphs
+        t_fns = time.perf_counter() - t0
         if opts.compiled != "off":
-            t0 = time.perf_counter()
-            fns[key] = compile_functions(fns[key], p.point_key())
-            t_compile = time.perf_counter() - t0
-            print(f"{key}: compiling FJ, F_lite, FH: {t_compile:.1f} s "
-                  f"({'from the cache' if t_compile < 1 else 'first use, then cached'})")
+            print(f"{key}: compiling FJ, F_lite, FH: {t_fns:.1f} s "
+                  f"({'from the cache' if t_fns < 1 else 'first use, then cached'})")
         else:
-            print(f"{key}: build {build:.2f} s; SX instructions: F {p.F.n_instructions():,}, FJ "
-                  f"{p.FJ.n_instructions():,}, F_lite {p.F_lite.n_instructions():,}, FH {p.FH.n_instructions():,}")
+            print(f"{key}: build {build + t_fns:.2f} s (problem, FJ, F_lite, FH); SX instructions: F "
+                  f"{p.F.n_instructions():,}, FJ {p.FJ.n_instructions():,}, F_lite {p.F_lite.n_instructions():,}, "
+                  f"FH {p.FH.n_instructions():,}")
     problem = problems["N-E VM"]
     print(f"problem: {problem.nz} variables, {problem.lbg.size} constraints, {problem.nt} grid points")
 

@@ -5,9 +5,10 @@ of it in the cache directory (``$EXO_CODEGEN_CACHE``, default ``~/.cache/exo_mot
 most two compilers at a time, and ``casadi.external`` loads it. The generated code performs the operations of
 CasADi's virtual machine in the same order (no -ffast-math, no contraction into fused multiply-adds), so the
 compiled functions return the same values bit for bit and a solve takes the same iterates. A library is named
-by a hash of what determines its source (the modules that build the graphs and the body data, the CasADi
-version, the function name and the problem's ``key``) and of the compiler command, so it is built once per
-subject, symmetry mode, Hessian kind and form of the dynamics. ``COMPILED`` are ProblemOptions.compiled's
+by the function's name and a hash of what determines its source (the modules that build the graphs and the
+body data, the CasADi version and the problem's ``key``) and of the compiler command, so it is built once per
+subject, symmetry mode, Hessian kind and form of the dynamics, and found without the function's graph (built
+only to be compiled, or to run in the virtual machine). ``COMPILED`` are ProblemOptions.compiled's
 modes: "cached" loads the libraries the cache has (``exo-predict compile`` builds them; the set-up does for the
 default subject) and leaves the others in the virtual machine (a warning names them once), "build" compiles
 what is missing first (under two minutes for the default mode on two cores), "off" uses none. Without a compiler, or when a compilation
@@ -24,7 +25,7 @@ import subprocess
 import tempfile
 from functools import lru_cache
 from pathlib import Path
-from typing import Sequence
+from typing import Callable, Sequence
 
 import casadi as ca
 
@@ -55,26 +56,28 @@ def _compiler() -> tuple[str, ...] | None:
     return None if cc is None else (cc,)
 
 
-def compile_functions(fns: Sequence[ca.Function], key: str, build: bool = True,
-                      flags: Sequence[str] = FLAGS) -> list[ca.Function]:
-    """`fns` as machine code from the cache, those it lacks compiled first if `build`; a function without a
-    library (not built, or its compilation failed) stays the virtual-machine function itself."""
+def compile_functions(names: Sequence[str], key: str, make: Callable[[str], ca.Function], build: bool = True,
+                      flags: Sequence[str] = FLAGS) -> dict[str, ca.Function]:
+    """The machine code of the functions `names` from the cache, by name; if `build`, those it lacks are compiled
+    first, from their graphs ``make(name)`` (a CasADi function named `name`; called for nothing else). A function
+    without a library (not built, or its compilation failed) is left out: the caller evaluates ``make(name)`` in
+    the virtual machine."""
     cc = _compiler()
     if cc is None:
         if build:
             _LOG.warning("no C compiler (%s): the per-point functions run in CasADi's virtual machine",
                          os.environ.get("CC", "gcc"))
-        return list(fns)
-    libs = [cache_dir() / f"{fn.name()}-{_digest(cc, key, tuple(flags))}.so" for fn in fns]
-    missing = [(fn, lib) for fn, lib in zip(fns, libs) if not lib.exists()]
+        return {}
+    libs = {name: cache_dir() / f"{name}-{_digest(cc, key, tuple(flags))}.so" for name in names}
+    missing = [name for name, lib in libs.items() if not lib.exists()]
     if build and missing:
-        failed = _build(cc, flags, missing)
+        failed = _build(cc, flags, [(name, libs[name]) for name in missing], make)
         if failed:
             _LOG.warning("compiling %s failed (%s): those functions run in CasADi's virtual machine",
                          ", ".join(failed), cc[0])
     elif missing:
-        _not_cached(str(cache_dir()), key, tuple(fn.name() for fn, _ in missing))
-    return [ca.external(fn.name(), str(lib)) if lib.exists() else fn for fn, lib in zip(fns, libs)]
+        _not_cached(str(cache_dir()), key, tuple(missing))
+    return {name: ca.external(name, str(lib)) for name, lib in libs.items() if lib.exists()}
 
 
 @lru_cache(maxsize=None)
@@ -93,22 +96,23 @@ def _digest(cc: tuple[str, ...], key: str, flags: tuple[str, ...]) -> str:
     return hashlib.sha256("\0".join([_sources_digest(), key, version, *flags]).encode()).hexdigest()[:20]
 
 
-def _build(cc: tuple[str, ...], flags: Sequence[str], missing: list[tuple[ca.Function, Path]]) -> list[str]:
-    """Generate and compile the `missing` functions' libraries, JOBS compilers at a time; the names that
-    failed."""
+def _build(cc: tuple[str, ...], flags: Sequence[str], missing: list[tuple[str, Path]],
+           make: Callable[[str], ca.Function]) -> list[str]:
+    """Generate and compile the `missing` functions' libraries, JOBS compilers at a time (each graph built while
+    the compilers of the previous ones run); the libraries that failed."""
     out_dir = cache_dir()
     out_dir.mkdir(parents=True, exist_ok=True)
     failed: list[str] = []
     with tempfile.TemporaryDirectory(dir=out_dir) as tmp:
         running: list[tuple[subprocess.Popen, Path, Path]] = []
-        for fn, lib in missing:
-            cg = ca.CodeGenerator(f"{fn.name()}.c", {"with_header": False})
-            cg.add(fn)
+        for name, lib in missing:
+            cg = ca.CodeGenerator(f"{name}.c", {"with_header": False})
+            cg.add(make(name))
             cg.generate(tmp + os.sep)
             if len(running) == JOBS:
                 failed += _finish(*running.pop(0))
             part = Path(tmp) / lib.name
-            running.append((subprocess.Popen([*cc, *flags, str(Path(tmp) / f"{fn.name()}.c"), "-o", str(part)],
+            running.append((subprocess.Popen([*cc, *flags, str(Path(tmp) / f"{name}.c"), "-o", str(part)],
                                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True), part, lib))
         for job in running:
             failed += _finish(*job)

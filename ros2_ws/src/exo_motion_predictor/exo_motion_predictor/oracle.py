@@ -20,13 +20,15 @@ of each solve) makes the next iterate a full evaluation, so a solve does not dep
 
 The solvers' objective and constraint values come from here too (``values``: the outputs F alone, mapped over
 the grid), so a trial point of the line search costs one evaluation of F, not the NLP's graph twice.
-The per-point functions are machine code where ``ProblemOptions.compiled`` allows (compiled.py), else they run
-in CasADi's virtual machine: the same values bit for bit (the virtual machine is the tested reference).
+The per-point functions are machine code where ``ProblemOptions.compiled`` allows and the cache has them
+(compiled.py; their graphs are then not built), else they run in CasADi's virtual machine: the same values bit
+for bit (the virtual machine is the tested reference).
 """
 
 from __future__ import annotations
 
-from typing import Sequence
+from functools import partial
+from typing import Callable, Sequence
 
 import casadi as ca
 import numpy as np
@@ -49,7 +51,9 @@ class Oracle:
     def __init__(self, problem: LiftProblem) -> None:
         p = problem
         self.p = p
-        (self.fv, self.fj, self.fl, self.fh), self.machine_code = _mapped(p, POINT_FUNCTIONS)
+        fns, self.machine_code = machine_code(p, POINT_FUNCTIONS, partial(getattr, p))
+        self.fv, self.fj, self.fl, self.fh = (_mapped(p, f, name in self.machine_code)
+                                              for name, f in zip(POINT_FUNCTIONS, fns))
         self.period = 1 if p.options.hessian == "exact" else p.options.gauss_newton_period
         self.nz, self.npar, self.ng, self.torque_rows = p.nz, p.npar, p.lbg.size, p.torque_rows
         self.par_rows = p.parameter_rows
@@ -64,7 +68,7 @@ class Oracle:
         self.chain = _SplineChain(p)
         self.reg0 = p.E.T @ p.regularization_matrix() @ p.E
         self.limit = _Buffered(p.F_limit.map(p.nt))
-        sj = np.asarray(ca.DM(p.FJ.sparsity_out(1), 1.0).full()) != 0
+        sj = np.asarray(ca.DM(fns[1].sparsity_out(1), 1.0).full()) != 0  # FJ's, of its graph or its machine code
         self.pattern = np.vstack([(sj.astype(float) @ (p.My[k] != 0)) > 0 for k in range(p.nt)])
 
     def reset(self) -> None:
@@ -213,12 +217,13 @@ class PathOracle:
         p = problem
         self.p = p
         n, nt = p.n, p.nt
-        (self.fv, self.fj, self.fh), self.machine_code = _mapped(p, PATH_FUNCTIONS)
+        fns, self.machine_code = machine_code(p, PATH_FUNCTIONS, partial(getattr, p))
+        self.fv, self.fj, self.fh = (_mapped(p, f, name in self.machine_code) for name, f in zip(PATH_FUNCTIONS, fns))
         self.nk = p.kinematic_rows.size
         self.nz, self.npar, self.ng, self.torque_rows = p.nz, n * p.nc + N_PRM * nt, self.nk * nt, np.zeros(0, int)
         self.chain = _SplineChain(p)
         self.EtE2 = 2 * p.E.T @ p.E
-        sj = np.asarray(ca.DM(p.FKJ.sparsity_out(1), 1.0).full()) != 0
+        sj = np.asarray(ca.DM(fns[1].sparsity_out(1), 1.0).full()) != 0  # FKJ's
         Mq = p.My[:, :p.ns, :]  # ∂q_k/∂z = (∂y_k/∂z) through S: the same non-zero columns
         self.pattern = np.vstack([(sj.astype(float) @ (p.S != 0) @ (Mq[k] != 0)) > 0 for k in range(nt)])
         self.key: bytes | None = None
@@ -267,30 +272,29 @@ def compile_problem(problem: LiftProblem) -> tuple[list[str], list[str]]:
     """Build (or find in the cache) the machine code of every per-point function the oracles evaluate and of the
     initial guess's inverse-kinematics derivatives: their names, and those left in the virtual machine (no
     compiler, or a failed compilation)."""
-    fns = [getattr(problem, f) for f in (*POINT_FUNCTIONS, *PATH_FUNCTIONS)]
-    fns += [fn for ik in problem.ik_problems() for fn in ik.derivatives]
-    compiled = compile_functions(fns, problem.point_key(), build=True)
-    return [f.name() for f in fns], [f.name() for c, f in zip(compiled, fns) if c is f]
+    makers = {name: partial(getattr, problem, name) for name in (*POINT_FUNCTIONS, *PATH_FUNCTIONS)}
+    makers.update({name: partial(ik.derivative, name) for ik in problem.ik_problems()
+                   for name in ik.derivative_names})
+    compiled = compile_functions(list(makers), problem.point_key(), lambda name: makers[name]())
+    return list(makers), [name for name in makers if name not in compiled]
 
 
-def machine_code(p: LiftProblem, fns: Sequence[ca.Function]) -> list[ca.Function]:
-    """`fns` (functions of `p`'s graphs) as machine code where ``ProblemOptions.compiled`` allows, else
-    themselves."""
-    if p.options.compiled == "off":
-        return list(fns)
-    return compile_functions(fns, p.point_key(), build=p.options.compiled == "build")
+def machine_code(p: LiftProblem, names: Sequence[str],
+                 make: Callable[[str], ca.Function]) -> tuple[list[ca.Function], tuple[str, ...]]:
+    """The functions `names` of `p`'s graphs (``make(name)`` builds one) as machine code where
+    ``ProblemOptions.compiled`` allows and the cache has it (compiled.py), else ``make(name)`` in the virtual
+    machine; and the names of those that are machine code."""
+    mode = p.options.compiled
+    compiled = {} if mode == "off" else compile_functions(names, p.point_key(), make, build=mode == "build")
+    return ([compiled[name] if name in compiled else make(name) for name in names],
+            tuple(name for name in names if name in compiled))
 
 
-def _mapped(p: LiftProblem, names: tuple[str, ...]) -> tuple[list["_Buffered"], tuple[str, ...]]:
-    """The LiftProblem functions `names` mapped over the grid, and the names of those that are machine code:
-    compiled where ``ProblemOptions.compiled`` allows, and then mapped serially (starting the map's threads
-    costs about as much as they save on such short calls: README, Solver performance), else in the virtual
-    machine in ``options.threads`` threads."""
-    fns = [getattr(p, f) for f in names]
-    compiled = machine_code(p, fns)
-    mapped = [_Buffered(c.map(p.nt, "serial") if c is not f else f.map(p.nt, p.mode, p.options.threads))
-              for c, f in zip(compiled, fns)]
-    return mapped, tuple(n for n, c, f in zip(names, compiled, fns) if c is not f)
+def _mapped(p: LiftProblem, fn: ca.Function, compiled: bool) -> "_Buffered":
+    """A per-point function mapped over the grid: serially if it is machine code (starting the map's threads
+    costs about as much as they save on such short calls: README, Solver performance), else in
+    ``options.threads`` threads."""
+    return _Buffered(fn.map(p.nt, "serial") if compiled else fn.map(p.nt, p.mode, p.options.threads))
 
 
 class _SplineChain:

@@ -78,13 +78,32 @@ _SMOOTH = 1e-4  # m: smoothing of the box distance's norm, sqrt(d² + ε²) − 
 @dataclass(frozen=True)
 class IKProblem:
     """One of the initial guess's inverse-kinematics NLPs (``LiftProblem.ik_problems``): its name, the NLP
-    {x, p, f, g} (SX), the per-point rows it keeps, and its derivatives as the solver's options take them
-    (grad_f, jac_g, hess_lag: upper triangle)."""
+    {x, p, f, g} (SX) and the per-point rows it keeps."""
 
     name: str
     nlp: dict[str, ca.SX]
     rows: list[int]
-    derivatives: tuple[ca.Function, ca.Function, ca.Function]
+
+    @property
+    def derivative_names(self) -> tuple[str, str, str]:
+        """The names of its grad_f, jac_g and hess_lag (``derivative``)."""
+        return f"{self.name}_grad_f", f"{self.name}_jac_g", f"{self.name}_hess_l"
+
+    def derivative(self, name: str) -> ca.Function:
+        """The derivative `name` (of ``derivative_names``) as the solver's options take it (hess_lag: upper
+        triangle); the three are built on first use."""
+        return self._derivatives[name]
+
+    @cached_property
+    def _derivatives(self) -> dict[str, ca.Function]:
+        """grad_f, jac_g and hess_lag by name."""
+        x, p, f, g = (self.nlp[k] for k in "xpfg")
+        lam_f, lam_g = ca.SX.sym("lam_f"), ca.SX.sym("lam_g", g.numel())
+        grad_f, jac_g, hess_l = self.derivative_names
+        return {grad_f: ca.Function(grad_f, [x, p], [f, ca.gradient(f, x).T]),
+                jac_g: ca.Function(jac_g, [x, p], [g, ca.jacobian(g, x)]),
+                hess_l: ca.Function(hess_l, [x, p, lam_f, lam_g],
+                                    [ca.triu(ca.hessian(lam_f * f + ca.dot(lam_g, g), x)[0])])}
 
 
 @dataclass(frozen=True)
@@ -180,7 +199,6 @@ class LiftProblem:
         self.foot_targets = [model.frame_zero(model.segment_dof(s + "_hindfoot")) for s in ("right", "left")]
         self._rows()
         self._reduction()
-        self._point_functions()
         self._assemble()
 
     # ---------------------------------------------------------------- per-time-point outputs
@@ -199,49 +217,103 @@ class LiftProblem:
         first = self.point_names.index("grips_across_path_1")
         self.kinematic_rows = np.arange(first, self.n_out)  # hands, feet, clearance: functions of q only
 
-    def _point_functions(self) -> None:
-        """F, F_static, F_kinematic of x = (q, q̇, q̈); the derivative functions FJ, F_lite, FH of the point's free
-        coordinates y = (y_q, y_q̇, y_q̈), x = (I₃ ⊗ S) y (``posture_basis``): as many directions as the mode
-        has free DOF (24 symmetric, 53 full) instead of 55."""
-        n, nb, ns = self.n, self.nb, self.ns
-        x = ca.SX.sym("x", 3 * n)
-        prm = ca.SX.sym("prm", N_PRM)
-        q = x[:n]
-        self.F = ca.Function("point", [x, prm], [self._point_outputs(q, x[n:2 * n], x[2 * n:], prm)])
-        static = self._point_outputs(q, ca.SX.zeros(n), ca.SX.zeros(n), prm)
-        self.F_static = ca.Function("point_static", [q, prm], [static])
-        kin = static[self.kinematic_rows.tolist()]
-        self.F_kinematic = ca.Function("point_kinematic", [q, prm], [kin])
-        # the path projection's derivatives (oracle.PathOracle), w.r.t. q
-        sigma_kin = ca.SX.sym("sigma", kin.numel())
-        self.FKJ = ca.Function("kinematic_jac", [q, prm], [kin, ca.jacobian(kin, q)])
-        self.FKH = ca.Function("kinematic_hess", [q, prm, sigma_kin], [ca.hessian(ca.dot(sigma_kin, kin), q)[0]])
-        y = ca.SX.sym("y", 3 * ns)
+    # Each per-point function is built on first use and named as its attribute (the name of its machine code,
+    # compiled.py): with the machine code in the cache, the oracles and the inverse kinematics never build the
+    # derivatives' graphs (most of a problem's build time and memory).
+    @cached_property
+    def F(self) -> ca.Function:
+        """The kept per-point outputs (``_point_outputs``) of x = (q, q̇, q̈) and the per-point parameters."""
+        n = self.n
+        x, prm = ca.SX.sym("x", 3 * n), ca.SX.sym("prm", N_PRM)
+        return ca.Function("F", [x, prm], [self._point_outputs(x[:n], x[n:2 * n], x[2 * n:], prm)])
+
+    @cached_property
+    def _static_outputs(self) -> tuple[ca.SX, ca.SX, ca.SX]:
+        """Symbols q and prm and the outputs at q̇ = q̈ = 0: those of F_static, F_kinematic, FKJ and FKH."""
+        n = self.n
+        q, prm = ca.SX.sym("q", n), ca.SX.sym("prm", N_PRM)
+        return q, prm, self._point_outputs(q, ca.SX.zeros(n), ca.SX.zeros(n), prm)
+
+    @cached_property
+    def F_static(self) -> ca.Function:
+        """F at q̇ = q̈ = 0, of q."""
+        q, prm, static = self._static_outputs
+        return ca.Function("F_static", [q, prm], [static])
+
+    def _kinematic(self) -> tuple[ca.SX, ca.SX, ca.SX]:
+        """Symbols q and prm and the kinematic rows (hands, feet, clearance: functions of q only)."""
+        q, prm, static = self._static_outputs
+        return q, prm, static[self.kinematic_rows.tolist()]
+
+    @cached_property
+    def F_kinematic(self) -> ca.Function:
+        """The kinematic rows of q (the path projection's constraints, oracle.PathOracle)."""
+        q, prm, kin = self._kinematic()
+        return ca.Function("F_kinematic", [q, prm], [kin])
+
+    @cached_property
+    def FKJ(self) -> ca.Function:
+        """The kinematic rows and their Jacobian w.r.t. q."""
+        q, prm, kin = self._kinematic()
+        return ca.Function("FKJ", [q, prm], [kin, ca.jacobian(kin, q)])
+
+    @cached_property
+    def FKH(self) -> ca.Function:
+        """The Hessian w.r.t. q of the kinematic rows weighted by sigma."""
+        q, prm, kin = self._kinematic()
+        sigma = ca.SX.sym("sigma", kin.numel())
+        return ca.Function("FKH", [q, prm, sigma], [ca.hessian(ca.dot(sigma, kin), q)[0]])
+
+    @cached_property
+    def _free_outputs(self) -> tuple[ca.SX, ca.SX, ca.SX]:
+        """Symbols y = (y_q, y_q̇, y_q̈) (the point's free coordinates, x = (I₃ ⊗ S) y: ``posture_basis``) and prm
+        and the outputs of y: those FJ, F_lite and FH differentiate, along as many directions as the mode has
+        free DOF (24 symmetric, 53 full) instead of 55."""
+        ns = self.ns
+        y, prm = ca.SX.sym("y", 3 * ns), ca.SX.sym("prm", N_PRM)
         S = ca.sparsify(ca.DM(self.S))
         qy, qdy, qddy = (ca.mtimes(S, y[k * ns:(k + 1) * ns]) for k in range(3))
-        out = self._point_outputs(qy, qdy, qddy, prm)
-        self.FJ = ca.Function("point_jac", [y, prm], [out, ca.jacobian(out, y)])
-        # the same outputs with the Jacobian of the rows but the torques, and the gradient of the point's effort
-        # Σ w τ² (w = w_pos where τ ≥ 0, else w_neg): a fraction of FJ's instructions (oracle.py)
+        return y, prm, self._point_outputs(qy, qdy, qddy, prm)
+
+    @cached_property
+    def FJ(self) -> ca.Function:
+        """The outputs of y and their Jacobian w.r.t. y."""
+        y, prm, out = self._free_outputs
+        return ca.Function("FJ", [y, prm], [out, ca.jacobian(out, y)])
+
+    @cached_property
+    def F_lite(self) -> ca.Function:
+        """The outputs of y with the Jacobian of the rows but the torques, and the gradient of the point's effort
+        Σ w τ² (w = w_pos where τ ≥ 0, else w_neg): a fraction of FJ's instructions (oracle.py)."""
+        y, prm, out = self._free_outputs
+        nb = self.nb
         w_pos, w_neg = ca.SX.sym("w_pos", nb), ca.SX.sym("w_neg", nb)
         tau = out[:nb]
         effort = ca.dot(ca.if_else(tau >= 0, w_pos, w_neg), tau ** 2)
-        self.F_lite = ca.Function("point_lite", [y, prm, w_pos, w_neg],
-                                  [out, reverse_jacobian(out[nb:], y, prm), ca.gradient(effort, y)])
+        return ca.Function("F_lite", [y, prm, w_pos, w_neg],
+                           [out, reverse_jacobian(out[nb:], y, prm), ca.gradient(effort, y)])
+
+    @cached_property
+    def FH(self) -> ca.Function:
+        """The Hessian of the outputs weighted by sigma: w.r.t. y ("exact"), or of the static outputs w.r.t. y_q
+        ("quasi-static", module docstring)."""
         sigma = ca.SX.sym("sigma", self.n_out)
         if self.options.hessian == "exact":
-            self.FH = ca.Function("point_hess", [y, prm, sigma], [ca.hessian(ca.dot(sigma, out), y)[0]])
-        else:
-            yq = y[:ns]
-            static_y = self._point_outputs(ca.mtimes(S, yq), ca.SX.zeros(n), ca.SX.zeros(n), prm)
-            self.FH = ca.Function("point_static_hess", [yq, prm, sigma], [ca.hessian(ca.dot(sigma, static_y), yq)[0]])
-        lo, hi = self.model.limits()
-        body_q = q[self.body.tolist()]
-        phi = limit_discomfort(body_q, lo[self.body], hi[self.body], DEFAULTS["joint_limit_zone"])
-        grad, hess = ca.gradient(phi, q), ca.hessian(phi, q)[0]
-        self.F_limit = ca.Function("limit", [q], [phi, grad, ca.diag(hess)])
+            y, prm, out = self._free_outputs
+            return ca.Function("FH", [y, prm, sigma], [ca.hessian(ca.dot(sigma, out), y)[0]])
+        n, yq, prm = self.n, ca.SX.sym("y_q", self.ns), ca.SX.sym("prm", N_PRM)
+        static = self._point_outputs(ca.mtimes(ca.sparsify(ca.DM(self.S)), yq), ca.SX.zeros(n), ca.SX.zeros(n), prm)
+        return ca.Function("FH", [yq, prm, sigma], [ca.hessian(ca.dot(sigma, static), yq)[0]])
 
-    def ik_problems(self) -> list["IKProblem"]:
+    @cached_property
+    def F_limit(self) -> ca.Function:
+        """The joint-limit discomfort Σ φ_i of q (module docstring), its gradient and its Hessian's diagonal."""
+        q = ca.SX.sym("q", self.n)
+        lo, hi = self.model.limits()
+        phi = limit_discomfort(q[self.body.tolist()], lo[self.body], hi[self.body], DEFAULTS["joint_limit_zone"])
+        return ca.Function("F_limit", [q], [phi, ca.gradient(phi, q), ca.diag(ca.hessian(phi, q)[0])])
+
+    def ik_problems(self) -> list[IKProblem]:
         """The initial guess's three small NLPs, each over the start and end postures q = S y of this mode
         (``posture_basis``) at once, with the per-point rows each keeps: the ZMP and the kinematic rows (hands on the
         box handles, feet planted, static ZMP in the support region, body clear of the box). The postures nearest
@@ -262,18 +334,10 @@ class LiftProblem:
         discomfort = self.F_limit(qs)[0] + self.F_limit(qe)[0]
         effort = (ca.sum1(w * out_s[:nb] ** 2) + ca.sum1(w * out_e[:nb] ** 2) + c_limit * discomfort) / OBJECTIVE_SCALE
         free = [r for r in rows if not self.point_names[r].startswith("clearance:")]
-        out = []
-        for name, kept, f in (("ik_nearest_unobstructed", free, ca.sumsqr(ca.vertcat(qs, qe))),
-                              ("ik_nearest", rows, ca.sumsqr(ca.vertcat(qs, qe))),
-                              ("ik_least_effort", rows, effort + 1e-4 * ca.sumsqr(qe - qs))):
-            g = ca.vertcat(out_s[kept], out_e[kept])
-            lam_f, lam_g = ca.SX.sym("lam_f"), ca.SX.sym("lam_g", g.numel())
-            derivatives = (ca.Function(f"{name}_grad_f", [x, p], [f, ca.gradient(f, x).T]),
-                           ca.Function(f"{name}_jac_g", [x, p], [g, ca.jacobian(g, x)]),
-                           ca.Function(f"{name}_hess_l", [x, p, lam_f, lam_g],
-                                       [ca.triu(ca.hessian(lam_f * f + ca.dot(lam_g, g), x)[0])]))
-            out.append(IKProblem(name, {"x": x, "p": p, "f": f, "g": g}, kept, derivatives))
-        return out
+        return [IKProblem(name, {"x": x, "p": p, "f": f, "g": ca.vertcat(out_s[kept], out_e[kept])}, kept)
+                for name, kept, f in (("ik_nearest_unobstructed", free, ca.sumsqr(ca.vertcat(qs, qe))),
+                                      ("ik_nearest", rows, ca.sumsqr(ca.vertcat(qs, qe))),
+                                      ("ik_least_effort", rows, effort + 1e-4 * ca.sumsqr(qe - qs)))]
 
     def point_key(self) -> str:
         """What the per-point functions depend on besides the code: subject, symmetry mode, Hessian kind, form

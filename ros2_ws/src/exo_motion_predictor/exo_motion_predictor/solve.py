@@ -195,7 +195,7 @@ def _ik_solvers(problem: LiftProblem, linear: dict[str, str | int]) -> list[tupl
             "error_on_fail": False}
     out = []
     for ik in problem.ik_problems():
-        grad_f, jac_g, hess_lag = machine_code(problem, ik.derivatives)
+        (grad_f, jac_g, hess_lag), _ = machine_code(problem, ik.derivative_names, ik.derivative)
         out.append((ca.nlpsol(ik.name, "ipopt", ik.nlp,
                               {**opts, "grad_f": grad_f, "jac_g": jac_g, "hess_lag": hess_lag}), ik.rows))
     return out

@@ -2,12 +2,14 @@
 the same values bit for bit at 200 random states with load, ground reaction and exo moments, a cache hit, the
 modes of ProblemOptions.compiled, and the fallback without a compiler; then the oracles' own functions of the
 default subject and its inverse-kinematics derivatives (the set-up compiles them into the user's cache) bit for
-bit, and a solve that takes the same iterates with them as in the virtual machine."""
+bit, a problem and solver that build no derivative graph when the cache has their machine code, and a solve that
+takes the same iterates with them as in the virtual machine."""
 
 from __future__ import annotations
 
 import logging
 import shutil
+from functools import partial
 
 import casadi as ca
 import numpy as np
@@ -16,8 +18,8 @@ import pytest
 from exo_motion_predictor.body_model import subject_model
 from exo_motion_predictor.compiled import compile_functions
 from exo_motion_predictor.oracle import PATH_FUNCTIONS, POINT_FUNCTIONS, Oracle, compile_problem
-from exo_motion_predictor.problem import N_PRM, LiftProblem, ProblemOptions
-from exo_motion_predictor.solve import predict_lift, task_parameters
+from exo_motion_predictor.problem import N_PRM, IKProblem, LiftProblem, ProblemOptions
+from exo_motion_predictor.solve import Solver, SolverOptions, predict_lift, task_parameters
 from exo_motion_predictor.tasks import Assist, LiftTask
 
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="no C compiler")
@@ -50,42 +52,44 @@ def test_compiled_functions_equal_the_virtual_machine(problem, tmp_path, monkeyp
     qdd = xs[2 * problem.n:]
     # the point outputs (torques, ground reaction, ZMP, friction, hands, feet, clearance) and their Jacobian
     # w.r.t. q̈ (mass-matrix rows coupled through the ground reaction)
-    jac = ca.Function("point_qdd_jac", [xs, ps], [ca.jacobian(out, qdd)])
-    fns = (problem.F, jac)
-    compiled = compile_functions(fns, problem.point_key())
-    assert all(c is not f for c, f in zip(compiled, fns))
+    fns = {"F": problem.F, "point_qdd_jac": ca.Function("point_qdd_jac", [xs, ps], [ca.jacobian(out, qdd)])}
+    compiled = compile_functions(list(fns), problem.point_key(), fns.__getitem__)
+    assert list(compiled) == list(fns)
     assert sorted(p.suffix for p in tmp_path.iterdir()) == [".so", ".so"]
-    for fn, c in zip(fns, compiled):
+    for name, fn in fns.items():
         ref = np.asarray(fn.map(200)(x, prm))
-        val = np.asarray(c.map(200)(x, prm))
+        val = np.asarray(compiled[name].map(200)(x, prm))
         assert np.abs(ref).max() > 10.0
         np.testing.assert_array_equal(val, ref)
     tau = np.asarray(problem.F.map(200)(x, prm))[:problem.nb]
     assert np.ptp(tau, axis=1).max() > 50.0  # the states differ
-    again = compile_functions(fns, problem.point_key(), build=False)  # from the cache
-    assert all(c is not f for c, f in zip(again, fns))
-    np.testing.assert_array_equal(np.asarray(again[0](x[:, 0], prm[:, 0])), np.asarray(problem.F(x[:, 0], prm[:, 0])))
+
+    def unused(name: str) -> ca.Function:
+        raise AssertionError(f"{name}: a cache hit needs no graph")
+
+    again = compile_functions(list(fns), problem.point_key(), unused, build=False)  # from the cache
+    assert list(again) == list(fns)
+    np.testing.assert_array_equal(np.asarray(again["F"](x[:, 0], prm[:, 0])), np.asarray(problem.F(x[:, 0], prm[:, 0])))
 
 
 def test_cached_mode_uses_what_the_cache_has_and_builds_nothing(problem, tmp_path, monkeypatch, caplog):
     monkeypatch.setenv("EXO_CODEGEN_CACHE", str(tmp_path))
+    key, make = problem.point_key(), partial(getattr, problem)
     with caplog.at_level(logging.WARNING):
-        kept = compile_functions((problem.F, problem.F_kinematic), problem.point_key(), build=False)
-        assert kept[0] is problem.F and kept[1] is problem.F_kinematic
+        assert compile_functions(("F", "F_kinematic"), key, make, build=False) == {}
         assert list(tmp_path.iterdir()) == []
         # said once, naming the functions and how to build them
         assert caplog.text.count("no machine code") == 1
-        assert f"{problem.F.name()}, {problem.F_kinematic.name()}" in caplog.text
+        assert "F, F_kinematic" in caplog.text
         assert "exo-predict compile" in caplog.text and str(tmp_path) in caplog.text
-        compile_functions((problem.F, problem.F_kinematic), problem.point_key(), build=False)
+        compile_functions(("F", "F_kinematic"), key, make, build=False)
         assert caplog.text.count("no machine code") == 1
-    compile_functions((problem.F_kinematic,), problem.point_key())
-    mixed = compile_functions((problem.F, problem.F_kinematic), problem.point_key(), build=False)
-    assert mixed[0] is problem.F and mixed[1] is not problem.F_kinematic
+    compile_functions(("F_kinematic",), key, make)
+    assert list(compile_functions(("F", "F_kinematic"), key, make, build=False)) == ["F_kinematic"]
     # the oracle reports what runs compiled (`problem` is in the default mode, "cached")
     assert problem.options.compiled == "cached"
     assert Oracle(problem).machine_code == ()  # F_kinematic is PathOracle's, not Oracle's
-    compile_functions((problem.F,), problem.point_key())
+    compile_functions(("F",), key, make)
     assert Oracle(problem).machine_code == ("F",)
     off = LiftProblem(problem.model, ProblemOptions(n_control=4, n_times=3, threads=1, compiled="off"), "effort",
                       True)
@@ -96,8 +100,7 @@ def test_without_a_compiler_the_virtual_machine_functions_are_used(problem, tmp_
     monkeypatch.setenv("EXO_CODEGEN_CACHE", str(tmp_path))
     monkeypatch.setenv("CC", "no-such-compiler-exo")
     with caplog.at_level(logging.WARNING):
-        fns = compile_functions((problem.F,), problem.point_key())
-    assert fns[0] is problem.F
+        assert compile_functions(("F",), problem.point_key(), partial(getattr, problem)) == {}
     assert "no C compiler" in caplog.text
 
 
@@ -115,8 +118,8 @@ def default_problem() -> LiftProblem:
 
 def test_the_oracles_compiled_functions_equal_the_virtual_machine(default_problem):
     p = default_problem
-    fns = [getattr(p, f) for f in (*POINT_FUNCTIONS, *PATH_FUNCTIONS)]
-    compiled = compile_functions(fns, p.point_key(), build=False)
+    names = (*POINT_FUNCTIONS, *PATH_FUNCTIONS)
+    compiled = compile_functions(names, p.point_key(), partial(getattr, p), build=False)
     x, prm = _states(p, 20)
     rng = np.random.default_rng(3)
     ys = np.linalg.lstsq(np.kron(np.eye(3), p.S), x, rcond=None)[0]  # the states' free coordinates
@@ -124,9 +127,9 @@ def test_the_oracles_compiled_functions_equal_the_virtual_machine(default_proble
     inputs = {"F": (x, prm), "FJ": (ys, prm), "F_lite": (ys, prm, w, w),
               "FH": (ys[:p.ns], prm, rng.normal(size=(p.n_out, 20))), "F_kinematic": (x[:p.n], prm),
               "FKJ": (x[:p.n], prm), "FKH": (x[:p.n], prm, rng.normal(size=(p.kinematic_rows.size, 20)))}
-    for name, fn, c in zip((*POINT_FUNCTIONS, *PATH_FUNCTIONS), fns, compiled):
-        assert c is not fn, name
-        ref, val = fn.map(20)(*inputs[name]), c.map(20)(*inputs[name])
+    assert list(compiled) == list(names)
+    for name in names:
+        ref, val = getattr(p, name).map(20)(*inputs[name]), compiled[name].map(20)(*inputs[name])
         ref, val = ([r] if isinstance(r, ca.DM) else r for r in (ref, val))
         assert max(float(np.abs(np.asarray(r)).max()) for r in ref) > 1.0, name
         for r, v in zip(ref, val):
@@ -140,14 +143,31 @@ def test_the_inverse_kinematics_derivatives_compiled_equal_the_virtual_machine(d
     for ik in p.ik_problems():
         nx, ng = ik.nlp["x"].numel(), ik.nlp["g"].numel()
         par = np.concatenate([prm[:, 0], prm[:, 0], rng.uniform(0.5, 2.0, p.nb), [1e3]])
-        for fn, c in zip(ik.derivatives, compile_functions(ik.derivatives, p.point_key(), build=False)):
-            assert c is not fn, fn.name()
+        compiled = compile_functions(ik.derivative_names, p.point_key(), ik.derivative, build=False)
+        assert list(compiled) == list(ik.derivative_names)
+        for name, c in compiled.items():
+            fn = ik.derivative(name)
             for _ in range(5):
                 args = [rng.uniform(-0.5, 0.5, nx), par, 1.0, rng.normal(size=ng)][:fn.n_in()]
                 for r, v in zip(fn(*args) if fn.n_out() > 1 else [fn(*args)],
                                 c(*args) if c.n_out() > 1 else [c(*args)]):
                     np.testing.assert_array_equal(np.asarray(ca.densify(v)), np.asarray(ca.densify(r)),
                                                   err_msg=fn.name())
+
+
+def test_with_the_cache_the_derivatives_graphs_are_not_built(default_problem, monkeypatch):
+    """The oracles and the inverse kinematics load the machine code by name: a new problem and its solver build
+    no graph of FJ, F_lite, FH, FKJ, FKH or the inverse kinematics' derivatives (only F and the static outputs,
+    which the NLP, its values and the inverse kinematics' NLPs are made of)."""
+    def unused(ik: IKProblem, name: str) -> ca.Function:
+        raise AssertionError(f"{name}: built, though the cache has its machine code")
+
+    monkeypatch.setattr(IKProblem, "derivative", unused)
+    p = default_problem
+    fresh = LiftProblem(p.model, p.options, p.objective, p.symmetric)
+    solver = Solver(fresh, SolverOptions())
+    assert solver.oracle.machine_code == POINT_FUNCTIONS and solver._path_oracle.machine_code == PATH_FUNCTIONS
+    assert not {"FJ", "F_lite", "FH", "FKJ", "FKH"} & set(vars(fresh))
 
 
 def test_a_solve_takes_the_same_iterates_compiled_and_in_the_virtual_machine(default_problem):
