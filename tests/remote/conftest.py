@@ -103,10 +103,10 @@ def auth_bridge(tmp_path_factory, suite_env, suite):
 def ros_client(suite):
     from rclpy.action import ActionClient
     from exo_msgs.action import PlanLift
-    from ros_helpers import Client
+    from ros_helpers import Client, wait_until_served
     c = Client('remote_test_client')
     c.action = ActionClient(c.node, PlanLift, '/lift_planner/plan_lift')
-    assert c.action.wait_for_server(timeout_sec=30.0), 'no action server\n' + suite.log()[-3000:]
+    assert wait_until_served(c.action), 'no action server\n' + suite.log()[-3000:]
     yield c
     c.action.destroy()
     c.close()

@@ -15,6 +15,19 @@ from rclpy.parameter_client import AsyncParameterClient
 
 REPO = Path(__file__).resolve().parents[2]
 CONFIG = REPO / 'ros2_ws' / 'src' / 'exo_motion_predictor' / 'config'
+DISCOVERY_SETTLE = 1.0  # s: for the server to discover a client that has just discovered it
+
+
+def wait_until_served(endpoint, timeout=30.0):
+    """Wait for an action client's server or a service client's service, then DISCOVERY_SETTLE s more: discovery
+    is not symmetric, and a reply the server sends before it has matched the client's reader is dropped (Fast DDS:
+    "failed to send response (timeout): client will not receive response"; a CI run lost a goal response 0.2 s
+    after the planner was ready)."""
+    ready = (endpoint.wait_for_server(timeout_sec=timeout) if hasattr(endpoint, 'wait_for_server')
+             else endpoint.wait_for_service(timeout_sec=timeout))
+    if ready:
+        time.sleep(DISCOVERY_SETTLE)
+    return ready
 
 
 class Client:

@@ -28,7 +28,7 @@ from exo_msgs.msg import LiftTask, Prediction
 from exo_msgs.srv import PredictLift
 from exo_motion_predictor.ros.node_common import LATCHED
 from processes import NodeProcess, node_environment
-from ros_helpers import CONFIG, Client, wait_until
+from ros_helpers import CONFIG, Client, wait_until, wait_until_served
 
 pytestmark = [pytest.mark.ros, pytest.mark.timeout(180)]
 
@@ -63,8 +63,8 @@ def client(planner):
     c = Client('planner_test_client')
     c.action = ActionClient(c.node, PlanLift, f'{PLANNER}/plan_lift')
     c.service = c.node.create_client(PredictLift, f'{PLANNER}/predict_lift')
-    assert c.action.wait_for_server(timeout_sec=30.0), 'no action server\n' + planner.log()
-    assert c.service.wait_for_service(timeout_sec=10.0)
+    assert wait_until_served(c.action), 'no action server\n' + planner.log()
+    assert wait_until_served(c.service, 10.0)
     yield c
     c.action.destroy()
     c.close()
@@ -362,7 +362,7 @@ def test_goals_sent_during_the_prebuild_are_admitted_as_when_idle(tmp_path, ros_
     client = Client('prebuild_admission_test')
     action = ActionClient(client.node, PlanLift, f'{ns}/lift_planner/plan_lift')
     try:
-        assert action.wait_for_server(timeout_sec=30.0), proc.log()[-3000:]
+        assert wait_until_served(action), proc.log()[-3000:]
         futures = [action.send_goal_async(PlanLift.Goal(task=task_msg(10.0 + i, 20.0, 10.0))) for i in range(4)]
         handles = [client.wait(f, 20.0) for f in futures]
         assert 'prebuild: problem built' not in proc.log(), 'the prebuild finished too early for this test'

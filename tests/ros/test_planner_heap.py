@@ -13,7 +13,7 @@ from exo_msgs.action import PlanLift
 from exo_msgs.msg import LiftTask
 from exo_motion_predictor.ros.heap import ARENAS
 from processes import NodeProcess, node_environment
-from ros_helpers import CONFIG, Client, wait_until
+from ros_helpers import CONFIG, Client, wait_until, wait_until_served
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow, pytest.mark.timeout(240)]
 
@@ -48,7 +48,7 @@ def test_planner_heap_stays_within_its_arenas_over_many_goals(tmp_path, ros_doma
         except BaseException as exc:  # noqa: BLE001 - reported by the test
             errors.append(exc)
     try:
-        assert all(a.wait_for_server(timeout_sec=30.0) for a in actions), planner.log()[-3000:]
+        assert all(wait_until_served(a) for a in actions), planner.log()[-3000:]
         threads = [threading.Thread(target=send, args=(a, i)) for i, a in enumerate(actions)]
         for th in threads:
             th.start()

@@ -18,7 +18,7 @@ from exo_msgs.msg import LiftTask
 from exo_msgs.srv import PredictLift, ReplayPrediction
 from exo_motion_predictor.ros.node_common import LATCHED
 from processes import NodeProcess, node_environment
-from ros_helpers import CONFIG, Client, wait_until
+from ros_helpers import CONFIG, Client, wait_until, wait_until_served
 
 pytestmark = [pytest.mark.ros, pytest.mark.timeout(180)]
 
@@ -57,8 +57,8 @@ def client(planner):
     c = Client('player_test_client')
     c.predict = c.node.create_client(PredictLift, f'{PLANNER}/predict_lift')
     c.replay = c.node.create_client(ReplayPrediction, f'{PLANNER}/replay')
-    assert c.predict.wait_for_service(timeout_sec=30.0), 'no planner\n' + planner.log()
-    assert c.replay.wait_for_service(timeout_sec=10.0)
+    assert wait_until_served(c.predict), 'no planner\n' + planner.log()
+    assert wait_until_served(c.replay, 10.0)
     c.joints = Received(c, JointState, f'{PLANNER}/predicted_joint_states')
     c.markers = Received(c, MarkerArray, f'{PLANNER}/markers')
     yield c

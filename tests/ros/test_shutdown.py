@@ -23,7 +23,7 @@ from exo_msgs.msg import LiftTask
 from exo_msgs.srv import PredictLift
 from exo_motion_predictor.ros.node_common import LATCHED
 from processes import NodeProcess, node_environment
-from ros_helpers import CONFIG, Client, wait_until
+from ros_helpers import CONFIG, Client, wait_until, wait_until_served
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -203,7 +203,7 @@ def test_planner_sigint_with_a_goal_solving_and_two_queued_cancels_all(tmp_path,
     client = Client('shutdown_planner_test')
     action = ActionClient(client.node, PlanLift, f'{ns}/lift_planner/plan_lift')
     try:
-        assert action.wait_for_server(timeout_sec=30.0), proc.log()[-3000:]
+        assert wait_until_served(action), proc.log()[-3000:]
         handles, feedback = _send(client, action, 3)
         # the executor may start the goals' executions in any order: one of them solves, two wait
         assert wait_until(lambda: any(PlanLift.Feedback.SOLVING in f for f in list(feedback.values())), 60.0), \
@@ -228,7 +228,7 @@ def test_planner_sigint_during_the_prebuild_cancels_the_goals_waiting_for_it(tmp
     action = ActionClient(client.node, PlanLift, f'{ns}/lift_planner/plan_lift')
     service = client.node.create_client(PredictLift, f'{ns}/lift_planner/predict_lift')
     try:
-        assert action.wait_for_server(timeout_sec=30.0), proc.log()[-3000:]
+        assert wait_until_served(action), proc.log()[-3000:]
         handles, feedback = _send(client, action, 2)
         assert wait_until(lambda: all(PlanLift.Feedback.QUEUED in feedback.get(i, []) for i in range(2)), 10.0), \
             proc.log()[-3000:]
@@ -252,7 +252,7 @@ def _sigint_during_a_service_call(tmp_path, ros_domain_id, name, delay, *params)
     client = Client(f'shutdown_{name}_test')
     service = client.node.create_client(PredictLift, f'{ns}/lift_planner/predict_lift')
     try:
-        assert service.wait_for_service(timeout_sec=30.0), proc.log()[-3000:]
+        assert wait_until_served(service), proc.log()[-3000:]
         future = service.call_async(PredictLift.Request(task=LiftTask(load_mass=12.0)))
         time.sleep(delay)
         assert not future.done(), future.result()
@@ -296,7 +296,7 @@ def test_exo_suite_exits_0_on_sigint_with_a_goal_waiting_behind_the_prebuild(tmp
     client = Client('shutdown_suite_test')
     action = ActionClient(client.node, PlanLift, f'{ns}/lift_planner/plan_lift')
     try:
-        assert action.wait_for_server(timeout_sec=30.0), suite.log()[-3000:]
+        assert wait_until_served(action), suite.log()[-3000:]
         handles, feedback = _send(client, action, 1)
         assert wait_until(lambda: PlanLift.Feedback.QUEUED in feedback.get(0, []), 10.0), suite.log()[-3000:]
         assert 'prebuild: problem built' not in suite.log(), 'the prebuild finished too early for this test'
