@@ -10,7 +10,7 @@ Interfaces (names relative to the node, default node name ``lift_planner``):
   during it are admitted as when idle, the first one waiting for the build. Cancel: the result
   CANCELED is returned within the 20 ms polling period of the execute loop; the solver stops at
   its next iteration (on the default grid one iteration takes ~10 ms; no iteration callbacks run
-  while a subject's problem is first built, ~1.5 s, nor during the initial guess, ~0.25 s), and the
+  while a subject's problem is first built, ~0.4 s, nor during the initial guess, ~0.25 s), and the
   next goal starts only after that.
 * service ``~/predict_lift`` (exo_msgs/srv/PredictLift): the same, blocking. Not queued: while a
   solve runs or goals wait it answers BUSY at once. Invalid tasks are answered INVALID_TASK
