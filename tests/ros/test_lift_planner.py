@@ -41,6 +41,9 @@ TASK_C = (20.0, 20.0, 10.0)
 NS = '/plan_test_' + uuid.uuid4().hex[:8]
 PLANNER = NS + '/lift_planner'
 MAX_ITER = 25
+# tolerances that solves with the quasi-static Hessian never reach (the acceptable one too, or IPOPT stops at its
+# acceptable level): such solves end only when canceled or timed out
+UNREACHABLE = {'solver.tol': 1e-12, 'solver.constraint_tol': 1e-12, 'solver.acceptable_tol': 1e-12}
 SMALL = ['-p', 'problem.n_times:=5', '-p', f'solver.max_iter:={MAX_ITER}', '-p', 'publish_unconverged:=true']
 
 
@@ -181,12 +184,11 @@ def test_late_subscriber_gets_the_latched_results(client, planner):
 
 @contextlib.contextmanager
 def _unending_solves(client, **parameters):
-    """The planner's solves end only when canceled or timed out (a tolerance they cannot reach; with machine code
-    the tasks here converge within a second), with the other `parameters` set; the test's values afterwards."""
-    names = ['solver.max_iter', 'solver.tol', 'solver.constraint_tol', *parameters]
+    """The planner's solves end only when canceled or timed out (UNREACHABLE tolerances; with machine code the
+    tasks here converge within a second), with the other `parameters` set; the test's values afterwards."""
+    names = ['solver.max_iter', *UNREACHABLE, *parameters]
     before = client.get_parameters(PLANNER, names)
-    client.set_parameters(PLANNER, {'solver.max_iter': 100000, 'solver.tol': 1e-12, 'solver.constraint_tol': 1e-12,
-                                    **parameters})
+    client.set_parameters(PLANNER, {'solver.max_iter': 100000, **UNREACHABLE, **parameters})
     try:
         yield
     finally:
@@ -337,9 +339,8 @@ def test_parameters_come_from_the_config_file_and_have_ranges(client):
 
 def test_planner_exits_cleanly_on_sigint_canceling_a_running_service_solve(planner, client):
     plan(client, task_msg(*TASK_B))  # the start-up build is done: the service call is not answered BUSY
-    # a tolerance the solver cannot reach: the solve would run for max_solve_time (60 s) unless canceled
-    client.set_parameters(PLANNER, {'solver.tol': 1e-12, 'solver.constraint_tol': 1e-12, 'solver.max_iter': 100000,
-                                    'max_solve_time': 60.0})
+    # tolerances the solver cannot reach: the solve would run for max_solve_time (60 s) unless canceled
+    client.set_parameters(PLANNER, {**UNREACHABLE, 'solver.max_iter': 100000, 'max_solve_time': 60.0})
     future = client.service.call_async(PredictLift.Request(task=task_msg(*TASK_A)))
     time.sleep(2.0)
     assert not future.done() and planner.alive(), planner.log()[-3000:]

@@ -31,6 +31,10 @@ R = PlanLift.Result
 SIGINT_RUNS = 30     # controller runs: a 12 % loss shows in 30 runs with probability 1 - 0.88^30 = 98 %
 CONCURRENT = 3       # controllers stopped at once per round
 EXIT_BOUND = 2.0     # s, the planner's shutdown contract
+# tolerances that solves with the quasi-static Hessian never reach (the acceptable one too, or IPOPT stops at its
+# acceptable level), as planner arguments: such solves end only when canceled; the exact Hessian reaches them in
+# time (~5 s on the 11-point grid)
+UNREACHABLE = ('-p', 'solver.tol:=1e-12', '-p', 'solver.constraint_tol:=1e-12', '-p', 'solver.acceptable_tol:=1e-12')
 
 
 def _sigint_and_time(proc, timeout=20.0):
@@ -199,7 +203,7 @@ def _assert_all_canceled_and_clean_exit(client, proc, handles, extra_futures=())
 def test_planner_sigint_with_a_goal_solving_and_two_queued_cancels_all(tmp_path, ros_domain_id, run):
     ns = '/shutdown_plan_' + uuid.uuid4().hex[:8]
     proc = _planner(tmp_path, node_environment(ros_domain_id), ns, '-p', 'prebuild:=false',
-                    '-p', 'solver.max_iter:=100000', '-p', 'solver.tol:=1e-12', '-p', 'solver.constraint_tol:=1e-12')
+                    '-p', 'solver.max_iter:=100000', *UNREACHABLE)
     client = Client('shutdown_planner_test')
     action = ActionClient(client.node, PlanLift, f'{ns}/lift_planner/plan_lift')
     try:
@@ -247,8 +251,7 @@ def _sigint_during_a_service_call(tmp_path, ros_domain_id, name, delay, *params)
     planner exits cleanly (``_assert_all_canceled_and_clean_exit``); returns the exit time."""
     ns = f'/shutdown_{name}_' + uuid.uuid4().hex[:8]
     proc = _planner(tmp_path, node_environment(ros_domain_id), ns, '-p', 'prebuild:=false',
-                    '-p', 'solver.max_iter:=100000', '-p', 'solver.tol:=1e-12', '-p', 'solver.constraint_tol:=1e-12',
-                    *params)
+                    '-p', 'solver.max_iter:=100000', *UNREACHABLE, *params)
     client = Client(f'shutdown_{name}_test')
     service = client.node.create_client(PredictLift, f'{ns}/lift_planner/predict_lift')
     try:
@@ -274,10 +277,11 @@ def test_planner_sigint_answers_an_open_service_call_canceled(tmp_path, ros_doma
 def test_planner_sigint_while_a_service_call_builds_its_problem(tmp_path, ros_domain_id, delay):
     """The answered call's solve thread is still inside the problem build or the initial guess (no iteration
     callback stops them) or solving: the planner must not exit as if idle (the interpreter's exit then aborted
-    on CasADi's native threads). The 11-point grid with the exact Hessian: a build of several seconds, as in
-    the prebuild test."""
+    on CasADi's native threads). The 41-point grid with the exact Hessian: a build of ~3 s, the initial guess
+    ~0.7 s, then a solve that the exact Hessian would take ~30 s to converge to UNREACHABLE's tolerances (on the
+    11-point grid it converged in ~5 s, before a CI run's SIGINT at 6.3 s)."""
     took = _sigint_during_a_service_call(tmp_path, ros_domain_id, 'build', delay,
-                                         '-p', 'problem.n_times:=11', '-p', 'problem.hessian:=exact')
+                                         '-p', 'problem.n_times:=41', '-p', 'problem.hessian:=exact')
     print(f'\nplanner exit {delay} s into a service call: {took:.2f} s')
 
 

@@ -69,6 +69,14 @@ lift_planner:
       description: constraint violation tolerance [unit of the constraint]
       validation:
         bounds<>: [1.0e-12, 1.0]
+    acceptable_tol:
+      type: double
+      default_value: {from: SolverOptions.acceptable_tol}
+      description: IPOPT also stops (Solved_To_Acceptable_Level) once, for 5 iterations in a row, the scaled KKT
+        error is below this, the constraints hold to constraint_tol and the objective changes by less than 1e-4
+        (relative) [1]
+      validation:
+        bounds<>: [1.0e-12, 1.0]
     max_iter:
       type: int
       default_value: {from: SolverOptions.max_iter}

@@ -134,7 +134,8 @@ class LiftPlannerNode(Node):
                                  compiled=self._p("problem.compiled"))
         max_time = float(self._p("max_solve_time"))
         solver = SolverOptions(solver=self._p("solver.name"), tol=self._p("solver.tol"),
-                               constraint_tol=self._p("solver.constraint_tol"), max_iter=self._p("solver.max_iter"),
+                               constraint_tol=self._p("solver.constraint_tol"),
+                               acceptable_tol=self._p("solver.acceptable_tol"), max_iter=self._p("solver.max_iter"),
                                max_time=max_time)
         return problem, solver, max_time
 
