@@ -16,6 +16,15 @@ from rclpy.parameter_client import AsyncParameterClient
 REPO = Path(__file__).resolve().parents[2]
 CONFIG = REPO / 'ros2_ws' / 'src' / 'exo_motion_predictor' / 'config'
 DISCOVERY_SETTLE = 1.0  # s: for the server to discover a client that has just discovered it
+# planner tolerances that solves with the quasi-static Hessian never reach (the acceptable one too, or IPOPT stops at
+# its acceptable level): such solves end only when canceled or timed out; the exact Hessian reaches them in time
+# (~5 s on the 11-point grid)
+UNREACHABLE = {'solver.tol': 1e-12, 'solver.constraint_tol': 1e-12, 'solver.acceptable_tol': 1e-12}
+
+
+def parameter_arguments(parameters):
+    """``--ros-args`` parameter arguments ('-p', 'name:=value', ...) of a dict."""
+    return [a for name, value in parameters.items() for a in ('-p', f'{name}:={value}')]
 
 
 def wait_until_served(endpoint, timeout=30.0):

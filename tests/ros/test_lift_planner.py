@@ -28,7 +28,7 @@ from exo_msgs.msg import LiftTask, Prediction
 from exo_msgs.srv import PredictLift
 from exo_motion_predictor.ros.node_common import LATCHED
 from processes import NodeProcess, node_environment
-from ros_helpers import CONFIG, Client, wait_until, wait_until_served
+from ros_helpers import CONFIG, UNREACHABLE, Client, wait_until, wait_until_served
 
 pytestmark = [pytest.mark.ros, pytest.mark.timeout(180)]
 
@@ -41,9 +41,6 @@ TASK_C = (20.0, 20.0, 10.0)
 NS = '/plan_test_' + uuid.uuid4().hex[:8]
 PLANNER = NS + '/lift_planner'
 MAX_ITER = 25
-# tolerances that solves with the quasi-static Hessian never reach (the acceptable one too, or IPOPT stops at its
-# acceptable level): such solves end only when canceled or timed out
-UNREACHABLE = {'solver.tol': 1e-12, 'solver.constraint_tol': 1e-12, 'solver.acceptable_tol': 1e-12}
 SMALL = ['-p', 'problem.n_times:=5', '-p', f'solver.max_iter:={MAX_ITER}', '-p', 'publish_unconverged:=true']
 
 

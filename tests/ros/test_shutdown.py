@@ -23,7 +23,7 @@ from exo_msgs.msg import LiftTask
 from exo_msgs.srv import PredictLift
 from exo_motion_predictor.ros.node_common import LATCHED
 from processes import NodeProcess, node_environment
-from ros_helpers import CONFIG, Client, wait_until, wait_until_served
+from ros_helpers import CONFIG, UNREACHABLE, Client, parameter_arguments, wait_until, wait_until_served
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -31,10 +31,6 @@ R = PlanLift.Result
 SIGINT_RUNS = 30     # controller runs: a 12 % loss shows in 30 runs with probability 1 - 0.88^30 = 98 %
 CONCURRENT = 3       # controllers stopped at once per round
 EXIT_BOUND = 2.0     # s, the planner's shutdown contract
-# tolerances that solves with the quasi-static Hessian never reach (the acceptable one too, or IPOPT stops at its
-# acceptable level), as planner arguments: such solves end only when canceled; the exact Hessian reaches them in
-# time (~5 s on the 11-point grid)
-UNREACHABLE = ('-p', 'solver.tol:=1e-12', '-p', 'solver.constraint_tol:=1e-12', '-p', 'solver.acceptable_tol:=1e-12')
 
 
 def _sigint_and_time(proc, timeout=20.0):
@@ -203,7 +199,7 @@ def _assert_all_canceled_and_clean_exit(client, proc, handles, extra_futures=())
 def test_planner_sigint_with_a_goal_solving_and_two_queued_cancels_all(tmp_path, ros_domain_id, run):
     ns = '/shutdown_plan_' + uuid.uuid4().hex[:8]
     proc = _planner(tmp_path, node_environment(ros_domain_id), ns, '-p', 'prebuild:=false',
-                    '-p', 'solver.max_iter:=100000', *UNREACHABLE)
+                    '-p', 'solver.max_iter:=100000', *parameter_arguments(UNREACHABLE))
     client = Client('shutdown_planner_test')
     action = ActionClient(client.node, PlanLift, f'{ns}/lift_planner/plan_lift')
     try:
@@ -251,7 +247,7 @@ def _sigint_during_a_service_call(tmp_path, ros_domain_id, name, delay, *params)
     planner exits cleanly (``_assert_all_canceled_and_clean_exit``); returns the exit time."""
     ns = f'/shutdown_{name}_' + uuid.uuid4().hex[:8]
     proc = _planner(tmp_path, node_environment(ros_domain_id), ns, '-p', 'prebuild:=false',
-                    '-p', 'solver.max_iter:=100000', *UNREACHABLE, *params)
+                    '-p', 'solver.max_iter:=100000', *parameter_arguments(UNREACHABLE), *params)
     client = Client(f'shutdown_{name}_test')
     service = client.node.create_client(PredictLift, f'{ns}/lift_planner/predict_lift')
     try:
