@@ -11,8 +11,9 @@ subject, symmetry mode, Hessian kind and form of the dynamics, and found without
 only to be compiled, or to run in the virtual machine). ``COMPILED`` are ProblemOptions.compiled's
 modes: "cached" loads the libraries the cache has (``exo-predict compile`` builds them; the set-up does for the
 default subject) and leaves the others in the virtual machine (a warning names them once), "build" compiles
-what is missing first (under two minutes for the default mode on two cores), "off" uses none. Without a compiler, or when a compilation
-fails, the functions stay in the virtual machine (same results, slower) and a warning says why.
+what is missing first (under two minutes for the default mode on two cores), "off" uses none. Without a
+compiler, or when a compilation fails, the functions stay in the virtual machine (same results, slower) and a
+warning says why.
 """
 
 from __future__ import annotations
