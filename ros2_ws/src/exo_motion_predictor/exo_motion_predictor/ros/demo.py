@@ -184,6 +184,17 @@ def _set_mode(node: DemoClient, mode: str, timeout: float) -> bool:
     return True
 
 
+def _start_wearer(node: DemoClient, timeout: float):
+    """Call the wearer's ~/start until it moves or ``timeout`` s pass: its latched profile can arrive after its
+    service is discovered (a wearer still matching the planner's writer answers "no profile with angles yet")."""
+    end = time.monotonic() + timeout
+    while True:
+        reply = _wait(node, node.wearer_start.call_async(Trigger.Request()), max(end - time.monotonic(), 0.1))
+        if reply is None or reply.success or time.monotonic() >= end:
+            return reply
+        _spin_for(node, 0.1)
+
+
 def run_phase_mode(node: DemoClient, args, profile_msg) -> int:
     """The simulated wearer lifts; the controller follows it in phase mode."""
     try:
@@ -196,7 +207,7 @@ def run_phase_mode(node: DemoClient, args, profile_msg) -> int:
         print("demo: error: phase mode needs the profile's angles and the simulated wearer", file=sys.stderr)
         return 1
     try:
-        reply = _wait(node, node.wearer_start.call_async(Trigger.Request()), 5.0)
+        reply = _start_wearer(node, 5.0)
         if reply is None or not reply.success:
             print(f"demo: error: the wearer did not start: {reply.message if reply else 'no reply'}", file=sys.stderr)
             return 1
