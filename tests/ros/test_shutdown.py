@@ -4,10 +4,12 @@
   30 N·m plan, the subscriber's last command is zero every time (a plain publish-then-destroy lost it in
   about one run of eight);
 * the planner answers every goal in flight or queued CANCELED (and an open service call too), also while
-  the start-up prebuild or a call's own problem build runs, and exits with 0 within 2 s.
+  the start-up prebuild or a call's own problem build runs, and exits with 0 within 2 s;
+* a node whose clean-up hangs exits with 1 and every thread's stack in its log, at the teardown bound.
 """
 import signal
 import subprocess
+import sys
 import time
 import uuid
 
@@ -22,7 +24,7 @@ from exo_msgs.action import PlanLift
 from exo_msgs.msg import LiftTask
 from exo_msgs.srv import PredictLift
 from exo_motion_predictor.ros.node_common import LATCHED
-from processes import NodeProcess, node_environment
+from processes import NodeProcess, Proc, node_environment
 from ros_helpers import CONFIG, UNREACHABLE, Client, parameter_arguments, wait_until, wait_until_served
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
@@ -127,6 +129,38 @@ def test_controller_last_zero_is_acknowledged_in_30_sigint_runs(tmp_path, ros_do
     assert not bad_exit, bad_exit[0]
     assert not lost, f'{len(lost)}/{SIGINT_RUNS} runs ended holding {lost[0]}'
     assert not unacked, unacked[0]
+
+
+# a node whose clean-up never ends, run by spin_node with a 1 s teardown bound
+STUCK_NODE = """
+import time
+from rclpy.node import Node
+from exo_motion_predictor.ros.node_common import spin_node
+
+class StuckInTeardown(Node):
+    def __init__(self):
+        super().__init__('stuck_in_teardown')
+        print('spinning', flush=True)
+
+    def destroy_node(self):
+        time.sleep(3600)
+
+spin_node(StuckInTeardown, teardown_timeout=1.0)
+"""
+
+
+def test_a_node_whose_teardown_hangs_exits_1_with_its_stack_within_the_bound(tmp_path, ros_domain_id):
+    proc = Proc([sys.executable, '-c', STUCK_NODE], node_environment(ros_domain_id), tmp_path / 'stuck.log')
+    try:
+        assert wait_until(lambda: 'spinning' in proc.log(), 30.0), proc.log()
+        time.sleep(0.3)
+        code, seconds = _sigint_and_time(proc)
+    finally:
+        proc.stop()
+    log = proc.log_path.read_text(errors='replace')
+    print(f'\nstuck teardown: exit {code} {seconds:.2f} s after SIGINT')
+    assert code == 1 and seconds < 1.0 + EXIT_BOUND, (code, seconds, log)
+    assert 'Timeout (0:00:01)!' in log and 'in destroy_node' in log, log
 
 
 def test_controller_state_right_after_start_is_the_started_plan(tmp_path, ros_domain_id):

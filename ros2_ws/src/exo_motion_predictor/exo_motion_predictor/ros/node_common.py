@@ -3,6 +3,7 @@ the one ``main()`` body (init, spin until Ctrl-C or shutdown, clean up)."""
 
 from __future__ import annotations
 
+import faulthandler
 import signal
 import sys
 import time
@@ -25,6 +26,7 @@ DIAGNOSTICS_PERIOD = 1.0  # s, period of each node's /diagnostics status
 SPIN_PERIOD = 0.1  # s: longest wait of the executor between spins, the latency of SIGINT / SIGTERM
 DRAIN_TIMEOUT = 1.0  # s: longest time a node's open requests are given to get their answers at shutdown
 DRAIN_LINGER = 0.3   # s: spinning after the last answer, so that queued responses leave before the node goes
+TEARDOWN_TIMEOUT = 10.0  # s: longest clean-up and exit after the spin ends; then the stacks are dumped and exit 1
 
 
 def publish_diagnostics(node: Node, status: Callable[[], tuple[bytes, str, Mapping[str, Any]]],
@@ -46,7 +48,8 @@ def publish_diagnostics(node: Node, status: Callable[[], tuple[bytes, str, Mappi
 
 def spin_node(make_node: Callable[[], Node], args: list[str] | None = None,
               make_executor: Callable[[], Executor] = SingleThreadedExecutor,
-              startup_errors: tuple[type[BaseException], ...] = ()) -> None:
+              startup_errors: tuple[type[BaseException], ...] = (),
+              teardown_timeout: float = TEARDOWN_TIMEOUT) -> None:
     """Run one node in its own process until SIGINT or SIGTERM, then ``destroy_node`` and shut down. The node
     cleans up while its context is still valid (rclpy's own signal handler would shut the context down first,
     so a controller could not send its last zero command): the signals raise KeyboardInterrupt in the spin
@@ -55,7 +58,10 @@ def spin_node(make_node: Callable[[], Node], args: list[str] | None = None,
     ``shutdown_pending()`` (at most DRAIN_TIMEOUT), then DRAIN_LINGER more, so that the answers are sent by
     the node's still valid entities before ``destroy_node``. An invalid parameter value (rclpy's ParameterException,
     whose reason names the parameter) or an exception of ``startup_errors`` raised while the node is made is logged
-    as fatal and exits with status 1 (e.g. a bridge that cannot open its port)."""
+    as fatal and exits with status 1 (e.g. a bridge that cannot open its port). The clean-up and the interpreter's
+    exit (where the middleware deletes its participant) are bounded: a process still there ``teardown_timeout`` s
+    after its spin ended writes every thread's stack to stderr and exits with status 1 (faulthandler; a CI run saw
+    one controller of 30 hang after its last zero was acknowledged)."""
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     signal.signal(signal.SIGINT, _interrupt)
     signal.signal(signal.SIGTERM, _interrupt)
@@ -73,6 +79,7 @@ def spin_node(make_node: Callable[[], Node], args: list[str] | None = None,
         get_logger("spin_node").fatal(f"{type(exc).__name__}: {exc}")
         failed = True
     finally:
+        faulthandler.dump_traceback_later(teardown_timeout, exit=True)
         if node is not None:
             if executor is not None:
                 _drain(node, executor)
