@@ -1,14 +1,15 @@
 """The bridge's cache across a planner restart: a planner process and a bridge process of their own (not the
 suite of test_remote_bridge), the planner stopped and started again with another grid while the bridge
 runs. The cache is keyed by the planner instance and its configuration, so the restarted planner's
-answer is computed, not the predecessor's."""
+answer is computed, not the predecessor's; plans asked for while it starts are UNAVAILABLE, then answered."""
 import sys
 import time
 import uuid
 
 import pytest
 
-from exo_motion_predictor.remote.client import RemotePlanner
+from exo_motion_predictor.remote.client import RemoteError, RemotePlanner
+from exo_motion_predictor.remote.protocol import ResultCode
 from processes import NodeProcess
 from ros_helpers import CONFIG
 
@@ -70,11 +71,21 @@ def test_a_restarted_planner_with_other_parameters_is_not_answered_from_the_cach
             assert time.monotonic() < end, 'the bridge still announces the stopped planner\n' + bridge.log()[-3000:]
             time.sleep(0.2)
         planner = _planner(tmp_path, suite_env, 4, 'second')
-        _wait_ready(endpoint, bridge)
-
         with RemotePlanner(endpoint, NAMESPACE) as rp:
-            after = rp.plan(TASK, timeout=120.0)
+            # plans asked for while the planner starts: UNAVAILABLE until its action server is discovered, then
+            # held for the bridge's SERVER_SETTLE and answered (a goal sent at once could lose its response)
+            unavailable, end = 0, time.monotonic() + 90.0
+            while True:
+                try:
+                    after = rp.plan(TASK, timeout=120.0)
+                    break
+                except RemoteError as e:
+                    assert e.code == ResultCode.UNAVAILABLE and time.monotonic() < end, (e, planner.log()[-3000:])
+                    unavailable += 1
+                    time.sleep(0.05)
             repeated = rp.plan(TASK, timeout=30.0)
+        print(f'\nplans asked for while the planner started: {unavailable} UNAVAILABLE, then answered')
+        assert unavailable > 0
         assert not after.cached, 'the restarted planner was answered from its predecessor\'s cache'
         assert len(after.prediction['time']) == 4, len(after.prediction['time'])
         assert repeated.cached and repeated.prediction == after.prediction  # the new instance caches again

@@ -17,7 +17,8 @@ no separate Zenoh router is needed) and forwards to the planning node ``lift_pla
   publishes on ``<planner>/prediction``, through zenoh.ext advanced publishers with a history
   cache of one sample, so late subscribers get the last one.
 * ``exo/NS/info``: what this bridge serves (JSON); liveliness token ``exo/NS/planner/<zid>`` while
-  the planner's action server is up (``exo-remote list`` finds it).
+  the planner's action server is up (``exo-remote list`` finds it). The planner counts as up SERVER_SETTLE s
+  after its action server is discovered; plan queries that come meanwhile wait for that.
 
 Cache: predictions with code SUCCESS or SOLVER_FAILED (both deterministic for a task and the
 planner's parameters) are kept under the planner instance, its configuration and the canonical JSON
@@ -85,6 +86,10 @@ JSON = zenoh.Encoding.APPLICATION_JSON
 CDR_RESPONSE = zenoh.Encoding.APPLICATION_CDR.with_schema("exo_msgs/srv/PredictLift_Response")
 CDR_PREDICTION = zenoh.Encoding.APPLICATION_CDR.with_schema("exo_msgs/msg/Prediction")
 CACHED_CODES = (P.ResultCode.SUCCESS, P.ResultCode.SOLVER_FAILED)
+# s: a planner counts as up this long after its action server is discovered. Discovery is not symmetric: a goal
+# sent at once can reach a server that has not matched the bridge's reply reader yet, and its response is dropped
+# (Fast DDS: "failed to send response (timeout)"), leaving the plan waiting until plan_timeout
+SERVER_SETTLE = 1.0
 
 SCHEMA = ParameterSchema.load("zenoh_bridge", refs={"protocol": P})
 
@@ -205,6 +210,7 @@ class ZenohBridgeNode(Node):
         self._status_topic = f"{self._planner}/plan_lift/_action/status"
         self._closing = False
         self._token = None
+        self._ready_since: float | None = None  # when the planner's action server was discovered [s, monotonic]
 
         self._action = ActionClient(self, PlanLift, f"{self._planner}/plan_lift")
         self._guard = self.create_guard_condition(self._drain_queue)
@@ -421,7 +427,12 @@ class ZenohBridgeNode(Node):
                 p = self._queue.popleft()
             if p.done:
                 continue
-            if not self._action.server_is_ready():
+            state = self._planner_state()
+            if state == "settling":  # _tick drains the queue once the planner is up
+                with self._lock:
+                    self._queue.appendleft(p)
+                return
+            if state == "down":
                 self._reply_error(p, P.ResultCode.UNAVAILABLE,
                                   f"the planner's action server {self._planner}/plan_lift is not up")
                 continue
@@ -490,13 +501,25 @@ class ZenohBridgeNode(Node):
         except Exception as exc:  # noqa: BLE001
             self.get_logger().warn(f"prediction not republished: {exc!r}")
 
+    def _planner_state(self) -> str:
+        """"down", "settling" (its action server discovered less than SERVER_SETTLE s ago) or "up"."""
+        if not self._action.server_is_ready():
+            self._ready_since = None
+            return "down"
+        now = time.monotonic()
+        if self._ready_since is None:
+            self._ready_since = now
+        return "up" if now - self._ready_since >= SERVER_SETTLE else "settling"
+
     def _tick(self) -> None:
         self._planner_key()  # a restarted planner's predecessor's entries go now
-        ready = self._action.server_is_ready()
-        if ready and self._token is None:
+        state = self._planner_state()
+        if state != "settling" and self._queue:
+            self._drain_queue()
+        if state == "up" and self._token is None:
             self._token = self.session.liveliness().declare_token(self.keys.token(self.zid))
             self.get_logger().info(f"planner {self._planner} is up: liveliness token {self.keys.token(self.zid)}")
-        elif not ready and self._token is not None:
+        elif state == "down" and self._token is not None:
             self._token.undeclare()
             self._token = None
             self.get_logger().warn(f"planner {self._planner} is gone: liveliness token withdrawn")
