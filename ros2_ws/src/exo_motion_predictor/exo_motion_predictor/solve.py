@@ -167,10 +167,12 @@ class Solver:
                      **MUMPS_ORDERINGS[o.mumps_ordering]}
             if warm:
                 # a monotone barrier from 1e-5: the adaptive one first drops μ to ~1e-9 at the near-complementary
-                # start and then recovers for ~10 short steps (README, Solver performance: warm-start options)
+                # start and then recovers for ~10 short steps; the Hessian's regularisation kept from one iteration
+                # to the next (perturb_dec_fact 0.8, IPOPT's default 1/3): dropped 3x per step it let 30 kg re-plans
+                # drift for 60+ regularised iterations (README, Solver performance: warm-start options)
                 ipopt.update({"warm_start_init_point": "yes", "warm_start_bound_push": 1e-8,
                               "warm_start_slack_bound_push": 1e-8, "warm_start_mult_bound_push": 1e-8,
-                              "mu_strategy": "monotone", "mu_init": 1e-5})
+                              "mu_strategy": "monotone", "mu_init": 1e-5, "perturb_dec_fact": 0.8})
             return ca.nlpsol("lift", "ipopt", {"x": z, "p": par, "f": f, "g": g},
                              {**common, "hess_lag": derivatives["hess_lag"], "ipopt": ipopt})
         # sqpmethod takes the gradient and the Jacobian as one function (jac_fg), which the oracle does not
