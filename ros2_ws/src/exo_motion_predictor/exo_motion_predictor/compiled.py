@@ -13,7 +13,9 @@ modes: "cached" loads the libraries the cache has (``exo-predict compile`` build
 default subject) and leaves the others in the virtual machine (a warning names them once), "build" compiles
 what is missing first (under two minutes for the default mode on two cores), "off" uses none. Without a
 compiler, or when a compilation fails, the functions stay in the virtual machine (same results, slower) and a
-warning says why.
+warning says why. Loading a library marks it used (its modification time); before it compiles, a build removes the
+libraries of the cache not used for PRUNE_AGE (those of sources, subjects or modes gone out of use: each change of
+the sources names new ones) and build directories left by interrupted builds.
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ import os
 import shutil
 import subprocess
 import tempfile
+import time
 from functools import lru_cache
 from pathlib import Path
 from typing import Callable, Sequence
@@ -34,6 +37,7 @@ COMPILED = ("cached", "build", "off")
 FLAGS = ("-O1", "-ffp-contract=off", "-fPIC", "-shared")
 """-O1; -O0 compiles faster but runs little faster than the virtual machine (README, Solver performance)."""
 JOBS = 2
+PRUNE_AGE = 30 * 24 * 3600.0  # s: a cached library not loaded for this long goes at the next build
 _LOG = logging.getLogger(__name__)
 _PACKAGE = Path(__file__).resolve().parent
 _GRAPH_MODULES = ("body_model", "kinematics", "dynamics", "splines", "tasks", "problem")
@@ -78,7 +82,13 @@ def compile_functions(names: Sequence[str], key: str, make: Callable[[str], ca.F
                          ", ".join(failed), cc[0])
     elif missing:
         _not_cached(str(cache_dir()), key, tuple(missing))
-    return {name: ca.external(name, str(lib)) for name, lib in libs.items() if lib.exists()}
+    found = {name: lib for name, lib in libs.items() if lib.exists()}
+    for lib in found.values():
+        try:
+            os.utime(lib)  # used now (PRUNE_AGE)
+        except OSError:  # a cache the user cannot write to: kept as it is
+            pass
+    return {name: ca.external(name, str(lib)) for name, lib in found.items()}
 
 
 @lru_cache(maxsize=None)
@@ -103,6 +113,7 @@ def _build(cc: tuple[str, ...], flags: Sequence[str], missing: list[tuple[str, P
     the compilers of the previous ones run); the libraries that failed."""
     out_dir = cache_dir()
     out_dir.mkdir(parents=True, exist_ok=True)
+    prune(out_dir)
     failed: list[str] = []
     with tempfile.TemporaryDirectory(dir=out_dir) as tmp:
         running: list[tuple[subprocess.Popen, Path, Path]] = []
@@ -118,6 +129,29 @@ def _build(cc: tuple[str, ...], flags: Sequence[str], missing: list[tuple[str, P
         for job in running:
             failed += _finish(*job)
     return failed
+
+
+def prune(directory: Path, age: float = PRUNE_AGE) -> list[Path]:
+    """Remove the libraries of the cache `directory` not used (loaded or built) for `age` s, and the build
+    directories (interrupted builds) as old; what was removed."""
+    limit = time.time() - age
+    gone = []
+    for path in directory.iterdir():
+        try:
+            if path.stat().st_mtime >= limit:
+                continue
+            if path.is_file() and path.suffix == ".so":
+                path.unlink()
+            elif path.is_dir() and path.name.startswith("tmp"):
+                shutil.rmtree(path)
+            else:
+                continue
+        except OSError:  # removed meanwhile by another process, or not ours to remove
+            continue
+        gone.append(path)
+    if gone:
+        _LOG.info("code cache %s: removed %d entries not used for %.0f days", directory, len(gone), age / 86400)
+    return gone
 
 
 def _finish(proc: subprocess.Popen, part: Path, lib: Path) -> list[str]:

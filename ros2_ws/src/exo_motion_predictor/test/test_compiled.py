@@ -1,6 +1,6 @@
 """Compiled per-point functions (compiled.py) against CasADi's virtual machine, the tested Eq. (10) reference:
 the same values bit for bit at 200 random states with load, ground reaction and exo moments, a cache hit, the
-modes of ProblemOptions.compiled, and the fallback without a compiler; then the oracles' own functions of the
+modes of ProblemOptions.compiled, the fallback without a compiler and the pruning of unused libraries; then the oracles' own functions of the
 default subject and its inverse-kinematics derivatives (the set-up compiles them into the user's cache) bit for
 bit, a problem and solver that build no derivative graph when the cache has their machine code, and a solve that
 takes the same iterates with them as in the virtual machine."""
@@ -8,7 +8,9 @@ takes the same iterates with them as in the virtual machine."""
 from __future__ import annotations
 
 import logging
+import os
 import shutil
+import time
 from functools import partial
 
 import casadi as ca
@@ -16,7 +18,7 @@ import numpy as np
 import pytest
 
 from exo_motion_predictor.body_model import subject_model
-from exo_motion_predictor.compiled import compile_functions
+from exo_motion_predictor.compiled import PRUNE_AGE, compile_functions
 from exo_motion_predictor.oracle import PATH_FUNCTIONS, POINT_FUNCTIONS, Oracle, compile_problem
 from exo_motion_predictor.problem import N_PRM, IKProblem, LiftProblem, ProblemOptions
 from exo_motion_predictor.solve import Solver, SolverOptions, predict_lift, task_parameters
@@ -94,6 +96,34 @@ def test_cached_mode_uses_what_the_cache_has_and_builds_nothing(problem, tmp_pat
     off = LiftProblem(problem.model, ProblemOptions(n_control=4, n_times=3, threads=1, compiled="off"), "effort",
                       True)
     assert Oracle(off).machine_code == ()
+
+
+def test_a_build_removes_what_was_not_used_for_the_prune_age(tmp_path, monkeypatch):
+    monkeypatch.setenv("EXO_CODEGEN_CACHE", str(tmp_path))
+    x = ca.SX.sym("x")
+
+    def make(name: str) -> ca.Function:
+        return ca.Function(name, [x], [2 * x])
+
+    old = time.time() - PRUNE_AGE - 60.0
+    (kept,) = compile_functions(("twice",), "prune-test", make).values()
+    lib = next(tmp_path.glob("twice-*.so"))
+    os.utime(lib, (old, old))
+    assert list(compile_functions(("twice",), "prune-test", make, build=False)) == ["twice"]
+    assert lib.stat().st_mtime > time.time() - 60.0  # loading it marked it used
+    stale, leftover, stamp = tmp_path / "F-0123456789abcdef0123.so", tmp_path / "tmp_interrupted", tmp_path / ".stamp"
+    stale.write_bytes(b"")
+    leftover.mkdir()
+    (leftover / "F.c").write_text("")
+    stamp.write_text("")
+    for path in (stale, leftover, stamp):
+        os.utime(path, (old, old))
+    recent = tmp_path / "FJ-0123456789abcdef0123.so"
+    recent.write_bytes(b"")
+    compile_functions(("thrice",), "prune-test", make)  # a build: it prunes first
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(
+        [".stamp", lib.name, recent.name, next(tmp_path.glob("thrice-*.so")).name])
+    assert float(kept(3.0)) == 6.0
 
 
 def test_without_a_compiler_the_virtual_machine_functions_are_used(problem, tmp_path, monkeypatch, caplog):
