@@ -113,7 +113,7 @@ def _build(cc: tuple[str, ...], flags: Sequence[str], missing: list[tuple[str, P
     the compilers of the previous ones run); the libraries that failed."""
     out_dir = cache_dir()
     out_dir.mkdir(parents=True, exist_ok=True)
-    prune(out_dir)
+    _prune(out_dir)
     failed: list[str] = []
     with tempfile.TemporaryDirectory(dir=out_dir) as tmp:
         running: list[tuple[subprocess.Popen, Path, Path]] = []
@@ -131,7 +131,7 @@ def _build(cc: tuple[str, ...], flags: Sequence[str], missing: list[tuple[str, P
     return failed
 
 
-def prune(directory: Path, age: float = PRUNE_AGE) -> list[Path]:
+def _prune(directory: Path, age: float = PRUNE_AGE) -> list[Path]:
     """Remove the libraries of the cache `directory` not used (loaded or built) for `age` s, and the build
     directories (interrupted builds) as old; what was removed."""
     limit = time.time() - age
