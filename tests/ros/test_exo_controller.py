@@ -16,7 +16,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from exo_msgs.msg import AssistControllerState
 from exo_motion_predictor.ros.node_common import LATCHED
 from processes import NodeProcess, node_environment
-from ros_helpers import CONFIG, Client, wait_until
+from ros_helpers import CONFIG, Client, wait_until, wait_until_served
 
 pytestmark = [pytest.mark.ros, pytest.mark.timeout(60)]
 
@@ -109,8 +109,8 @@ class Rig:
 @pytest.fixture(scope='module')
 def rig(controller, topic):
     r = Rig(topic)
-    assert r.start_srv.wait_for_service(timeout_sec=20.0), controller.log()
-    assert r.stop_srv.wait_for_service(timeout_sec=5.0)
+    assert r.stop_srv.wait_for_service(timeout_sec=20.0), controller.log()
+    assert wait_until_served(r.start_srv, 20.0), controller.log()
     assert wait_until(lambda: len(r.commands) > 10, 10.0), controller.log()
     yield r
     r.c.close()

@@ -33,7 +33,7 @@ from exo_motion_predictor.ros.conversions import assist_profile_msg
 from exo_motion_predictor.ros.node_common import LATCHED
 from exo_motion_predictor.simulated_wearer import minimum_jerk_lift
 from processes import NodeProcess, node_environment
-from ros_helpers import CONFIG, Client, wait_until
+from ros_helpers import CONFIG, Client, wait_until, wait_until_served
 
 pytestmark = [pytest.mark.ros, pytest.mark.timeout(90)]
 
@@ -143,7 +143,7 @@ def rig(nodes, topics):
     ctrl, wearer = nodes
     r = Rig(topics)
     assert r.ctrl_start.wait_for_service(timeout_sec=20.0), ctrl.log()
-    assert r.wearer_start.wait_for_service(timeout_sec=20.0), wearer.log()
+    assert wait_until_served(r.wearer_start, 20.0), wearer.log()
     r.publish_plan()
     assert wait_until(lambda: any(s.plan_available for _, s in r.states), 10.0), ctrl.log()
     assert wait_until(lambda: len(r.phases) > 10, 10.0), wearer.log()

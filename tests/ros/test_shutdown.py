@@ -25,7 +25,8 @@ from exo_msgs.msg import LiftTask
 from exo_msgs.srv import PredictLift
 from exo_motion_predictor.ros.node_common import LATCHED
 from processes import NodeProcess, Proc, node_environment
-from ros_helpers import CONFIG, UNREACHABLE, Client, parameter_arguments, wait_until, wait_until_served
+from ros_helpers import (CONFIG, DISCOVERY_SETTLE, UNREACHABLE, Client, parameter_arguments, wait_until,
+                         wait_until_served)
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -67,10 +68,11 @@ class _Controller:
         self.sub = n.create_subscription(Float64MultiArray, f'{ns}/exo_controller/assist_command',
                                          lambda m: self.commands.append(list(m.data)), 1000)
         self.start = n.create_client(Trigger, f'{ns}/exo_controller/start')
+        self.stop = n.create_client(Trigger, f'{ns}/exo_controller/stop')
 
     def play(self, client, torque=30.0, duration=30.0):
-        """Publish a constant plan and start it; return once the full moment is commanded."""
-        assert self.start.wait_for_service(timeout_sec=30.0), self.proc.log()[-3000:]
+        """Publish a constant plan and start it (the start service served); return once the full moment is
+        commanded."""
         msg = JointTrajectory(joint_names=['right_hip', 'left_hip', 'right_knee', 'left_knee'])
         t = time.time()
         msg.header.stamp = Time(sec=int(t), nanosec=int((t % 1) * 1e9))
@@ -90,6 +92,16 @@ class _Controller:
         self.node.destroy_publisher(self.pub)
         self.node.destroy_subscription(self.sub)
         self.node.destroy_client(self.start)
+        self.node.destroy_client(self.stop)
+
+
+def _served(ctrls):
+    """Wait for the controllers' start and stop services, then once for the reverse discovery (as
+    ros_helpers.wait_until_served)."""
+    for c in ctrls:
+        for srv in (c.start, c.stop):
+            assert srv.wait_for_service(timeout_sec=30.0), c.proc.log()[-3000:]
+    time.sleep(DISCOVERY_SETTLE)
 
 
 @pytest.mark.timeout(400)
@@ -101,6 +113,7 @@ def test_controller_last_zero_is_acknowledged_in_30_sigint_runs(tmp_path, ros_do
         try:
             ctrls = [_Controller(client, env, tmp_path) for _ in range(CONCURRENT)]
             try:
+                _served(ctrls)
                 for c in ctrls:
                     c.play(client)
                 for c in ctrls:
@@ -171,9 +184,9 @@ def test_controller_state_right_after_start_is_the_started_plan(tmp_path, ros_do
     sub = client.node.create_subscription(S, c.topic.replace('assist_profile', 'exo_controller/state'),
                                           states.append, 100)
     try:
+        _served([c])
         c.play(client, torque=20.0)
-        client.wait(client.node.create_client(Trigger, c.topic.replace('assist_profile', 'exo_controller/stop'))
-                    .call_async(Trigger.Request()), 10.0)
+        client.wait(c.stop.call_async(Trigger.Request()), 10.0)
         assert wait_until(lambda: states and states[-1].state == S.IDLE, 2.0)
         n = len(states)
         assert client.wait(c.start.call_async(Trigger.Request()), 10.0).success

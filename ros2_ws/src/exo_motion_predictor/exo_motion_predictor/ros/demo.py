@@ -186,11 +186,12 @@ def _set_mode(node: DemoClient, mode: str, timeout: float) -> bool:
 
 def _start_wearer(node: DemoClient, timeout: float):
     """Call the wearer's ~/start until it moves or ``timeout`` s pass: its latched profile can arrive after its
-    service is discovered (a wearer still matching the planner's writer answers "no profile with angles yet")."""
+    service is discovered (a wearer still matching the planner's writer answers "no profile with angles yet"), and
+    a reply sent before the wearer has discovered this client is lost (each call waits at most 1 s)."""
     end = time.monotonic() + timeout
     while True:
-        reply = _wait(node, node.wearer_start.call_async(Trigger.Request()), max(end - time.monotonic(), 0.1))
-        if reply is None or reply.success or time.monotonic() >= end:
+        reply = _wait(node, node.wearer_start.call_async(Trigger.Request()), min(1.0, max(end - time.monotonic(), 0.1)))
+        if (reply is not None and reply.success) or time.monotonic() >= end:
             return reply
         _spin_for(node, 0.1)
 
