@@ -51,9 +51,7 @@ class Oracle:
     def __init__(self, problem: LiftProblem) -> None:
         p = problem
         self.p = p
-        fns, self.machine_code = machine_code(p, POINT_FUNCTIONS, partial(getattr, p))
-        self.fv, self.fj, self.fl, self.fh = (_mapped(p, f, name in self.machine_code)
-                                              for name, f in zip(POINT_FUNCTIONS, fns))
+        fns, (self.fv, self.fj, self.fl, self.fh), self.machine_code = _mapped(p, POINT_FUNCTIONS)
         self.period = 1 if p.options.hessian == "exact" else p.options.gauss_newton_period
         self.nz, self.npar, self.ng, self.torque_rows = p.nz, p.npar, p.lbg.size, p.torque_rows
         self.par_rows = p.parameter_rows
@@ -217,8 +215,7 @@ class PathOracle:
         p = problem
         self.p = p
         n, nt = p.n, p.nt
-        fns, self.machine_code = machine_code(p, PATH_FUNCTIONS, partial(getattr, p))
-        self.fv, self.fj, self.fh = (_mapped(p, f, name in self.machine_code) for name, f in zip(PATH_FUNCTIONS, fns))
+        fns, (self.fv, self.fj, self.fh), self.machine_code = _mapped(p, PATH_FUNCTIONS)
         self.nk = p.kinematic_rows.size
         self.nz, self.npar, self.ng, self.torque_rows = p.nz, n * p.nc + N_PRM * nt, self.nk * nt, np.zeros(0, int)
         self.chain = _SplineChain(p)
@@ -290,11 +287,13 @@ def machine_code(p: LiftProblem, names: Sequence[str],
             tuple(name for name in names if name in compiled))
 
 
-def _mapped(p: LiftProblem, fn: ca.Function, compiled: bool) -> "_Buffered":
-    """A per-point function mapped over the grid: serially if it is machine code (starting the map's threads
-    costs about as much as they save on such short calls: README, Solver performance), else in
-    ``options.threads`` threads."""
-    return _Buffered(fn.map(p.nt, "serial") if compiled else fn.map(p.nt, p.mode, p.options.threads))
+def _mapped(p: LiftProblem, names: Sequence[str]) -> tuple[list[ca.Function], list["_Buffered"], tuple[str, ...]]:
+    """The LiftProblem functions `names` (``machine_code``), the same mapped over the grid, and the names of those
+    that are machine code: mapped serially (starting the map's threads costs about as much as they save on such
+    short calls: README, Solver performance), the others in ``options.threads`` threads."""
+    fns, compiled = machine_code(p, names, partial(getattr, p))
+    return fns, [_Buffered(f.map(p.nt, "serial") if name in compiled else f.map(p.nt, p.mode, p.options.threads))
+                 for name, f in zip(names, fns)], compiled
 
 
 class _SplineChain:
