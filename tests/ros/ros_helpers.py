@@ -27,16 +27,18 @@ def parameter_arguments(parameters):
     return [a for name, value in parameters.items() for a in ('-p', f'{name}:={value}')]
 
 
-def wait_until_served(endpoint, timeout=30.0):
-    """Wait for an action client's server or a service client's service, then DISCOVERY_SETTLE s more: discovery
-    is not symmetric, and a reply the server sends before it has matched the client's reader is dropped (Fast DDS:
-    "failed to send response (timeout): client will not receive response"; a CI run lost a goal response 0.2 s
-    after the planner was ready)."""
-    ready = (endpoint.wait_for_server(timeout_sec=timeout) if hasattr(endpoint, 'wait_for_server')
-             else endpoint.wait_for_service(timeout_sec=timeout))
-    if ready:
-        time.sleep(DISCOVERY_SETTLE)
-    return ready
+def wait_until_served(*endpoints, timeout=30.0):
+    """Wait for each action client's server or service client's service (at most `timeout` s each), then
+    DISCOVERY_SETTLE s more, once: discovery is not symmetric, and a reply the server sends before it has matched
+    the client's reader is dropped (Fast DDS: "failed to send response (timeout): client will not receive
+    response"; a CI run lost a goal response 0.2 s after the planner was ready). False if one did not appear."""
+    for endpoint in endpoints:
+        ready = (endpoint.wait_for_server(timeout_sec=timeout) if hasattr(endpoint, 'wait_for_server')
+                 else endpoint.wait_for_service(timeout_sec=timeout))
+        if not ready:
+            return False
+    time.sleep(DISCOVERY_SETTLE)
+    return True
 
 
 class Client:

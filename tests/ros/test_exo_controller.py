@@ -109,8 +109,8 @@ class Rig:
 @pytest.fixture(scope='module')
 def rig(controller, topic):
     r = Rig(topic)
-    assert r.stop_srv.wait_for_service(timeout_sec=20.0), controller.log()
-    assert wait_until_served(r.start_srv, 20.0), controller.log()
+    assert r.start_srv.wait_for_service(timeout_sec=20.0), controller.log()
+    assert wait_until_served(r.stop_srv, timeout=5.0)
     assert wait_until(lambda: len(r.commands) > 10, 10.0), controller.log()
     yield r
     r.c.close()

@@ -64,7 +64,7 @@ def client(planner):
     c.action = ActionClient(c.node, PlanLift, f'{PLANNER}/plan_lift')
     c.service = c.node.create_client(PredictLift, f'{PLANNER}/predict_lift')
     assert wait_until_served(c.action), 'no action server\n' + planner.log()
-    assert wait_until_served(c.service, 10.0)
+    assert wait_until_served(c.service, timeout=10.0)
     yield c
     c.action.destroy()
     c.close()

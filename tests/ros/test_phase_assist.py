@@ -143,7 +143,7 @@ def rig(nodes, topics):
     ctrl, wearer = nodes
     r = Rig(topics)
     assert r.ctrl_start.wait_for_service(timeout_sec=20.0), ctrl.log()
-    assert wait_until_served(r.wearer_start, 20.0), wearer.log()
+    assert wait_until_served(r.wearer_start, timeout=20.0), wearer.log()
     r.publish_plan()
     assert wait_until(lambda: any(s.plan_available for _, s in r.states), 10.0), ctrl.log()
     assert wait_until(lambda: len(r.phases) > 10, 10.0), wearer.log()

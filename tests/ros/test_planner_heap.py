@@ -48,7 +48,7 @@ def test_planner_heap_stays_within_its_arenas_over_many_goals(tmp_path, ros_doma
         except BaseException as exc:  # noqa: BLE001 - reported by the test
             errors.append(exc)
     try:
-        assert all(wait_until_served(a) for a in actions), planner.log()[-3000:]
+        assert wait_until_served(*actions), planner.log()[-3000:]
         threads = [threading.Thread(target=send, args=(a, i)) for i, a in enumerate(actions)]
         for th in threads:
             th.start()

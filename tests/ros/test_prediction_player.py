@@ -58,7 +58,7 @@ def client(planner):
     c.predict = c.node.create_client(PredictLift, f'{PLANNER}/predict_lift')
     c.replay = c.node.create_client(ReplayPrediction, f'{PLANNER}/replay')
     assert wait_until_served(c.predict), 'no planner\n' + planner.log()
-    assert wait_until_served(c.replay, 10.0)
+    assert wait_until_served(c.replay, timeout=10.0)
     c.joints = Received(c, JointState, f'{PLANNER}/predicted_joint_states')
     c.markers = Received(c, MarkerArray, f'{PLANNER}/markers')
     yield c

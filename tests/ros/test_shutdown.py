@@ -25,8 +25,7 @@ from exo_msgs.msg import LiftTask
 from exo_msgs.srv import PredictLift
 from exo_motion_predictor.ros.node_common import LATCHED
 from processes import NodeProcess, Proc, node_environment
-from ros_helpers import (CONFIG, DISCOVERY_SETTLE, UNREACHABLE, Client, parameter_arguments, wait_until,
-                         wait_until_served)
+from ros_helpers import CONFIG, UNREACHABLE, Client, parameter_arguments, wait_until, wait_until_served
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -95,15 +94,6 @@ class _Controller:
         self.node.destroy_client(self.stop)
 
 
-def _served(ctrls):
-    """Wait for the controllers' start and stop services, then once for the reverse discovery (as
-    ros_helpers.wait_until_served)."""
-    for c in ctrls:
-        for srv in (c.start, c.stop):
-            assert srv.wait_for_service(timeout_sec=30.0), c.proc.log()[-3000:]
-    time.sleep(DISCOVERY_SETTLE)
-
-
 @pytest.mark.timeout(400)
 def test_controller_last_zero_is_acknowledged_in_30_sigint_runs(tmp_path, ros_domain_id):
     env = node_environment(ros_domain_id)
@@ -113,7 +103,8 @@ def test_controller_last_zero_is_acknowledged_in_30_sigint_runs(tmp_path, ros_do
         try:
             ctrls = [_Controller(client, env, tmp_path) for _ in range(CONCURRENT)]
             try:
-                _served(ctrls)
+                assert wait_until_served(*(srv for c in ctrls for srv in (c.start, c.stop))), \
+                    [c.proc.log()[-3000:] for c in ctrls]
                 for c in ctrls:
                     c.play(client)
                 for c in ctrls:
@@ -184,7 +175,7 @@ def test_controller_state_right_after_start_is_the_started_plan(tmp_path, ros_do
     sub = client.node.create_subscription(S, c.topic.replace('assist_profile', 'exo_controller/state'),
                                           states.append, 100)
     try:
-        _served([c])
+        assert wait_until_served(c.start, c.stop), c.proc.log()[-3000:]
         c.play(client, torque=20.0)
         client.wait(c.stop.call_async(Trigger.Request()), 10.0)
         assert wait_until(lambda: states and states[-1].state == S.IDLE, 2.0)
