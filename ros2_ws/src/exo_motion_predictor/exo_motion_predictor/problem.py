@@ -49,8 +49,10 @@ per-point outputs.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cached_property, lru_cache
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -177,6 +179,25 @@ def limit_discomfort(q: ca.SX, lo: np.ndarray, hi: np.ndarray, zone: float) -> c
     return ca.sum1(ca.fmax(1 - u_lo, 0) ** 3 + ca.fmax(1 - u_hi, 0) ** 3)
 
 
+_POINT_FUNCTIONS: dict[tuple, dict[str, Any]] = {}
+"""The per-point functions built so far, by (model, symmetry mode, Hessian kind, form of the dynamics): what they
+depend on (``LiftProblem.point_key``), not the grid."""
+
+
+def _per_point(build: Callable[[LiftProblem], Any]) -> property:
+    """A per-point function (or the symbols and outputs it is made of) that ``build`` makes on first use, shared by
+    the problems of every grid of one subject and mode (``_POINT_FUNCTIONS``), as their machine code is."""
+    name = build.__name__
+
+    def get(self: LiftProblem) -> Any:
+        fns = self._point_functions
+        if name not in fns:
+            fns[name] = build(self)
+        return fns[name]
+
+    return property(get, doc=build.__doc__)
+
+
 class LiftProblem:
     """The NLP for one body model, discretisation and symmetry mode; task data (load, box, path, assist,
     duration, weights) are parameters, so the problem is built once and re-solved for any task of the same
@@ -197,6 +218,7 @@ class LiftProblem:
         self.mode = "thread" if options.threads > 1 else "serial"
         self.spheres = model.surface()
         self.foot_targets = [model.frame_zero(model.segment_dof(s + "_hindfoot")) for s in ("right", "left")]
+        self._point_functions = _POINT_FUNCTIONS.setdefault((model, symmetric, options.hessian, options.dynamics), {})
         self._rows()
         self._reduction()
         self._assemble()
@@ -217,24 +239,25 @@ class LiftProblem:
         first = self.point_names.index("grips_across_path_1")
         self.kinematic_rows = np.arange(first, self.n_out)  # hands, feet, clearance: functions of q only
 
-    # Each per-point function is built on first use and named as its attribute (the name of its machine code,
-    # compiled.py): with the machine code in the cache, the oracles and the inverse kinematics never build the
-    # derivatives' graphs (most of a problem's build time and memory).
-    @cached_property
+    # Each per-point function is built on first use (``_per_point``: once per subject and mode, for the problems of
+    # every grid) and named as its attribute (the name of its machine code, compiled.py): with the machine code in
+    # the cache, the oracles and the inverse kinematics never build the derivatives' graphs (most of a problem's
+    # build time and memory).
+    @_per_point
     def F(self) -> ca.Function:
         """The kept per-point outputs (``_point_outputs``) of x = (q, q̇, q̈) and the per-point parameters."""
         n = self.n
         x, prm = ca.SX.sym("x", 3 * n), ca.SX.sym("prm", N_PRM)
         return ca.Function("F", [x, prm], [self._point_outputs(x[:n], x[n:2 * n], x[2 * n:], prm)])
 
-    @cached_property
+    @_per_point
     def _static_outputs(self) -> tuple[ca.SX, ca.SX, ca.SX]:
         """Symbols q and prm and the outputs at q̇ = q̈ = 0: those of F_static, F_kinematic, FKJ and FKH."""
         n = self.n
         q, prm = ca.SX.sym("q", n), ca.SX.sym("prm", N_PRM)
         return q, prm, self._point_outputs(q, ca.SX.zeros(n), ca.SX.zeros(n), prm)
 
-    @cached_property
+    @_per_point
     def F_static(self) -> ca.Function:
         """F at q̇ = q̈ = 0, of q."""
         q, prm, static = self._static_outputs
@@ -245,26 +268,26 @@ class LiftProblem:
         q, prm, static = self._static_outputs
         return q, prm, static[self.kinematic_rows.tolist()]
 
-    @cached_property
+    @_per_point
     def F_kinematic(self) -> ca.Function:
         """The kinematic rows of q (the path projection's constraints, oracle.PathOracle)."""
         q, prm, kin = self._kinematic()
         return ca.Function("F_kinematic", [q, prm], [kin])
 
-    @cached_property
+    @_per_point
     def FKJ(self) -> ca.Function:
         """The kinematic rows and their Jacobian w.r.t. q."""
         q, prm, kin = self._kinematic()
         return ca.Function("FKJ", [q, prm], [kin, ca.jacobian(kin, q)])
 
-    @cached_property
+    @_per_point
     def FKH(self) -> ca.Function:
         """The Hessian w.r.t. q of the kinematic rows weighted by sigma."""
         q, prm, kin = self._kinematic()
         sigma = ca.SX.sym("sigma", kin.numel())
         return ca.Function("FKH", [q, prm, sigma], [ca.hessian(ca.dot(sigma, kin), q)[0]])
 
-    @cached_property
+    @_per_point
     def _free_outputs(self) -> tuple[ca.SX, ca.SX, ca.SX]:
         """Symbols y = (y_q, y_q̇, y_q̈) (the point's free coordinates, x = (I₃ ⊗ S) y: ``posture_basis``) and prm
         and the outputs of y: those FJ, F_lite and FH differentiate, along as many directions as the mode has
@@ -275,13 +298,13 @@ class LiftProblem:
         qy, qdy, qddy = (ca.mtimes(S, y[k * ns:(k + 1) * ns]) for k in range(3))
         return y, prm, self._point_outputs(qy, qdy, qddy, prm)
 
-    @cached_property
+    @_per_point
     def FJ(self) -> ca.Function:
         """The outputs of y and their Jacobian w.r.t. y."""
         y, prm, out = self._free_outputs
         return ca.Function("FJ", [y, prm], [out, ca.jacobian(out, y)])
 
-    @cached_property
+    @_per_point
     def F_lite(self) -> ca.Function:
         """The outputs of y with the Jacobian of the rows but the torques, and the gradient of the point's effort
         Σ w τ² (w = w_pos where τ ≥ 0, else w_neg): a fraction of FJ's instructions (oracle.py)."""
@@ -293,7 +316,7 @@ class LiftProblem:
         return ca.Function("F_lite", [y, prm, w_pos, w_neg],
                            [out, reverse_jacobian(out[nb:], y, prm), ca.gradient(effort, y)])
 
-    @cached_property
+    @_per_point
     def FH(self) -> ca.Function:
         """The Hessian of the outputs weighted by sigma: w.r.t. y ("exact"), or of the static outputs w.r.t. y_q
         ("quasi-static", module docstring)."""
@@ -305,7 +328,7 @@ class LiftProblem:
         static = self._point_outputs(ca.mtimes(ca.sparsify(ca.DM(self.S)), yq), ca.SX.zeros(n), ca.SX.zeros(n), prm)
         return ca.Function("FH", [yq, prm, sigma], [ca.hessian(ca.dot(sigma, static), yq)[0]])
 
-    @cached_property
+    @_per_point
     def F_limit(self) -> ca.Function:
         """The joint-limit discomfort Σ φ_i of q (module docstring), its gradient and its Hessian's diagonal."""
         q = ca.SX.sym("q", self.n)

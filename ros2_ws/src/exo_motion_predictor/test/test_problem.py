@@ -1,6 +1,7 @@
 """The NLP's change of variables P = E z (problem.LiftProblem._reduction) in both modes, the mirror map of the
 body model it rests on, the per-point rows the symmetry mode leaves out, and the two forms of the dynamics
-(Newton–Euler, Eq. (10)): the same per-point functions and the same optimum."""
+(Newton–Euler, Eq. (10)): the same per-point functions and the same optimum; the per-point functions shared by
+the problems of every grid."""
 
 from __future__ import annotations
 
@@ -129,6 +130,23 @@ def test_both_forms_of_the_dynamics_reach_the_same_optimum():
     fast, ref = preds
     assert fast.effort_objective == pytest.approx(ref.effort_objective, rel=1e-4)
     np.testing.assert_allclose(fast.control_points, ref.control_points, atol=1e-3)
+
+
+def test_problems_of_other_grids_share_the_per_point_functions():
+    """The per-point functions depend on the subject and the mode, not the grid: a second grid's problem takes
+    them as they are (built once); another symmetry mode, form of the dynamics or Hessian has its own."""
+    model = subject_model()
+    base = LiftProblem(model, OPTIONS, symmetric=True)
+    other_grid = LiftProblem(model, ProblemOptions(n_control=5, n_times=4, threads=1), symmetric=True)
+    for name in ("F", "F_static", "F_kinematic", "FKJ", "FKH", "FJ", "F_lite", "FH", "F_limit"):
+        assert getattr(base, name) is getattr(other_grid, name), name
+    assert other_grid.F.size_out(0) == (other_grid.n_out, 1)
+    for other in (LiftProblem(model, OPTIONS, symmetric=False),
+                  LiftProblem(model, ProblemOptions(n_control=6, n_times=3, threads=1, dynamics="lagrangian"),
+                              symmetric=True),
+                  LiftProblem(model, ProblemOptions(n_control=6, n_times=3, threads=1, hessian="exact"),
+                              symmetric=True)):
+        assert other.FH is not base.FH and other.FJ is not base.FJ
 
 
 def test_dynamics_option_is_validated():
