@@ -2,7 +2,8 @@
 
 ``predict_lift(task)`` validates the task, builds (once per subject and discretisation) or re-uses the
 NLP of problem.py, starts from a posture that already reaches the hand targets (a small inverse
-kinematics problem for the start and end postures) or from an earlier prediction, solves (first without
+kinematics problem for the start and end postures), from an earlier prediction, or on a fine grid from the
+task's solution on a coarse one (``SolverOptions.coarse_grid``), solves (first without
 the torque-limit rows, then with them if a limit is exceeded: ``_solve``), and returns
 a results.Prediction. A failed solve returns a Prediction whose status says so and that lists the most
 violated constraints; invalid tasks raise tasks.TaskError naming the field before any solving.
@@ -11,7 +12,7 @@ violated constraints; invalid tasks raise tasks.TaskError naming the field befor
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import lru_cache
 from typing import Callable
 
@@ -24,6 +25,7 @@ from .body_model import HumanModel
 from .oracle import Oracle, PathOracle, machine_code
 from .problem import N_PRM, OBJECTIVE_SCALE, PRM, LiftProblem, ProblemOptions, cached_problem
 from .results import Prediction, evaluate, objective_values
+from .splines import refit
 from .tasks import LiftTask, TaskError, assist_function
 
 SOLVERS = ("ipopt", "sqp")
@@ -54,7 +56,12 @@ class SolverOptions:
     (default) orders by approximate minimum degree without MUMPS's permutation and scaling (half the constraint
     Jacobian is non-zero, so its analysis costs more than it saves; the same iterates up to rounding, which the
     non-convex solve can amplify into a neighbouring optimum), "auto" keeps MUMPS's defaults (ordering chosen
-    by MUMPS, permuting and scaling)."""
+    by MUMPS, permuting and scaling). ``coarse_grid`` (n_control, n_times): a cold solve on a finer time grid
+    first solves the task on this coarse one (with at most the problem's control points) and starts from that
+    motion, carried to the problem's splines (``splines.refit``), instead of the inverse-kinematics guess: at the
+    chapter's size (10 control points, 31 grid points) the default task solves in 2.5–2.7 s instead of 3.0–3.1 s,
+    twelve tasks in a median 3.2–3.3 s instead of 3.7–3.8 s, to optima 1.6 % lower to 0.03 % higher
+    (README, Solver performance: sixth round); None: always the inverse-kinematics guess."""
 
     solver: str = "ipopt"
     tol: float = 1e-4
@@ -65,6 +72,7 @@ class SolverOptions:
     max_time: float = 120.0
     verbose: bool = False
     mumps_ordering: str = "amd"
+    coarse_grid: tuple[int, int] | None = (7, 11)
 
     def validate(self) -> None:
         if self.solver not in SOLVERS:
@@ -77,6 +85,20 @@ class SolverOptions:
                 raise ValueError(f"{name} must be a positive number, got {v!r}")
         if not isinstance(self.max_iter, int) or self.max_iter < 1:
             raise ValueError(f"max_iter must be a positive integer, got {self.max_iter!r}")
+        if self.coarse_grid is not None:
+            if not (isinstance(self.coarse_grid, tuple) and len(self.coarse_grid) == 2):
+                raise ValueError(f"coarse_grid must be None or (n_control, n_times), got {self.coarse_grid!r}")
+            try:
+                ProblemOptions(n_control=self.coarse_grid[0], n_times=self.coarse_grid[1]).validate()
+            except ValueError as exc:
+                raise ValueError(f"coarse_grid: {exc}") from None
+
+    def coarse_problem(self, options: ProblemOptions) -> ProblemOptions | None:
+        """The problem options of a cold solve's coarse start on `options`' grid, or None (no coarse grid, or one
+        not coarser in time)."""
+        if self.coarse_grid is None or options.n_times <= self.coarse_grid[1]:
+            return None
+        return replace(options, n_control=min(self.coarse_grid[0], options.n_control), n_times=self.coarse_grid[1])
 
 
 @dataclass(frozen=True)
@@ -296,19 +318,23 @@ def predict_lift(task: LiftTask, problem_options: ProblemOptions = ProblemOption
     t_build = time.perf_counter()
     with threadpool_limits(limits=1, user_api="blas"):
         problem = cached_problem(model, problem_options, task.objective, task.solve_symmetric(model))
-        solver = cached_solver(problem, solver_options)
+        solver = cached_solver(problem, replace(solver_options, coarse_grid=None))  # the same solvers either way
     build_time = time.perf_counter() - t_build
+    coarse = solver_options.coarse_problem(problem_options) if warm_start is None else None
     with threadpool_limits(limits=1, user_api="blas"):
-        return _solve(task, model, problem, solver, build_time, warm_start, progress)
+        return _solve(task, model, problem, solver, build_time, warm_start, progress, coarse)
 
 
 def _solve(task: LiftTask, model: HumanModel, problem: LiftProblem, solver: Solver, build_time: float,
-           warm_start: Prediction | None, progress: Callable[[Progress], bool | None] | None) -> Prediction:
+           warm_start: Prediction | None, progress: Callable[[Progress], bool | None] | None,
+           coarse: ProblemOptions | None = None) -> Prediction:
     """Solve the screened NLP (no torque-limit rows: the limits are rarely reached and their rows are four fifths
     of the constraint Jacobian), then, if its solution exceeds a torque limit on the grid, the full NLP from
     there. A solution of the screened NLP that keeps every limit solves the full NLP too (the limits'
     multipliers are zero). A warm start whose torque-limit multipliers are not all zero starts with the full
-    NLP. ``max_iter`` applies to each of the two solves, ``max_time`` to both together."""
+    NLP; one on another grid gives its motion (primal only). With `coarse` (``SolverOptions.coarse_problem``)
+    the start is the task's solution on that grid (its iterations, progress and build time count here; if it
+    fails, the inverse-kinematics guess). ``max_iter`` applies to each solve, ``max_time`` to all together."""
     options = solver.options
     prm, par = task_parameters(problem, task, model)
     weights = task.weights(model)
@@ -326,6 +352,17 @@ def _solve(task: LiftTask, model: HumanModel, problem: LiftProblem, solver: Solv
                                                                             viol, elapsed)))
         return state["canceled"] or state["timed_out"]
 
+    coarse_build, coarse_iterations = 0.0, 0
+    if coarse is not None:
+        def forward(report: Progress) -> bool | None:  # the progress of the coarse solve, numbered on from here
+            state["iterations"] = report.iteration
+            return None if progress is None else progress(report)
+
+        start = predict_lift(task, coarse, replace(options, coarse_grid=None), progress=forward)
+        coarse_build, coarse_iterations = start.build_time, start.iterations
+        state["canceled"] = start.status == "canceled"
+        state["timed_out"] = start.status == "Maximum_WallTime_Exceeded"
+        warm_start = start if start.success or state["canceled"] or state["timed_out"] else None
     lam_g = np.zeros(problem.lbg.size)
     if warm_start is not None and warm_start.control_points.shape == (problem.n, problem.nc):
         # the same problem: primal and dual start; else (the other symmetry mode) the start's motion, projected
@@ -335,10 +372,15 @@ def _solve(task: LiftTask, model: HumanModel, problem: LiftProblem, solver: Solv
         if warm:
             lam_g = warm_start.lam_g.copy()
         stages = ["full"] if np.any(lam_g[problem.torque_rows]) else ["screened", "full"]
+    elif warm_start is not None:  # another grid's motion on this problem's splines
+        x = np.clip(problem.free_variables(refit(warm_start.control_points, problem.nc)), problem.lbx, problem.ubx)
+        lam_x, stages, warm = np.zeros(problem.nz), ["screened", "full"], False
     else:
         x, lam_x = _initial_guess(solver, task, prm), np.zeros(problem.nz)
         stages, warm = ["screened", "full"], False
-    success, status, iterations = False, "unknown", 0
+    if state["canceled"] or state["timed_out"]:  # while solving the coarse start
+        stages = []
+    success, status, iterations = False, "unknown", coarse_iterations
     for stage in stages:
         rows = state["rows"] = solver.rows[stage]
         fn = solver.fns[stage, warm]
@@ -366,7 +408,7 @@ def _solve(task: LiftTask, model: HumanModel, problem: LiftProblem, solver: Solv
         if np.all((tau >= lo - options.constraint_tol) & (tau <= hi + options.constraint_tol)):
             break
         warm = True  # the full NLP from the screened solution
-    solve_time = time.perf_counter() - t0
+    solve_time = time.perf_counter() - t0 - coarse_build
     if state["canceled"]:
         success, status = False, "canceled"
     elif state["timed_out"]:
@@ -389,6 +431,6 @@ def _solve(task: LiftTask, model: HumanModel, problem: LiftProblem, solver: Solv
         task=task.to_dict(), dof_names=model.dof_names, trajectory=traj, control_points=ctrl,
         knots=problem.basis.knots * task.duration, effort_objective=effort, normalized_objective=normalized,
         objective=task.objective, status=status, success=success, iterations=iterations,
-        solve_time=solve_time, build_time=build_time,
+        solve_time=solve_time, build_time=build_time + coarse_build,
         max_violation=max_viol, most_violated=most, n_variables=problem.nz, n_constraints=int(g.size),
         discomfort_objective=float(task.joint_limit_weight * trapezoid(phi, times)), lam_g=lam_g, lam_x=lam_x)

@@ -69,3 +69,12 @@ def fit(values: np.ndarray, times: np.ndarray, n_control: int, duration: float) 
     b = basis(n_control, duration, times)
     sol, *_ = np.linalg.lstsq(b.N, np.asarray(values, float).T, rcond=None)
     return sol.T
+
+
+def refit(control_points: np.ndarray, n_control: int, samples: int = 200) -> np.ndarray:
+    """The control points (n_dof × n_control) of the spline nearest to that of `control_points` (n_dof × any
+    number), least squares over `samples` evenly spaced instants of the same duration: a motion carried to another
+    number of control points."""
+    control_points = np.asarray(control_points, float)
+    s = np.linspace(0.0, 1.0, samples)
+    return fit(control_points @ basis(control_points.shape[1], 1.0, s).N.T, s, n_control, 1.0)

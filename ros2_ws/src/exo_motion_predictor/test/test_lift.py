@@ -296,6 +296,46 @@ def test_warm_start_reaches_the_cold_optimum():
     assert warm.iterations < cold.iterations
 
 
+FINE = ProblemOptions(n_times=15)  # finer in time than SolverOptions.coarse_grid's 11 points
+
+
+def test_a_fine_grid_starts_from_the_coarse_grids_solution(monkeypatch):
+    """A cold solve on a grid finer than ``coarse_grid`` solves the task on the coarse grid first and starts
+    from that motion (the inverse-kinematics guess is made for the coarse problem only), with the coarse
+    iterations in its count and its progress; it ends at the optimum of a solve without the coarse start."""
+    from exo_motion_predictor import solve
+
+    task = LiftTask()
+    assert SOLVER.coarse_problem(FINE) == ProblemOptions(n_control=6, n_times=11)
+    assert SOLVER.coarse_problem(GRID) is None
+    direct = predict_lift(task, FINE, SolverOptions(max_time=300.0, coarse_grid=None))
+    guesses, reports = [], []
+    make_guess = solve._initial_guess
+    monkeypatch.setattr(solve, "_initial_guess",
+                        lambda s, t, prm: guesses.append(s.problem.nt) or make_guess(s, t, prm))
+    pred = predict_lift(task, FINE, SOLVER, progress=reports.append)
+    _converged(direct, pred)
+    assert guesses == [11]
+    assert pred.trajectory.time.size == 15 and pred.control_points.shape == direct.control_points.shape
+    assert [r.iteration for r in reports] == list(range(1, len(reports) + 1))  # one per IPOPT call, iteration 0 too
+    assert 2 <= len(reports) - pred.iterations <= 4  # the coarse solve's count too; 1 or 2 IPOPT calls each
+    assert pred.effort_objective == pytest.approx(direct.effort_objective, rel=5e-3)
+
+
+def test_a_solve_canceled_in_its_coarse_start_returns_on_its_own_grid():
+    reports = []
+    pred = predict_lift(LiftTask(), FINE, SOLVER, progress=lambda r: reports.append(r) or r.iteration >= 3)
+    assert pred.status == "canceled" and not pred.success
+    assert len(reports) == 3 and pred.iterations == 2 and pred.trajectory.time.size == 15
+
+
+def test_coarse_grid_is_validated():
+    for bad, reason in (((3, 11), "coarse_grid: n_control must be"), ((7,), "coarse_grid must be None"),
+                        ((7, 2), "coarse_grid: n_times must be")):
+        with pytest.raises(ValueError, match=reason):
+            SolverOptions(coarse_grid=bad).validate()
+
+
 def test_results_round_trip_json_and_csv(solved, tmp_path):
     pred = solved["15"]
     pred.save_json(tmp_path / "p.json")

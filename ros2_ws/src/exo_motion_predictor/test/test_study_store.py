@@ -27,7 +27,8 @@ def test_store_keeps_cases_and_refuses_other_settings(tmp_path):
     assert list(table['status']) == ['error', 'not_run'] and not table['success'].any()
     assert list(load_study(store.path)['case_id']) == [case.id, other.id]
     base, po, so = study_settings(store.path)
-    assert (base, so) == (LiftTask(), SolverOptions()) and po.n_times == ProblemOptions().n_times
+    # no coarse start on the default grid
+    assert (base, so) == (LiftTask(), SolverOptions(coarse_grid=None)) and po.n_times == ProblemOptions().n_times
     store.case_file(case.id).write_text('{damaged', encoding='utf-8')
     assert store.records() == {}  # a damaged case file: the case is not done
     changed = sweep_settings(grid, LiftTask(), ProblemOptions(n_times=5), SolverOptions(), 'auto', 1)
@@ -35,6 +36,18 @@ def test_store_keeps_cases_and_refuses_other_settings(tmp_path):
         store.check(changed)
     store.prepare(changed, overwrite=True)
     assert not list(store.cases_dir.glob('*.json')) and store.settings()['problem_options']['n_times'] == 5
+
+
+def test_the_coarse_start_is_a_setting_where_the_grid_is_finer(tmp_path):
+    """On the default grid a study's results do not depend on SolverOptions.coarse_grid (not stored, so studies
+    stored before there was one resume); on a finer one it is stored and read back as it was."""
+    grid = StudyGrid((15.0,), (10.0,), (10.0,), baseline=False)
+    assert 'coarse_grid' not in sweep_settings(grid, LiftTask(), ProblemOptions(), SolverOptions(), 'auto', 1)[
+        'solver_options']
+    for k, so in enumerate((SolverOptions(), SolverOptions(coarse_grid=None), SolverOptions(coarse_grid=(6, 9)))):
+        store = StudyStore(tmp_path / str(k))
+        store.prepare(sweep_settings(grid, LiftTask(), ProblemOptions(n_times=21), so, 'auto', 1))
+        assert study_settings(store.path)[2] == so
 
 
 def test_load_study_and_bad_folder(tmp_path):

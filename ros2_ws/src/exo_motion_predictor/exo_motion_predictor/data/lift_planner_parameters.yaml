@@ -99,7 +99,8 @@ lift_planner:
     type: bool
     default_value: false
     description: start a solve from the previous converged prediction of the same subject, grid and objective
-      (else from the inverse-kinematics initial guess)
+      (else from the inverse-kinematics initial guess, or on a grid of more than 11 points from the task's
+      solution on a coarse grid, SolverOptions.coarse_grid)
   publish_unconverged:
     type: bool
     default_value: false
