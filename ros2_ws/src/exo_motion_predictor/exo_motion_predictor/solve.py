@@ -364,17 +364,17 @@ def _solve(task: LiftTask, model: HumanModel, problem: LiftProblem, solver: Solv
         state["timed_out"] = start.status == "Maximum_WallTime_Exceeded"
         warm_start = start if start.success or state["canceled"] or state["timed_out"] else None
     lam_g = np.zeros(problem.lbg.size)
-    if warm_start is not None and warm_start.control_points.shape == (problem.n, problem.nc):
-        # the same problem: primal and dual start; else (the other symmetry mode) the start's motion, projected
-        x = np.clip(problem.free_variables(warm_start.control_points), problem.lbx, problem.ubx)
+    if warm_start is not None:
+        # the same problem: primal and dual start; else the start's motion (another number of control points'
+        # refit to this problem's splines, the other symmetry mode's projected)
+        ctrl = warm_start.control_points
+        x = np.clip(problem.free_variables(ctrl if ctrl.shape[1] == problem.nc else refit(ctrl, problem.nc)),
+                    problem.lbx, problem.ubx)
         warm = warm_start.lam_g.size == problem.lbg.size and warm_start.lam_x.size == problem.nz
         lam_x = warm_start.lam_x if warm else np.zeros(problem.nz)
         if warm:
             lam_g = warm_start.lam_g.copy()
         stages = ["full"] if np.any(lam_g[problem.torque_rows]) else ["screened", "full"]
-    elif warm_start is not None:  # another grid's motion on this problem's splines
-        x = np.clip(problem.free_variables(refit(warm_start.control_points, problem.nc)), problem.lbx, problem.ubx)
-        lam_x, stages, warm = np.zeros(problem.nz), ["screened", "full"], False
     else:
         x, lam_x = _initial_guess(solver, task, prm), np.zeros(problem.nz)
         stages, warm = ["screened", "full"], False

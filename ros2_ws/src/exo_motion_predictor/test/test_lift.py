@@ -296,7 +296,8 @@ def test_warm_start_reaches_the_cold_optimum():
     assert warm.iterations < cold.iterations
 
 
-FINE = ProblemOptions(n_times=15)  # finer in time than SolverOptions.coarse_grid's 11 points
+# finer in time than SolverOptions.coarse_grid's 11 points, with more control points than its 7 (splines.refit)
+FINE = ProblemOptions(n_control=8, n_times=15)
 
 
 def test_a_fine_grid_starts_from_the_coarse_grids_solution(monkeypatch):
@@ -306,7 +307,8 @@ def test_a_fine_grid_starts_from_the_coarse_grids_solution(monkeypatch):
     from exo_motion_predictor import solve
 
     task = LiftTask()
-    assert SOLVER.coarse_problem(FINE) == ProblemOptions(n_control=6, n_times=11)
+    assert SOLVER.coarse_problem(FINE) == ProblemOptions(n_control=7, n_times=11)
+    assert SOLVER.coarse_problem(ProblemOptions(n_times=15)) == ProblemOptions()  # at most the problem's 6
     assert SOLVER.coarse_problem(GRID) is None
     direct = predict_lift(task, FINE, SolverOptions(max_time=300.0, coarse_grid=None))
     guesses, reports = [], []
