@@ -7,9 +7,10 @@ At one random state of the default model this measures, per call from Python (me
   reaction) in the CasADi virtual machine, the same torques compiled to C, and the full Python-level
   ``model.inverse_dynamics`` / ``model.standing_inverse_dynamics`` calls (input checks included);
 * torques + Jacobian w.r.t. (q, q̇, q̈) — the derivative information an optimiser needs — as one SX
-  Function built from ``kinematics.recursion`` and ``dynamics.lagrangian_torques`` (Eq. (10)), and the same
-  from ``dynamics.newton_euler_torques`` (the fast path), in the VM and compiled (CasADi code generation,
-  ``gcc -shared -fPIC``, loaded with ``casadi.external``);
+  Function built from ``kinematics.recursion`` and ``dynamics.lagrangian_torques`` (Eq. (10)), the same
+  from ``dynamics.newton_euler_torques``, both by CasADi's AD, and the Newton–Euler torques with the analytic
+  RNEA derivatives (``derivatives.hanging_jacobian``, the fast path), in the VM and compiled (CasADi code
+  generation, ``gcc -shared -fPIC``, loaded with ``casadi.external``);
 * Pinocchio on the model's URDF: ``pin.rnea`` and ``pin.computeRNEADerivatives``;
 * biorbd-casadi (bioptim's dynamics engine), an optional peer: if ``.venv-peers`` exists
   (``benchmarks/peers/setup_biorbd.sh``; it needs casadi 3.8.1, the project pins 3.8.2), the model's URDF
@@ -47,7 +48,7 @@ import casadi as ca  # noqa: E402
 import numpy as np  # noqa: E402
 import pinocchio as pin  # noqa: E402
 
-from exo_motion_predictor import dynamics, kinematics  # noqa: E402
+from exo_motion_predictor import derivatives, dynamics, kinematics  # noqa: E402
 from exo_motion_predictor.body_model import HumanModel, random_state  # noqa: E402
 from exo_motion_predictor.dynamics import ExternalForce, ExternalMoment  # noqa: E402
 from peers.biomod import model_biomod  # noqa: E402
@@ -177,12 +178,15 @@ def main(argv: list[str] | None = None) -> int:
     ne_tau_fn = ca.Function("ne_tau", [qs, qds, qdds], [ne_sx], ["q", "qd", "qdd"], ["tau"])
     ne_jac_fn = ca.Function("ne_tau_jac", [qs, qds, qdds], [ne_sx, ca.jacobian(ne_sx, ca.vertcat(qs, qds, qdds))],
                             ["q", "qd", "qdd"], ["tau", "jac"])
+    an_jac_fn = ca.Function("an_tau_jac", [qs, qds, qdds],
+                            [ne_sx, derivatives.hanging_jacobian(model, fr_pos, qds, qdds, 0.0, np.eye(n))],
+                            ["q", "qd", "qdd"], ["tau", "jac"])
 
     # the long compile starts first and runs in the background while everything else is measured
     workdir = Path(tempfile.mkdtemp(prefix="bench_dynamics_"))
     cflags = args.cflags.split()
-    job_jac, job_tau, job_ne = (None if args.no_compile else Compile(fn, workdir, cflags, {})
-                                for fn in (jac_fn, tau_fn, ne_jac_fn))
+    job_jac, job_tau, job_ne, job_an = (None if args.no_compile else Compile(fn, workdir, cflags, {})
+                                        for fn in (jac_fn, tau_fn, ne_jac_fn, an_jac_fn))
 
     # ---------------------------------------------------------------- Pinocchio
     pm = pin.buildModelFromXML(model.to_urdf())
@@ -212,6 +216,8 @@ def main(argv: list[str] | None = None) -> int:
     err_jac = max_relative(jac, jac_pin)
     tau_ne, jac_ne = (np.asarray(v) for v in ne_jac_fn(q, qd, qdd))
     err_ne = max(max_relative(tau_ne.ravel(), tau_pin), max_relative(jac_ne, jac_pin))
+    tau_an, jac_an = (np.asarray(v) for v in an_jac_fn(q, qd, qdd))
+    err_an = max(max_relative(tau_an.ravel(), tau_pin), max_relative(jac_an, jac_pin))
 
     def compiled_check(ext: ca.Function, reference: list[np.ndarray]) -> float:
         outs = [np.asarray(v) for v in ext.call([q, qd, qdd])]
@@ -277,7 +283,11 @@ def main(argv: list[str] | None = None) -> int:
     jac_rows.append(("ours, N-E: tau + Jacobian (VM)", per_call(lambda: ne_jac_fn(q, qd, qdd), max(sec, 2.0), 7), ""))
     compiled_row(jac_rows, job_ne, f"ours, N-E: tau + Jacobian compiled (gcc {args.cflags})",
                  "compiled Newton–Euler tau + Jacobian", [tau_ne, jac_ne])
-    jobs = [(key, job) for key, job in (("tau", job_tau), ("tau_jac", job_jac), ("ne_tau_jac", job_ne)) if job]
+    jac_rows.append(("ours, N-E: tau + analytic Jacobian (VM)", per_call(lambda: an_jac_fn(q, qd, qdd), sec), ""))
+    compiled_row(jac_rows, job_an, f"ours, N-E: tau + analytic Jacobian compiled (gcc {args.cflags})",
+                 "compiled analytic tau + Jacobian", [tau_an, jac_an])
+    jobs = [(key, job) for key, job in (("tau", job_tau), ("tau_jac", job_jac), ("ne_tau_jac", job_ne),
+                                        ("an_tau_jac", job_an)) if job]
     if not (args.no_fallback or args.no_compile):  # unoptimised build: compiles in about a minute
         fb_dir = workdir / "O0"
         fb_dir.mkdir()
@@ -297,7 +307,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"state: random within the joint limits (seed {args.seed}); |qd| <= 2, |qdd| <= 10; "
           f"{os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f}")
     print(f"check: tau vs pin.rnea {err_tau:.1e}; Jacobian vs computeRNEADerivatives {err_jac:.1e}; Newton–Euler "
-          f"tau and Jacobian {err_ne:.1e} (max abs difference / max abs value)")
+          f"tau and Jacobian {err_ne:.1e}, with the analytic Jacobian {err_an:.1e} (max abs difference / max abs value)")
     for c in checks:
         print(f"check: {c}")
     if peer is None:
@@ -315,6 +325,7 @@ def main(argv: list[str] | None = None) -> int:
           f"Jacobian nonzeros {jac_sx.nnz()} of {55 * 165})")
     print(f"  Newton–Euler tau              {ne_tau_fn.n_instructions():>9,d}")
     print(f"  Newton–Euler tau + Jacobian   {ne_jac_fn.n_instructions():>9,d}")
+    print(f"  N-E tau + analytic Jacobian   {an_jac_fn.n_instructions():>9,d}")
     if peer is not None:
         ni = peer["n_instructions"]
         print(f"  biorbd tau, MX graph          {ni['tau_mx']:>9,d}   (MX instructions; built, expanded to SX and "

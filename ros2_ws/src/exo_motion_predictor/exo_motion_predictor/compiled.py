@@ -40,7 +40,7 @@ JOBS = 2
 PRUNE_AGE = 30 * 24 * 3600.0  # s: a cached library not loaded for this long goes at the next build
 _LOG = logging.getLogger(__name__)
 _PACKAGE = Path(__file__).resolve().parent
-_GRAPH_MODULES = ("body_model", "kinematics", "dynamics", "splines", "tasks", "problem")
+_GRAPH_MODULES = ("body_model", "kinematics", "dynamics", "derivatives", "splines", "tasks", "problem")
 
 
 def cache_dir() -> Path:

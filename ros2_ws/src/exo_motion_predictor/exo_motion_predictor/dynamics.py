@@ -23,7 +23,8 @@ Eq. (10) is Lagrange's equation of the energies of Eq. (8)-(9), and these are Ne
 of the same bodies, so both give the same generalised forces. Backward pass:
 f_i = the segment's force − the external wrenches [p × f; f], [m; 0] on it + Σ_children f_c, and
 τ_i = s_iᵀ f_i. The root's f is the ground wrench the hanging body asks of the six global DOF, so
-``ground_wrench`` needs no pass of its own; the feet's split forces then only add to their ancestors.
+``ground_wrench`` needs no pass of its own; the feet's split forces then only add to their ancestors. The
+analytic first derivatives of these torques and of the ground wrench are in ``derivatives``.
 
 Ground reaction ("global force transformation"): the wrench the ground must supply is the generalised
 force of Eq. (10) along six world-fixed virtual axes through the inertial frame (translations along and
@@ -142,7 +143,7 @@ class Motion:
     s: list[ca.SX]
 
 
-def _cross_motion(v: ca.SX, m: ca.SX) -> ca.SX:
+def cross_motion(v: ca.SX, m: ca.SX) -> ca.SX:
     """Spatial cross product v × m of two motion vectors [ω; v]."""
     return ca.vertcat(ca.cross(v[:3], m[:3]), ca.cross(v[:3], m[3:]) + ca.cross(v[3:], m[:3]))
 
@@ -158,7 +159,7 @@ def spatial_motion(model: HumanModel, fr: Frames, qd: ca.SX, qdd: ca.SX) -> Moti
         si = ca.vertcat(ca.SX.zeros(3), z) if dof.prismatic else ca.vertcat(z, ca.cross(o, z))
         vp, ap = (v[p], a[p]) if p >= 0 else (base_v, base_a)
         v.append(vp + si * qd[i])
-        a.append(ap + si * qdd[i] + _cross_motion(vp, si) * qd[i])
+        a.append(ap + si * qdd[i] + cross_motion(vp, si) * qd[i])
         s.append(si)
     return Motion(v, a, s)
 
@@ -250,13 +251,21 @@ class Contact:
     total_force: ca.SX
 
 
+FEET = ("right_hindfoot", "left_hindfoot")
+"""The segments that take the ground reaction, right and left."""
+
+
 def split_contact(model: HumanModel, fr: Frames, force: ca.SX, moment: ca.SX) -> Contact:
     """ZMP and the documented split of the ground reaction between the feet (module docstring)."""
+    y_r, y_l = (fr.A[model.segment_dof(seg)][1, 3] for seg in FEET)
+    return split_between(force, moment, y_r, y_l)
+
+
+def split_between(force: ca.SX, moment: ca.SX, y_r: ca.SX, y_l: ca.SX) -> Contact:
+    """``split_contact`` for the feet's lateral positions y_r, y_l (m)."""
     x = -moment[1] / force[2]
     y = moment[0] / force[2]
     free = moment[2] - (x * force[1] - y * force[0])
-    y_r = fr.A[model.segment_dof("right_hindfoot")][1, 3]
-    y_l = fr.A[model.segment_dof("left_hindfoot")][1, 3]
     w = (y_l - y) / (y_l - y_r)
     cop_r = ca.vertcat(x, y_r, 0)
     cop_l = ca.vertcat(x, y_l, 0)
@@ -305,10 +314,7 @@ def standing_dynamics(model: HumanModel, fr: Frames, qd: ca.SX, qdd: ca.SX, load
         root = sum(f[d.index] for d in model.dofs if d.parent < 0)
         force, moment = root[3:], root[:3]
     contact = split_contact(model, fr, force, moment)
-    shares = (contact.weight_right, 1 - contact.weight_right)
-    feet = [(model.segment_dof(seg), cop, grf, ca.vertcat(0, 0, share * contact.free_moment))
-            for seg, cop, grf, share in (("right_hindfoot", contact.cop_right, contact.force_right, shares[0]),
-                                         ("left_hindfoot", contact.cop_left, contact.force_left, shares[1]))]
+    feet = [(model.segment_dof(seg), *load) for seg, load in zip(FEET, foot_loads(contact))]
     if method == "lagrangian":
         loads = Loads(loads.forces + [ft[:3] for ft in feet], [(k, m) for k, _, _, m in feet], pairs)
         return lagrangian_torques(model, fr, loads), contact
@@ -317,6 +323,14 @@ def standing_dynamics(model: HumanModel, fr: Frames, qd: ca.SX, qdd: ca.SX, load
         for i in model.ancestors(k):
             f[i] = f[i] - w
     return ca.vertcat(*[ca.dot(motion.s[i], f[i]) for i in range(model.ndof)]), contact
+
+
+def foot_loads(contact: Contact) -> list[tuple[ca.SX, ca.SX, ca.SX]]:
+    """Per foot of ``FEET``: centre of pressure (m), force (N) and its share of the free moment (N·m, about z)."""
+    shares = (contact.weight_right, 1 - contact.weight_right)
+    return [(cop, grf, ca.vertcat(0, 0, share * contact.free_moment))
+            for cop, grf, share in ((contact.cop_right, contact.force_right, shares[0]),
+                                    (contact.cop_left, contact.force_left, shares[1]))]
 
 
 def energy(model: HumanModel, fr: Frames) -> tuple[ca.SX, ca.SX]:

@@ -35,8 +35,9 @@ Constraints on the time grid t_k:
 In the symmetry mode the rows the mirror relations satisfy identically (the left foot, the left spheres,
 the grips' sideways offset and their separation along x and z) are left out.
 
-Derivatives: exact first derivatives by automatic differentiation of the SX dynamics (recursive
-Newton–Euler by default, ``ProblemOptions.dynamics``), one Jacobian per time point, mapped over the grid,
+Derivatives: exact first derivatives, one Jacobian per time point, mapped over the grid: in the recursive
+Newton–Euler form (``ProblemOptions.dynamics``, the default) the torque and ground rows' by the analytic RNEA
+derivatives (``derivatives``), the rest by automatic differentiation of the SX graph (all of it in Eq. (10)'s),
 taken w.r.t. the point's free coordinates y (q = S y, ``posture_basis``: the mirror relations and the flat
 toes hold inside the point functions, so each differentiates along only the directions this mode can move)
 and chained to z through the spline basis. Hessian of the Lagrangian ("quasi-static", default): Gauss–Newton for
@@ -59,8 +60,9 @@ import numpy as np
 
 from .body_model import ASSIST_DOF, ASSIST_JOINTS, HumanModel
 from .compiled import COMPILED
-from .dynamics import DYNAMICS, check_method, frames_for, standing_dynamics
-from .kinematics import foot_frames, hand_points, point
+from .derivatives import standing_jacobian
+from .dynamics import DYNAMICS, Contact, check_method, frames_for, split_between, standing_dynamics
+from .kinematics import foot_frames, hand_points, point, recursion
 from .splines import SplineBasis, basis
 from .tasks import DEFAULTS, assist_law
 
@@ -300,9 +302,29 @@ class LiftProblem:
 
     @_per_point
     def FJ(self) -> ca.Function:
-        """The outputs of y and their Jacobian w.r.t. y."""
+        """The outputs of y and their Jacobian w.r.t. y: the dynamic rows' by the analytic RNEA derivatives
+        (``derivatives``) in the Newton–Euler form, by CasADi's of the graph in Eq. (10)'s (the reference)."""
         y, prm, out = self._free_outputs
-        return ca.Function("FJ", [y, prm], [out, ca.jacobian(out, y)])
+        if self.options.dynamics == "lagrangian":
+            return ca.Function("FJ", [y, prm], [out, ca.jacobian(out, y)])
+        kin = self.kinematic_rows.tolist()
+        return ca.Function("FJ", [y, prm], [out, ca.vertcat(self._dynamic_jacobian(y, prm), ca.jacobian(out[kin], y))])
+
+    def _dynamic_jacobian(self, y: ca.SX, prm: ca.SX) -> ca.SX:
+        """∂/∂y of the dynamic rows (torques and ``_ground_rows``: those before ``kinematic_rows``, kept in every mode)
+        by ``derivatives.standing_jacobian``."""
+        m, n, ns = self.model, self.n, self.ns
+        S = ca.sparsify(ca.DM(self.S))
+        qy, qdy, qddy = (ca.mtimes(S, y[k * ns:(k + 1) * ns]) for k in range(3))
+        q = ca.SX.sym("q", n)
+        assist = self.assist_moments(q, prm)
+        assist, d_assist = ca.substitute([assist, ca.jacobian(assist, q)], [q], [ca.densify(qy)])
+        jac = standing_jacobian(m, recursion(m, qy), qdy, qddy, prm[PRM["load_mass"]], assist, d_assist,
+                                self.body.tolist(), self.S)
+        wrench, feet_y = ca.SX.sym("wrench", 6), ca.SX.sym("feet_y", 2)
+        ground = self._ground_rows(split_between(wrench[3:], wrench[:3], feet_y[0], feet_y[1]))
+        d_ground = ca.mtimes(ca.substitute(ca.jacobian(ground, wrench), wrench, jac.ground_wrench), jac.d_ground_wrench)
+        return ca.vertcat(jac.d_tau, d_ground)
 
     @_per_point
     def F_lite(self) -> ca.Function:
@@ -376,10 +398,6 @@ class LiftProblem:
         method = self.options.dynamics
         fr = frames_for(m, q, qd, qdd, method)
         tau, contact = standing_dynamics(m, fr, qd, qdd, prm[PRM["load_mass"]], self.assist_moments(q, prm), method)
-        f = contact.total_force
-        mu = DEFAULTS["friction_coefficient"]
-        weight = m.total_mass * -m.gravity[2]
-        friction = ((mu * f[2]) ** 2 - f[0] ** 2 - f[1] ** 2) / weight
         rh, lh = hand_points(m, fr)
         centre = (rh + lh) / 2
         rel = centre - prm[PRM["path_start"]]
@@ -389,8 +407,16 @@ class LiftProblem:
                 for f, t in zip(foot_frames(m, fr), self.foot_targets)]
         half = prm[PRM["box_half"]]
         clearance = [box_distance(point(fr.A[s.dof], s.centre), centre, half) - s.radius for s in self.spheres]
-        out = ca.vertcat(tau[self.body], f[2], contact.zmp, friction, hands, *feet, *clearance)
+        out = ca.vertcat(tau[self.body], self._ground_rows(contact), hands, *feet, *clearance)
         return out[self.keep]
+
+    def _ground_rows(self, contact: Contact) -> ca.SX:
+        """Vertical ground reaction, ZMP and friction-cone margin (module docstring)."""
+        f = contact.total_force
+        mu = DEFAULTS["friction_coefficient"]
+        weight = self.model.total_mass * -self.model.gravity[2]
+        friction = ((mu * f[2]) ** 2 - f[0] ** 2 - f[1] ** 2) / weight
+        return ca.vertcat(f[2], contact.zmp, friction)
 
     def assist_moments(self, q: ca.SX, prm: ca.SX) -> ca.SX:
         """Extension moments (N·m) at right/left hip and knee by ``tasks.assist_law`` (the assist rows of the

@@ -1,10 +1,12 @@
 """Inverse dynamics (chapter section 3.2, Eq. 5-10) against Pinocchio's RNEA and CRBA on the model's URDF, with
 external forces and moments, standing on the feet with load and assist, energy conservation, and bad input; the
-recursive Newton–Euler fast path against the Eq. (10) reference and Pinocchio, values and every derivative block."""
+recursive Newton–Euler fast path and its analytic derivatives (derivatives.py) against the Eq. (10) reference and
+Pinocchio, values and every derivative block."""
 
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 
 import casadi as ca
 import numpy as np
@@ -12,9 +14,10 @@ import pinocchio as pin
 import pytest
 from scipy.integrate import solve_ivp
 
-from exo_motion_predictor import dynamics, kinematics
-from exo_motion_predictor.body_model import HumanModel, random_state
+from exo_motion_predictor import derivatives, dynamics, kinematics
+from exo_motion_predictor.body_model import ASSIST_DOF, ASSIST_JOINTS, HumanModel, random_state
 from exo_motion_predictor.dynamics import ExternalForce, ExternalMoment
+from exo_motion_predictor.tasks import assist_law
 from pinocchio_reference import G, LOADED_SEGMENTS, N_STATES, PinRef, assert_torques_close, grips_local, random_motion
 
 
@@ -106,24 +109,31 @@ def test_mass_matrix_spd_and_equal_to_crba(model: HumanModel, ref: PinRef) -> No
         assert np.allclose(tau, m_ours @ qdd + h.ravel(), rtol=1e-10, atol=1e-9)
 
 
+DERIVATIVES = (*dynamics.DYNAMICS, "analytic")
+"""CasADi's derivatives of either form's graph, and the analytic RNEA derivatives (derivatives.py, the fast path)."""
+
+
 def _hanging_with_load(model: HumanModel, method: str) -> ca.Function:
     """(q, q̇, q̈, load mass) ↦ (τ, ∂τ/∂(q, q̇, q̈)) of the hanging body holding the load in its grips."""
     q, qd, qdd = (ca.SX.sym(n, model.ndof) for n in ("q", "qd", "qdd"))
     load = ca.SX.sym("load")
-    fr = dynamics.frames_for(model, q, qd, qdd, method)
+    fr = dynamics.frames_for(model, q, qd, qdd, "newton-euler" if method == "analytic" else method)
     if method == "lagrangian":
         tau = dynamics.lagrangian_torques(model, fr, dynamics.Loads(dynamics.load_forces(model, fr, load), [], []))
     else:
         motion = dynamics.spatial_motion(model, fr, qd, qdd)
         loads = dynamics.Loads(dynamics.load_forces(model, fr, load, motion), [], [])
         tau = dynamics.newton_euler_torques(model, fr, qd, qdd, loads)
-    return ca.Function("dtau", [q, qd, qdd, load], [tau, ca.jacobian(tau, ca.vertcat(q, qd, qdd))])
+    jac = (derivatives.hanging_jacobian(model, fr, qd, qdd, load, np.eye(model.ndof)) if method == "analytic"
+           else ca.jacobian(tau, ca.vertcat(q, qd, qdd)))
+    return ca.Function("dtau", [q, qd, qdd, load], [tau, jac])
 
 
-@pytest.mark.parametrize("method", dynamics.DYNAMICS)
+@pytest.mark.parametrize("method", DERIVATIVES)
 def test_torque_jacobian_matches_rnea_derivatives(model: HumanModel, ref: PinRef, method: str) -> None:
-    """The exact derivatives the optimiser gets by AD of either form equal Pinocchio's analytical RNEA derivatives
-    at N_STATES random states, without and with the load (in Pinocchio: point masses at the grips)."""
+    """The exact derivatives by AD of either form and by the analytic RNEA derivatives equal Pinocchio's
+    computeRNEADerivatives at N_STATES random states, without and with the load (in Pinocchio: point masses at
+    the grips)."""
     grips = grips_local(model)
     loaded = pin.buildModelFromXML(model.to_urdf())
     loaded_data = loaded.createData()
@@ -150,38 +160,90 @@ def test_torque_jacobian_matches_rnea_derivatives(model: HumanModel, ref: PinRef
                 assert np.max(err) < 1e-8, f"load {mass} kg, state {n}: ∂τ/∂{name} differs by {np.max(err):.3g}"
 
 
+STANDING = ("tau", "zmp", "grf_right", "grf_left", "weight_right", "free_moment", "ground_wrench")
+
+
+def _spring_assist(model: HumanModel, q: ca.SX, law: ca.SX) -> ca.SX:
+    """The four assist moments of ``tasks.assist_law`` at the posture q: constant parts, stiffnesses, neutrals."""
+    return ca.vertcat(*assist_law([q[model.dof_index(ASSIST_DOF[j])] for j in ASSIST_JOINTS], *ca.vertsplit(law)))
+
+
+@lru_cache(maxsize=None)
 def _standing_jacobian(model: HumanModel, method: str) -> ca.Function:
-    """(q, q̇, q̈, load, assist) ↦ the standing outputs, each with its Jacobian w.r.t. (q, q̇, q̈)."""
+    """(q, q̇, q̈, load, assist law) ↦ the outputs of STANDING (the ground wrench [moment about the origin; force]
+    from the ZMP, the force and the free moment), each with its Jacobian w.r.t. (q, q̇, q̈); the assist by the
+    spring law, so it moves with q."""
     q, qd, qdd = (ca.SX.sym(n, model.ndof) for n in ("q", "qd", "qdd"))
-    load, assist = ca.SX.sym("load"), ca.SX.sym("assist", 4)
+    load, law = ca.SX.sym("load"), ca.SX.sym("law", 6)
     fr = dynamics.frames_for(model, q, qd, qdd, method)
-    tau, c = dynamics.standing_dynamics(model, fr, qd, qdd, load, assist, method)
-    outs = [tau, c.zmp, c.force_right, c.force_left, c.weight_right, c.free_moment]
+    tau, c = dynamics.standing_dynamics(model, fr, qd, qdd, load, _spring_assist(model, q, law), method)
+    f, (x_zmp, y_zmp) = c.total_force, ca.vertsplit(c.zmp)
+    wrench = ca.vertcat(y_zmp * f[2], -x_zmp * f[2], c.free_moment + x_zmp * f[1] - y_zmp * f[0], f)
+    outs = [tau, c.zmp, c.force_right, c.force_left, c.weight_right, c.free_moment, wrench]
     x = ca.vertcat(q, qd, qdd)
-    return ca.Function("standing_jac", [q, qd, qdd, load, assist], outs + [ca.jacobian(o, x) for o in outs])
+    return ca.Function("standing_jac", [q, qd, qdd, load, law], outs + [ca.jacobian(o, x) for o in outs])
 
 
-def test_newton_euler_equals_the_lagrangian_reference_standing_with_load_and_exo(model: HumanModel) -> None:
-    """Standing on the feet with the load and exo moment pairs, at N_STATES random states: every output of the
-    fast path (torques, ZMP, both feet's ground reaction, the split, the free moment) and every block of its
-    Jacobian (∂/∂q, ∂/∂q̇, ∂/∂q̈) equal those of Eq. (10) to 1e-8 relative."""
-    rng = np.random.default_rng(21)
+def _analytic_standing(model: HumanModel) -> ca.Function:
+    """(q, q̇, q̈, load, assist law) ↦ (∂τ/∂(q, q̇, q̈), ground wrench, its Jacobian) of derivatives.py."""
+    q, qd, qdd = (ca.SX.sym(n, model.ndof) for n in ("q", "qd", "qdd"))
+    load, law = ca.SX.sym("load"), ca.SX.sym("law", 6)
+    assist = _spring_assist(model, q, law)
+    jac = derivatives.standing_jacobian(model, kinematics.recursion(model, q), qd, qdd, load, assist,
+                                        ca.jacobian(assist, q), list(range(model.ndof)), np.eye(model.ndof))
+    return ca.Function("analytic", [q, qd, qdd, load, law], [jac.d_tau, jac.ground_wrench, jac.d_ground_wrench])
+
+
+def _standing_states(model: HumanModel, seed: int) -> tuple[np.ndarray, ...]:
+    """N_STATES random (q, q̇, q̈, load, assist law) columns: loads 0-25 kg, constant assist ±30 N·m, stiffnesses
+    ±50 N·m/rad, neutral angles ±0.5 rad."""
+    rng = np.random.default_rng(seed)
     n = model.ndof
     q = np.column_stack([0.2 * random_state(model, rng) for _ in range(N_STATES)])
     qd, qdd = rng.uniform(-1.0, 1.0, (n, N_STATES)), rng.uniform(-3.0, 3.0, (n, N_STATES))
-    load, assist = rng.uniform(0.0, 25.0, N_STATES), rng.uniform(-30.0, 30.0, (4, N_STATES))
-    fast, ref = ([np.asarray(v) for v in _standing_jacobian(model, m).map(N_STATES)(q, qd, qdd, load, assist)]
+    law = np.vstack([rng.uniform(-30.0, 30.0, (2, N_STATES)), rng.uniform(-50.0, 50.0, (2, N_STATES)),
+                     rng.uniform(-0.5, 0.5, (2, N_STATES))])
+    return q, qd, qdd, rng.uniform(0.0, 25.0, N_STATES), law
+
+
+def _assert_blocks_close(ours: np.ndarray, ref: np.ndarray, name: str) -> None:
+    """Every block (∂/∂q, ∂/∂q̇, ∂/∂q̈) of N_STATES Jacobians side by side equal to 1e-8 relative, none vanishing."""
+    n = ours.shape[1] // (3 * N_STATES)
+    jo, jr = (j.reshape(j.shape[0], N_STATES, 3, n) for j in (ours, ref))
+    for b, block in enumerate(("q", "q̇", "q̈")):
+        assert np.max(np.abs(jr[:, :, b])) > 0.1, f"∂{name}/∂{block} should not vanish"
+        err = np.abs(jo[:, :, b] - jr[:, :, b]) / np.maximum(np.abs(jr[:, :, b]), 1.0)
+        assert np.max(err) < 1e-8, f"∂{name}/∂{block} differs by {np.max(err):.3g}"
+
+
+def test_newton_euler_equals_the_lagrangian_reference_standing_with_load_and_exo(model: HumanModel) -> None:
+    """Standing on the feet with the load and exo moment pairs (spring law), at N_STATES random states: every
+    output of the fast path (torques, ZMP, both feet's ground reaction, the split, the free moment, the ground
+    wrench) and every block of its Jacobian (∂/∂q, ∂/∂q̇, ∂/∂q̈) equal those of Eq. (10) to 1e-8 relative."""
+    states = _standing_states(model, 21)
+    fast, ref = ([np.asarray(v) for v in _standing_jacobian(model, m).map(N_STATES)(*states)]
                  for m in dynamics.DYNAMICS)
-    names = ("tau", "zmp", "grf_right", "grf_left", "weight_right", "free_moment")
-    for k, name in enumerate(names):
+    k_out = len(STANDING)
+    for k, name in enumerate(STANDING):
         err = np.abs(fast[k] - ref[k]) / np.maximum(np.abs(ref[k]), 1.0)
         assert np.max(err) < 1e-8, f"{name} differs by {np.max(err):.3g}"
-        jf, jr = (j.reshape(j.shape[0], N_STATES, 3, n) for j in (fast[6 + k], ref[6 + k]))
-        assert np.max(np.abs(jr)) > 0.1, f"∂{name} should not vanish"
-        for b, block in enumerate(("q", "q̇", "q̈")):
-            err = np.abs(jf[:, :, b] - jr[:, :, b]) / np.maximum(np.abs(jr[:, :, b]), 1.0)
-            assert np.max(err) < 1e-8, f"∂{name}/∂{block} differs by {np.max(err):.3g}"
+        _assert_blocks_close(fast[k_out + k], ref[k_out + k], name)
     assert np.max(np.abs(fast[0][:6])) < 1e-8  # the ground reaction leaves no residual at the global DOF
+
+
+def test_analytic_derivatives_equal_the_lagrangian_reference_standing_with_load_and_exo(model: HumanModel) -> None:
+    """The analytic RNEA derivatives of the standing dynamics (derivatives.standing_jacobian, through the feet's
+    split of the ground reaction and the spring assist's dependence on q) at N_STATES random states: ∂τ and the
+    ground wrench with its Jacobian equal CasADi's derivatives of Eq. (10), every block to 1e-8 relative."""
+    states = _standing_states(model, 23)
+    d_tau, wrench, d_wrench = (np.asarray(v) for v in _analytic_standing(model).map(N_STATES)(*states))
+    ref = [np.asarray(v) for v in _standing_jacobian(model, "lagrangian").map(N_STATES)(*states)]
+    k_tau, k_wrench = len(STANDING), len(STANDING) - 1
+    err = np.abs(wrench - ref[k_wrench]) / np.maximum(np.abs(ref[k_wrench]), 1.0)
+    assert np.max(err) < 1e-8, f"the ground wrench differs by {np.max(err):.3g}"
+    _assert_blocks_close(d_tau[6:], ref[k_tau][6:], "τ")  # the body DOF; the global DOF's residual is 0
+    _assert_blocks_close(d_wrench, ref[k_tau + k_wrench], "ground wrench")
+    assert np.max(np.abs(d_tau[:6])) < 1e-8 * np.max(np.abs(d_tau))
 
 
 def test_newton_euler_standing_matches_pinocchio(model: HumanModel, ref: PinRef) -> None:

@@ -13,7 +13,7 @@ from exo_motion_predictor.body_model import random_state, subject_model
 from exo_motion_predictor.kinematics import forward_kinematics
 from exo_motion_predictor.problem import N_PRM, PRM, LiftProblem, ProblemOptions
 from exo_motion_predictor.solve import predict_lift, task_parameters
-from exo_motion_predictor.tasks import LiftTask
+from exo_motion_predictor.tasks import Assist, LiftTask
 
 OPTIONS = ProblemOptions(n_control=6, n_times=3, threads=1)
 
@@ -93,8 +93,10 @@ def test_symmetry_mode_leaves_out_the_rows_it_satisfies_identically():
 
 
 def test_both_forms_of_the_dynamics_give_the_same_per_point_functions():
-    """Newton–Euler (default) and Eq. (10): the same per-point outputs and derivatives (FJ, F_lite, FH)."""
-    task = LiftTask(load_mass=18.0)
+    """Newton–Euler (default; FJ's dynamic rows by the analytic RNEA derivatives) and Eq. (10) (CasADi's
+    derivatives): the same per-point outputs and derivatives (FJ, F_lite, FH), with a spring assist."""
+    task = LiftTask(load_mass=18.0, assist=Assist(waist=40.0, knee=30.0, mode="spring", waist_neutral=0.3,
+                                                  knee_neutral=0.2))
     model = subject_model()
     small = dict(n_control=4, n_times=3, threads=1)
     fast, ref = (LiftProblem(model, ProblemOptions(**small, dynamics=m), task.objective, True)
