@@ -270,7 +270,7 @@ def compile_problem(problem: LiftProblem) -> tuple[list[str], list[str]]:
     initial guess's inverse-kinematics derivatives: their names, and those left in the virtual machine (no
     compiler, or a failed compilation)."""
     makers = {name: partial(getattr, problem, name) for name in (*POINT_FUNCTIONS, *PATH_FUNCTIONS)}
-    makers.update({name: partial(ik.derivative, name) for ik in problem.ik_problems()
+    makers.update({name: partial(ik.derivative, name) for ik in problem.ik_problems
                    for name in ik.derivative_names})
     compiled = compile_functions(list(makers), problem.point_key(), lambda name: makers[name]())
     return list(makers), [name for name in makers if name not in compiled]

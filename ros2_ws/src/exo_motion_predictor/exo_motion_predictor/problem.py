@@ -358,8 +358,9 @@ class LiftProblem:
         phi = limit_discomfort(q[self.body.tolist()], lo[self.body], hi[self.body], DEFAULTS["joint_limit_zone"])
         return ca.Function("F_limit", [q], [phi, ca.gradient(phi, q), ca.diag(ca.hessian(phi, q)[0])])
 
+    @_per_point
     def ik_problems(self) -> list[IKProblem]:
-        """The initial guess's three small NLPs, each over the start and end postures q = S y of this mode
+        """The initial guess's three small NLPs (shared by the grids, as the per-point functions they are made of), each over the start and end postures q = S y of this mode
         (``posture_basis``) at once, with the per-point rows each keeps: the ZMP and the kinematic rows (hands on the
         box handles, feet planted, static ZMP in the support region, body clear of the box). The postures nearest
         the zero posture without the clearance rows (an easy feasible point, symmetric for a symmetric task), the

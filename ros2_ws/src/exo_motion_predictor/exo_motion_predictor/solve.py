@@ -218,7 +218,7 @@ def _ik_solvers(problem: LiftProblem, linear: dict[str, str | int]) -> list[tupl
     opts = {"ipopt": {"print_level": 0, "sb": "yes", "tol": 1e-8, "max_iter": 500, **linear}, "print_time": False,
             "error_on_fail": False}
     out = []
-    for ik in problem.ik_problems():
+    for ik in problem.ik_problems:
         (grad_f, jac_g, hess_lag), _ = machine_code(problem, ik.derivative_names, ik.derivative)
         out.append((ca.nlpsol(ik.name, "ipopt", ik.nlp,
                               {**opts, "grad_f": grad_f, "jac_g": jac_g, "hess_lag": hess_lag}), ik.rows))

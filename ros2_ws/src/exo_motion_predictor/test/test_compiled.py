@@ -142,7 +142,7 @@ def default_problem() -> LiftProblem:
     model = task.model()
     p = LiftProblem(model, ProblemOptions(n_control=4, n_times=5), task.objective, task.solve_symmetric(model))
     names, missing = compile_problem(p)
-    assert missing == [] and len(names) == len(POINT_FUNCTIONS) + len(PATH_FUNCTIONS) + 3 * len(p.ik_problems())
+    assert missing == [] and len(names) == len(POINT_FUNCTIONS) + len(PATH_FUNCTIONS) + 3 * len(p.ik_problems)
     return p
 
 
@@ -170,7 +170,7 @@ def test_the_inverse_kinematics_derivatives_compiled_equal_the_virtual_machine(d
     p = default_problem
     rng = np.random.default_rng(5)
     _, prm = _states(p, 1)
-    for ik in p.ik_problems():
+    for ik in p.ik_problems:
         nx, ng = ik.nlp["x"].numel(), ik.nlp["g"].numel()
         par = np.concatenate([prm[:, 0], prm[:, 0], rng.uniform(0.5, 2.0, p.nb), [1e3]])
         compiled = compile_functions(ik.derivative_names, p.point_key(), ik.derivative, build=False)

@@ -136,11 +136,12 @@ def test_both_forms_of_the_dynamics_reach_the_same_optimum():
 
 def test_problems_of_other_grids_share_the_per_point_functions():
     """The per-point functions depend on the subject and the mode, not the grid: a second grid's problem takes
-    them as they are (built once); another symmetry mode, form of the dynamics or Hessian has its own."""
+    them, and the inverse kinematics' NLPs made of them, as they are (built once); another symmetry mode, form
+    of the dynamics or Hessian has its own."""
     model = subject_model()
     base = LiftProblem(model, OPTIONS, symmetric=True)
     other_grid = LiftProblem(model, ProblemOptions(n_control=5, n_times=4, threads=1), symmetric=True)
-    for name in ("F", "F_static", "F_kinematic", "FKJ", "FKH", "FJ", "F_lite", "FH", "F_limit"):
+    for name in ("F", "F_static", "F_kinematic", "FKJ", "FKH", "FJ", "F_lite", "FH", "F_limit", "ik_problems"):
         assert getattr(base, name) is getattr(other_grid, name), name
     assert other_grid.F.size_out(0) == (other_grid.n_out, 1)
     for other in (LiftProblem(model, OPTIONS, symmetric=False),
