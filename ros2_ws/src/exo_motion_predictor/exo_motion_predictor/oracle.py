@@ -417,9 +417,11 @@ class _Oracle(ca.Callback):
 
     def get_jacobian(self, name: str, inames: list[str], onames: list[str], opts: dict) -> ca.Callback:
         """The solvers' set-up asks for a Jacobian of the values; they are differentiated by the other callbacks
-        instead, so this one only fails loudly if it is ever evaluated."""
+        instead, so this one only fails loudly if it is ever evaluated. Its blocks are declared structurally
+        empty: declared dense, the set-up allocated their work (g × (x, p) per solver: ~80 MB for a 31-point
+        path projection), and nothing reads them."""
         ins = [self.sparsity_in(i) for i in range(2)] + [self.sparsity_out(i) for i in range(2)]
-        outs = [ca.Sparsity.dense(o.numel(), i.numel()) for o in ins[2:] for i in ins[:2]]
+        outs = [ca.Sparsity(o.numel(), i.numel()) for o in ins[2:] for i in ins[:2]]
         self.no_jacobian = _NoDerivatives(name, ins, outs)
         return self.no_jacobian
 
