@@ -351,12 +351,18 @@ def test_goals_sent_during_the_prebuild_are_admitted_as_when_idle(tmp_path, ros_
     """The start-up prebuild takes no goal's place: of four goals sent while it builds the problem, three are
     accepted (the first solves once the build is done, two wait) and the fourth is rejected, as when idle."""
     ns = '/plan_prebuild_' + uuid.uuid4().hex[:8]
-    # the exact Hessian's build on a 101-point grid, ~25 s without iteration callbacks: the goals arrive while it runs
+    # a prebuild that lasts: the planner first compiles the subject's machine code (problem.compiled build, an empty
+    # code cache) with a compiler whose first compilation answers after 30 s and all of which fail, so the problem
+    # is then built for the virtual machine; the goals arrive while the compiler runs
+    cc = tmp_path / 'slow_cc'
+    cc.write_text('#!/bin/sh\n[ "$1" = --version ] && { echo slow_cc 1; exit 0; }\n'
+                  f'[ -e "{tmp_path}/slow_cc.ran" ] || {{ touch "{tmp_path}/slow_cc.ran"; sleep 30; }}\nexit 1\n')
+    cc.chmod(0o755)
     proc = NodeProcess('exo_motion_predictor.ros.lift_planner_node',
                        ['-r', '__node:=lift_planner', '-r', f'__ns:={ns}', '--params-file',
-                        str(CONFIG / 'lift_planner.yaml'), '-p', 'problem.n_times:=101',
-                        '-p', 'problem.hessian:=exact'],
-                       node_environment(ros_domain_id), tmp_path / 'lift_planner.log')
+                        str(CONFIG / 'lift_planner.yaml'), '-p', 'problem.compiled:=build'],
+                       node_environment(ros_domain_id, CC=str(cc), EXO_CODEGEN_CACHE=str(tmp_path / 'codegen')),
+                       tmp_path / 'lift_planner.log')
     client = Client('prebuild_admission_test')
     action = ActionClient(client.node, PlanLift, f'{ns}/lift_planner/plan_lift')
     try:

@@ -59,9 +59,12 @@ class SolverOptions:
     by MUMPS, permuting and scaling). ``coarse_grid`` (n_control, n_times): a cold solve on a finer time grid
     first solves the task on this coarse one (with at most the problem's control points) and starts from that
     motion, carried to the problem's splines (``splines.refit``), instead of the inverse-kinematics guess: at the
-    chapter's size (10 control points, 31 grid points) the default task solves in 2.5–2.7 s instead of 3.0–3.1 s,
-    twelve tasks in a median 3.2–3.3 s instead of 3.7–3.8 s, to optima 1.6 % lower to 0.03 % higher
-    (README, Solver performance: sixth round); None: always the inverse-kinematics guess."""
+    chapter's size (10 control points, 31 grid points) the default task solves in 2.4 s instead of 3.1–3.3 s,
+    twelve tasks in a median 2.8–2.9 s instead of 3.8–3.9 s, to optima 2.4 % lower to 0.16 % higher (README,
+    Solver performance: sixth and seventh rounds); None: always the inverse-kinematics guess. ``coarse_tol``: the
+    KKT and objective-change tolerance of that coarse solve (``tol`` and ``objective_change_tol`` where those
+    are looser): a start needs no tighter optimum (at ``tol`` the twelve tasks took a median 3.8 s, 212
+    iterations in all, against 167)."""
 
     solver: str = "ipopt"
     tol: float = 1e-4
@@ -73,13 +76,14 @@ class SolverOptions:
     verbose: bool = False
     mumps_ordering: str = "amd"
     coarse_grid: tuple[int, int] | None = (7, 11)
+    coarse_tol: float = 1e-3
 
     def validate(self) -> None:
         if self.solver not in SOLVERS:
             raise ValueError(f"solver must be one of {SOLVERS}, got {self.solver!r}")
         if self.mumps_ordering not in MUMPS_ORDERINGS:
             raise ValueError(f"mumps_ordering must be one of {tuple(MUMPS_ORDERINGS)}, got {self.mumps_ordering!r}")
-        for name in ("tol", "constraint_tol", "acceptable_tol", "objective_change_tol", "max_time"):
+        for name in ("tol", "constraint_tol", "acceptable_tol", "objective_change_tol", "max_time", "coarse_tol"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and np.isfinite(v) and v > 0):
                 raise ValueError(f"{name} must be a positive number, got {v!r}")
@@ -99,6 +103,11 @@ class SolverOptions:
         if self.coarse_grid is None or options.n_times <= self.coarse_grid[1]:
             return None
         return replace(options, n_control=min(self.coarse_grid[0], options.n_control), n_times=self.coarse_grid[1])
+
+    def coarse_solver(self) -> SolverOptions:
+        """The solver options of the coarse start's solve (``coarse_tol``; no coarse start of its own)."""
+        return replace(self, coarse_grid=None, tol=max(self.tol, self.coarse_tol),
+                       objective_change_tol=max(self.objective_change_tol, self.coarse_tol))
 
 
 @dataclass(frozen=True)
@@ -358,7 +367,7 @@ def _solve(task: LiftTask, model: HumanModel, problem: LiftProblem, solver: Solv
             state["iterations"] = report.iteration
             return None if progress is None else progress(report)
 
-        start = predict_lift(task, coarse, replace(options, coarse_grid=None), progress=forward)
+        start = predict_lift(task, coarse, options.coarse_solver(), progress=forward)
         coarse_build, coarse_iterations = start.build_time, start.iterations
         state["canceled"] = start.status == "canceled"
         state["timed_out"] = start.status == "Maximum_WallTime_Exceeded"

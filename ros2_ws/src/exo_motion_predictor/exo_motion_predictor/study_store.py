@@ -206,8 +206,9 @@ def sweep_settings(grid: StudyGrid, base: LiftTask, po: ProblemOptions, so: Solv
     p.pop("threads", None)  # how many threads evaluate the NLP does not change its results
     s = asdict(so)
     s.pop("verbose", None)
-    if so.coarse_problem(po) is None:  # no coarse start on this grid: the results do not depend on coarse_grid
+    if so.coarse_problem(po) is None:  # no coarse start on this grid: the results depend on neither
         s.pop("coarse_grid")
+        s.pop("coarse_tol")
     return {"version": STORE_VERSION, "grid": grid.to_dict(), "base_task": base.to_dict(), "problem_options": p,
             "solver_options": s, "warm_start": warm, "n_starts": n_starts}
 
@@ -238,6 +239,8 @@ def study_settings(out_dir: str | Path) -> tuple[LiftTask, ProblemOptions, Solve
     so = {k: v for k, v in s["solver_options"].items() if k in SolverOptions.__dataclass_fields__}
     # not stored: no coarse start on the study's grid (sweep_settings), or a study stored before there was one
     so["coarse_grid"] = tuple(so["coarse_grid"]) if so.get("coarse_grid") is not None else None
+    if so["coarse_grid"] is not None and "coarse_tol" not in so:  # stored before coarse_tol: coarse solves at tol
+        so["coarse_tol"] = so.get("tol", SolverOptions().tol)
     return base, po, SolverOptions(**so)
 
 

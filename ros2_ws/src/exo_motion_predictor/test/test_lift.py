@@ -9,6 +9,7 @@ torques between grid points stray beyond the limits that hold on the grid. bench
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 
 import casadi as ca
 import numpy as np
@@ -311,13 +312,17 @@ def test_a_fine_grid_starts_from_the_coarse_grids_solution(monkeypatch):
     assert SOLVER.coarse_problem(ProblemOptions(n_times=15)) == ProblemOptions()  # at most the problem's 6
     assert SOLVER.coarse_problem(GRID) is None
     direct = predict_lift(task, FINE, SolverOptions(max_time=300.0, coarse_grid=None))
-    guesses, reports = [], []
-    make_guess = solve._initial_guess
+    guesses, reports, coarse_options = [], [], []
+    make_guess, solve_on = solve._initial_guess, solve.predict_lift
     monkeypatch.setattr(solve, "_initial_guess",
                         lambda s, t, prm: guesses.append(s.problem.nt) or make_guess(s, t, prm))
+    monkeypatch.setattr(solve, "predict_lift",
+                        lambda t, po, so, *a, **kw: coarse_options.append(so) or solve_on(t, po, so, *a, **kw))
     pred = predict_lift(task, FINE, SOLVER, progress=reports.append)
     _converged(direct, pred)
     assert guesses == [11]
+    assert coarse_options == [replace(SOLVER, coarse_grid=None, tol=SOLVER.coarse_tol,
+                                      objective_change_tol=SOLVER.coarse_tol)]  # a start needs no tighter optimum
     assert pred.trajectory.time.size == 15 and pred.control_points.shape == direct.control_points.shape
     assert [r.iteration for r in reports] == list(range(1, len(reports) + 1))  # one per IPOPT call, iteration 0 too
     assert 2 <= len(reports) - pred.iterations <= 4  # the coarse solve's count too; 1 or 2 IPOPT calls each
@@ -336,6 +341,8 @@ def test_coarse_grid_is_validated():
                         ((7, 2), "coarse_grid: n_times must be")):
         with pytest.raises(ValueError, match=reason):
             SolverOptions(coarse_grid=bad).validate()
+    with pytest.raises(ValueError, match="coarse_tol must be a positive number"):
+        SolverOptions(coarse_tol=0.0).validate()
 
 
 def test_results_round_trip_json_and_csv(solved, tmp_path):

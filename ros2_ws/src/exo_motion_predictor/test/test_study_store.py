@@ -39,15 +39,22 @@ def test_store_keeps_cases_and_refuses_other_settings(tmp_path):
 
 
 def test_the_coarse_start_is_a_setting_where_the_grid_is_finer(tmp_path):
-    """On the default grid a study's results do not depend on SolverOptions.coarse_grid (not stored, so studies
-    stored before there was one resume); on a finer one it is stored and read back as it was."""
+    """On the default grid a study's results do not depend on SolverOptions.coarse_grid and coarse_tol (not
+    stored, so studies stored before there were these resume); on a finer one they are stored and read back as
+    they were, and a study stored before coarse_tol reads back the tolerance its coarse solves had (tol)."""
     grid = StudyGrid((15.0,), (10.0,), (10.0,), baseline=False)
-    assert 'coarse_grid' not in sweep_settings(grid, LiftTask(), ProblemOptions(), SolverOptions(), 'auto', 1)[
-        'solver_options']
-    for k, so in enumerate((SolverOptions(), SolverOptions(coarse_grid=None), SolverOptions(coarse_grid=(6, 9)))):
+    stored = sweep_settings(grid, LiftTask(), ProblemOptions(), SolverOptions(), 'auto', 1)['solver_options']
+    assert 'coarse_grid' not in stored and 'coarse_tol' not in stored
+    for k, so in enumerate((SolverOptions(), SolverOptions(coarse_grid=None), SolverOptions(coarse_grid=(6, 9)),
+                            SolverOptions(coarse_tol=1e-2))):
         store = StudyStore(tmp_path / str(k))
         store.prepare(sweep_settings(grid, LiftTask(), ProblemOptions(n_times=21), so, 'auto', 1))
         assert study_settings(store.path)[2] == so
+    old = sweep_settings(grid, LiftTask(), ProblemOptions(n_times=21), SolverOptions(), 'auto', 1)
+    del old['solver_options']['coarse_tol']
+    store = StudyStore(tmp_path / 'old')
+    store.prepare(old)
+    assert study_settings(store.path)[2] == SolverOptions(coarse_tol=SolverOptions().tol)
 
 
 def test_load_study_and_bad_folder(tmp_path):
