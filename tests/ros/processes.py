@@ -1,9 +1,10 @@
-"""Test processes without ROS imports: a command as its own process, a node as one, and the check that
-the ROS environment is sourced (usable before rclpy can be imported)."""
+"""Test processes without ROS imports: a command as its own process, a node as one, whether a process is gone,
+and the check that the ROS environment is sourced (usable before rclpy can be imported)."""
 import os
 import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -13,6 +14,20 @@ def node_environment(ros_domain_id: int, **extra: str) -> dict[str, str]:
     """Environment for a node process: this run's domain, localhost discovery, Fast DDS, unbuffered output."""
     return dict(os.environ, ROS_DOMAIN_ID=str(ros_domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
                 RMW_IMPLEMENTATION='rmw_fastrtps_cpp', PYTHONUNBUFFERED='1', **extra)
+
+
+def gone(pid: int, timeout: float) -> bool:
+    """Whether process `pid` ends (or is a zombie, killed and not yet reaped) within `timeout` s."""
+    deadline = time.monotonic() + timeout
+    while True:
+        try:
+            if Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()[0] == 'Z':
+                return True
+        except OSError:
+            return True
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(0.05)
 
 
 class Proc:

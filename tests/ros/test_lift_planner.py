@@ -27,7 +27,7 @@ from exo_msgs.action import PlanLift
 from exo_msgs.msg import LiftTask, Prediction
 from exo_msgs.srv import PredictLift
 from exo_motion_predictor.ros.node_common import LATCHED
-from processes import NodeProcess, node_environment
+from processes import NodeProcess, gone, node_environment
 from ros_helpers import CONFIG, UNREACHABLE, Client, wait_until, wait_until_served
 
 pytestmark = [pytest.mark.ros, pytest.mark.timeout(180)]
@@ -353,10 +353,10 @@ def test_goals_sent_during_the_prebuild_are_admitted_as_when_idle(tmp_path, ros_
     ns = '/plan_prebuild_' + uuid.uuid4().hex[:8]
     # a prebuild that lasts: the planner first compiles the subject's machine code (problem.compiled build, an empty
     # code cache) with a compiler whose first compilation answers after 30 s and all of which fail, so the problem
-    # is then built for the virtual machine; the goals arrive while the compiler runs
-    cc = tmp_path / 'slow_cc'
+    # is then built for the virtual machine; the goals arrive while the compiler runs, which the planner's exit kills
+    cc, child = tmp_path / 'slow_cc', tmp_path / 'slow_cc.pid'
     cc.write_text('#!/bin/sh\n[ "$1" = --version ] && { echo slow_cc 1; exit 0; }\n'
-                  f'[ -e "{tmp_path}/slow_cc.ran" ] || {{ touch "{tmp_path}/slow_cc.ran"; sleep 30; }}\nexit 1\n')
+                  f'[ -e "{child}" ] || {{ sleep 30 & echo $! > "{child}"; wait; }}\nexit 1\n')
     cc.chmod(0o755)
     proc = NodeProcess('exo_motion_predictor.ros.lift_planner_node',
                        ['-r', '__node:=lift_planner', '-r', f'__ns:={ns}', '--params-file',
@@ -379,3 +379,4 @@ def test_goals_sent_during_the_prebuild_are_admitted_as_when_idle(tmp_path, ros_
         action.destroy()
         proc.stop()
         client.close()
+    assert gone(int(child.read_text()), 5.0), "the planner's compiler outlived it"

@@ -15,15 +15,18 @@ what is missing first (under two minutes for the default mode on two cores), "of
 compiler, or when a compilation fails, the functions stay in the virtual machine (same results, slower) and a
 warning says why. Loading a library marks it used (its modification time); before it compiles, a build removes the
 libraries of the cache not used for PRUNE_AGE (those of sources, subjects or modes gone out of use: each change of
-the sources names new ones) and build directories left by interrupted builds.
+the sources names new ones) and build directories left by interrupted builds. Compilers still running when the
+process exits (a planner stopped while its prebuild compiles) are killed with their children.
 """
 
 from __future__ import annotations
 
+import atexit
 import hashlib
 import logging
 import os
 import shutil
+import signal
 import subprocess
 import tempfile
 import time
@@ -38,6 +41,8 @@ FLAGS = ("-O1", "-ffp-contract=off", "-fPIC", "-shared")
 """-O1; -O0 compiles faster but runs little faster than the virtual machine (README, Solver performance)."""
 JOBS = 2
 PRUNE_AGE = 30 * 24 * 3600.0  # s: a cached library not loaded for this long goes at the next build
+_RUNNING: set[subprocess.Popen] = set()
+"""The compilers running in this process, each the leader of its own process group (``stop_compilers``)."""
 _LOG = logging.getLogger(__name__)
 _PACKAGE = Path(__file__).resolve().parent
 _GRAPH_MODULES = ("body_model", "kinematics", "dynamics", "derivatives", "splines", "tasks", "problem")
@@ -124,8 +129,10 @@ def _build(cc: tuple[str, ...], flags: Sequence[str], missing: list[tuple[str, P
             if len(running) == JOBS:
                 failed += _finish(*running.pop(0))
             part = Path(tmp) / lib.name
-            running.append((subprocess.Popen([*cc, *flags, str(Path(tmp) / f"{name}.c"), "-o", str(part)],
-                                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True), part, lib))
+            proc = subprocess.Popen([*cc, *flags, str(Path(tmp) / f"{name}.c"), "-o", str(part)],
+                                    stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, start_new_session=True)
+            _RUNNING.add(proc)
+            running.append((proc, part, lib))
         for job in running:
             failed += _finish(*job)
     return failed
@@ -157,8 +164,20 @@ def _prune(directory: Path, age: float = PRUNE_AGE) -> list[Path]:
 def _finish(proc: subprocess.Popen, part: Path, lib: Path) -> list[str]:
     """Wait for one compiler; move its library into place (atomically: parallel processes may race)."""
     _, err = proc.communicate()
+    _RUNNING.discard(proc)
     if proc.returncode != 0:
         _LOG.debug("%s", err)
         return [lib.name]
     os.replace(part, lib)
     return []
+
+
+@atexit.register
+def stop_compilers() -> None:
+    """Kill the compilers still running and their children (cc1, as, ...), at the process's exit (and before an
+    ``os._exit``, which skips that): a build left in a thread (the planner's prebuild) does not outlive it."""
+    for proc in list(_RUNNING):
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)
+        except OSError:  # it ended meanwhile
+            pass

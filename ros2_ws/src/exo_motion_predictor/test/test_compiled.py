@@ -1,6 +1,7 @@
 """Compiled per-point functions (compiled.py) against CasADi's virtual machine, the tested Eq. (10) reference:
 the same values bit for bit at 200 random states with load, ground reaction and exo moments, a cache hit, the
-modes of ProblemOptions.compiled, the fallback without a compiler and the pruning of unused libraries; then the oracles' own functions of the
+modes of ProblemOptions.compiled, the fallback without a compiler, the pruning of unused libraries and no compiler
+left running at exit; then the oracles' own functions of the
 default subject and its inverse-kinematics derivatives (the set-up compiles them into the user's cache) bit for
 bit, a problem and solver that build no derivative graph when the cache has their machine code, and a solve that
 takes the same iterates with them as in the virtual machine."""
@@ -10,8 +11,11 @@ from __future__ import annotations
 import logging
 import os
 import shutil
+import subprocess
+import sys
 import time
 from functools import partial
+from pathlib import Path
 
 import casadi as ca
 import numpy as np
@@ -124,6 +128,33 @@ def test_a_build_removes_what_was_not_used_for_the_prune_age(tmp_path, monkeypat
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(
         [".stamp", lib.name, recent.name, next(tmp_path.glob("thrice-*.so")).name])
     assert float(kept(3.0)) == 6.0
+
+
+def test_compilers_running_when_the_process_exits_are_killed(tmp_path):
+    """A process that exits while a build runs in a daemon thread (the planner's prebuild, stopped) leaves no
+    compiler behind: the compiler and its children are killed at exit."""
+    child = tmp_path / "child.pid"
+    cc = tmp_path / "slow_cc"
+    cc.write_text('#!/bin/sh\n[ "$1" = --version ] && { echo slow_cc 1; exit 0; }\n'
+                  f'sleep 60 & echo $! > "{child}.part" && mv "{child}.part" "{child}"\nwait\n')
+    cc.chmod(0o755)
+    script = ("import os, threading, time\nimport casadi as ca\nfrom exo_motion_predictor import compiled\n"
+              "x = ca.SX.sym('x')\n"
+              "threading.Thread(target=compiled.compile_functions, daemon=True,\n"
+              "                 args=(['slow'], 'key', lambda name: ca.Function(name, [x], [x * x]))).start()\n"
+              f"while not os.path.exists({str(child)!r}):\n    time.sleep(0.05)\n")
+    env = dict(os.environ, CC=str(cc), EXO_CODEGEN_CACHE=str(tmp_path / "cache"))
+    subprocess.run([sys.executable, "-c", script], env=env, timeout=60, check=True)
+    stat = Path(f"/proc/{int(child.read_text())}/stat")
+    deadline = time.monotonic() + 5.0
+    while True:
+        try:
+            if stat.read_text().rsplit(")", 1)[1].split()[0] == "Z":  # killed, not yet reaped
+                break
+        except OSError:  # gone
+            break
+        assert time.monotonic() < deadline, "the compiler's child outlived the process"
+        time.sleep(0.05)
 
 
 def test_without_a_compiler_the_virtual_machine_functions_are_used(problem, tmp_path, monkeypatch, caplog):

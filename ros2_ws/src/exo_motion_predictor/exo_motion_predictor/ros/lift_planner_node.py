@@ -57,7 +57,7 @@ from exo_msgs.msg import Prediction as PredictionMsg
 from exo_msgs.srv import PredictLift
 
 from ..body_model import subject_model
-from ..compiled import COMPILED
+from ..compiled import COMPILED, stop_compilers
 from ..problem import HESSIANS, ProblemOptions
 from ..remote.protocol import ResultCode
 from ..solve import SOLVERS, SolverOptions, predict_lift
@@ -481,7 +481,9 @@ def main(args=None) -> None:
     spin_node(make, args, make_executor=lambda: MultiThreadedExecutor(num_threads=MAX_QUEUED_GOALS + 4))
     if nodes and nodes[0].solving():
         # A problem still being built (CasADi, no iteration callback) cannot be stopped, and the interpreter's
-        # exit would wait for, or abort on, its native threads: its result is not wanted, exit now.
+        # exit would wait for, or abort on, its native threads: its result is not wanted, exit now, with no
+        # compiler of its machine code left running.
+        stop_compilers()
         sys.stdout.flush()
         sys.stderr.flush()
         os._exit(0)
