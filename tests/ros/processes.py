@@ -1,5 +1,6 @@
-"""Test processes without ROS imports: a command as its own process, a node as one, whether a process is gone,
-and the check that the ROS environment is sourced (usable before rclpy can be imported)."""
+"""Test processes without ROS imports: a command as its own process, a node as one, a slow compiler for the
+planner's prebuild, whether a process is gone, and the check that the ROS environment is sourced (usable before
+rclpy can be imported)."""
 import os
 import signal
 import subprocess
@@ -14,6 +15,18 @@ def node_environment(ros_domain_id: int, **extra: str) -> dict[str, str]:
     """Environment for a node process: this run's domain, localhost discovery, Fast DDS, unbuffered output."""
     return dict(os.environ, ROS_DOMAIN_ID=str(ros_domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
                 RMW_IMPLEMENTATION='rmw_fastrtps_cpp', PYTHONUNBUFFERED='1', **extra)
+
+
+def slow_compiler(directory: Path, seconds: float = 30.0) -> dict[str, str]:
+    """Environment entries that make a planner's machine-code build (problem.compiled build) last: an empty code
+    cache in `directory` and as CC a compiler whose first compilation answers after `seconds`, all of them
+    failing (the problem is then built for the virtual machine). The pid of its wait goes to
+    ``directory / "slow_cc.pid"``."""
+    cc, child = Path(directory) / 'slow_cc', Path(directory) / 'slow_cc.pid'
+    cc.write_text('#!/bin/sh\n[ "$1" = --version ] && { echo slow_cc 1; exit 0; }\n'
+                  f'[ -e "{child}" ] || {{ sleep {seconds:g} & echo $! > "{child}"; wait; }}\nexit 1\n')
+    cc.chmod(0o755)
+    return {'CC': str(cc), 'EXO_CODEGEN_CACHE': str(Path(directory) / 'codegen')}
 
 
 def gone(pid: int, timeout: float) -> bool:

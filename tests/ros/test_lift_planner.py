@@ -27,7 +27,7 @@ from exo_msgs.action import PlanLift
 from exo_msgs.msg import LiftTask, Prediction
 from exo_msgs.srv import PredictLift
 from exo_motion_predictor.ros.node_common import LATCHED
-from processes import NodeProcess, gone, node_environment
+from processes import NodeProcess, gone, node_environment, slow_compiler
 from ros_helpers import CONFIG, UNREACHABLE, Client, wait_until, wait_until_served
 
 pytestmark = [pytest.mark.ros, pytest.mark.timeout(180)]
@@ -351,17 +351,12 @@ def test_goals_sent_during_the_prebuild_are_admitted_as_when_idle(tmp_path, ros_
     """The start-up prebuild takes no goal's place: of four goals sent while it builds the problem, three are
     accepted (the first solves once the build is done, two wait) and the fourth is rejected, as when idle."""
     ns = '/plan_prebuild_' + uuid.uuid4().hex[:8]
-    # a prebuild that lasts: the planner first compiles the subject's machine code (problem.compiled build, an empty
-    # code cache) with a compiler whose first compilation answers after 30 s and all of which fail, so the problem
-    # is then built for the virtual machine; the goals arrive while the compiler runs, which the planner's exit kills
-    cc, child = tmp_path / 'slow_cc', tmp_path / 'slow_cc.pid'
-    cc.write_text('#!/bin/sh\n[ "$1" = --version ] && { echo slow_cc 1; exit 0; }\n'
-                  f'[ -e "{child}" ] || {{ sleep 30 & echo $! > "{child}"; wait; }}\nexit 1\n')
-    cc.chmod(0o755)
+    # a prebuild that lasts: the planner first compiles the subject's machine code with a compiler that answers
+    # after 30 s (processes.slow_compiler); the goals arrive while it runs, and the planner's exit kills it
     proc = NodeProcess('exo_motion_predictor.ros.lift_planner_node',
                        ['-r', '__node:=lift_planner', '-r', f'__ns:={ns}', '--params-file',
                         str(CONFIG / 'lift_planner.yaml'), '-p', 'problem.compiled:=build'],
-                       node_environment(ros_domain_id, CC=str(cc), EXO_CODEGEN_CACHE=str(tmp_path / 'codegen')),
+                       node_environment(ros_domain_id, **slow_compiler(tmp_path)),
                        tmp_path / 'lift_planner.log')
     client = Client('prebuild_admission_test')
     action = ActionClient(client.node, PlanLift, f'{ns}/lift_planner/plan_lift')
@@ -379,4 +374,4 @@ def test_goals_sent_during_the_prebuild_are_admitted_as_when_idle(tmp_path, ros_
         action.destroy()
         proc.stop()
         client.close()
-    assert gone(int(child.read_text()), 5.0), "the planner's compiler outlived it"
+    assert gone(int((tmp_path / 'slow_cc.pid').read_text()), 5.0), "the planner's compiler outlived it"

@@ -24,7 +24,7 @@ from exo_msgs.action import PlanLift
 from exo_msgs.msg import LiftTask
 from exo_msgs.srv import PredictLift
 from exo_motion_predictor.ros.node_common import LATCHED
-from processes import NodeProcess, Proc, node_environment
+from processes import NodeProcess, Proc, gone, node_environment, slow_compiler
 from ros_helpers import CONFIG, UNREACHABLE, Client, parameter_arguments, wait_until, wait_until_served
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
@@ -258,10 +258,10 @@ def test_planner_sigint_with_a_goal_solving_and_two_queued_cancels_all(tmp_path,
 @pytest.mark.parametrize('run', range(3))
 def test_planner_sigint_during_the_prebuild_cancels_the_goals_waiting_for_it(tmp_path, ros_domain_id, run):
     ns = '/shutdown_prebuild_' + uuid.uuid4().hex[:8]
-    # the exact Hessian's build on a 101-point grid, ~25 s without iteration callbacks (the 11-point grid's 2.5 s
-    # ended before the goals arrived in a CI run): the goals arrive while it runs
-    proc = _planner(tmp_path, node_environment(ros_domain_id), ns, '-p', 'problem.n_times:=101',
-                    '-p', 'problem.hessian:=exact')
+    # a prebuild that lasts: the planner first compiles the subject's machine code with a compiler that answers
+    # after 30 s (processes.slow_compiler; a grid's build alone, ~3 s, ended before the goals arrived in CI runs)
+    proc = _planner(tmp_path, node_environment(ros_domain_id, **slow_compiler(tmp_path)), ns,
+                    '-p', 'problem.compiled:=build')
     client = Client('shutdown_prebuild_test')
     action = ActionClient(client.node, PlanLift, f'{ns}/lift_planner/plan_lift')
     service = client.node.create_client(PredictLift, f'{ns}/lift_planner/predict_lift')
@@ -272,6 +272,7 @@ def test_planner_sigint_during_the_prebuild_cancels_the_goals_waiting_for_it(tmp
             proc.log()[-3000:]
         assert 'prebuild: problem built' not in proc.log(), 'the prebuild finished too early for this test'
         took = _assert_all_canceled_and_clean_exit(client, proc, handles)
+        assert gone(int((tmp_path / 'slow_cc.pid').read_text()), 5.0), "the planner's compiler outlived it"
         print(f'\nplanner exit during the prebuild with 2 goals waiting: {took:.2f} s')
     finally:
         client.node.destroy_client(service)
@@ -325,12 +326,11 @@ def test_exo_suite_exits_0_on_sigint_with_a_goal_waiting_behind_the_prebuild(tmp
     import sys
     from processes import Proc
     ns = '/shutdown_suite_' + uuid.uuid4().hex[:8]
-    # the exact Hessian's build on a 101-point grid (~25 s; on the 11-point grid it could end before the goal
-    # arrived): the goal arrives while it runs
+    # a prebuild that lasts (processes.slow_compiler, as above): the goal arrives while it runs
     suite = Proc([sys.executable, '-m', 'exo_motion_predictor.ros.suite', '--params-dir', str(CONFIG),
                   '--namespace', ns, '--nodes', 'lift_planner,exo_controller',
-                  '-p', 'lift_planner:problem.hessian:=exact', '-p', 'lift_planner:problem.n_times:=101'],
-                 node_environment(ros_domain_id), tmp_path / 'exo-suite.log')
+                  '-p', 'lift_planner:problem.compiled:=build'],
+                 node_environment(ros_domain_id, **slow_compiler(tmp_path)), tmp_path / 'exo-suite.log')
     client = Client('shutdown_suite_test')
     action = ActionClient(client.node, PlanLift, f'{ns}/lift_planner/plan_lift')
     try:
