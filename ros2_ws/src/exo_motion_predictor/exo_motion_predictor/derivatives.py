@@ -44,7 +44,8 @@ import casadi as ca
 import numpy as np
 
 from .body_model import HumanModel
-from .dynamics import FEET, Motion, assist_pairs, cross_motion, foot_loads, spatial_motion, split_between
+from .dynamics import (FEET, Loads, Motion, assist_pairs, cross_motion, external_wrenches, foot_loads, spatial_motion,
+                       split_between, subtree_sums)
 from .kinematics import Frames, hand_points
 
 
@@ -100,10 +101,7 @@ class _Body:
             Y[k] = Y[k] + y
             P[k] = P[k] - ca.mtimes(cross.T, y) - ca.mtimes(y, cross) + _force_cross_matrix(h)
             B[k] = B[k] + ca.mtimes(y, a[k]) + _cross_force(v[k], h)
-        for dof in reversed(model.dofs):
-            if dof.parent >= 0:
-                p, i = dof.parent, dof.index
-                Y[p], P[p], B[p] = Y[p] + Y[i], P[p] + P[i], B[p] + B[i]
+        Y, P, B = (subtree_sums(model, v) for v in (Y, P, B))
         self.Y, self.P = Y, P
         self.wrench = sum(B[d.index] for d in model.dofs if d.parent < 0)
         zero_v, base_a = ca.SX.zeros(6), ca.vertcat(ca.SX.zeros(3), -ca.DM(model.gravity))
@@ -174,18 +172,11 @@ def standing_jacobian(model: HumanModel, fr: Frames, qd: ca.SX, qdd: ca.SX, load
     identity for all of (q, q̇, q̈)), of the person standing on both feet with the load and the exoskeleton's
     assist. `fr`: ``recursion(model, q)``; `assist`: the four extension moments (N·m, ``dynamics.assist_pairs``)
     and `d_assist` their Jacobian w.r.t. q (4 × n)."""
-    n = model.ndof
     body = _Body(model, fr, qd, qdd, load_mass, basis)
     s, cols = body.s, body.columns
     # X_i as functions of u = (R, y_R, y_L, assist): the moment pairs and the feet's wrenches
     u = ca.SX.sym("u", 12)
-    ext = [ca.SX.zeros(6) for _ in range(n)]
-    for prox, dist, m in assist_pairs(model, u[8:12]):
-        ext[dist] = ext[dist] + ca.vertcat(m, ca.SX.zeros(3))
-        ext[prox] = ext[prox] - ca.vertcat(m, ca.SX.zeros(3))
-    for dof in reversed(model.dofs):
-        if dof.parent >= 0:
-            ext[dof.parent] = ext[dof.parent] + ext[dof.index]
+    ext = subtree_sums(model, external_wrenches(model, Loads([], [], assist_pairs(model, u[8:12]))))
     contact = split_between(u[3:6], u[:3], u[6], u[7])
     feet = [model.segment_dof(seg) for seg in FEET]
     for k, (cop, grf, m) in zip(feet, foot_loads(contact)):

@@ -184,7 +184,7 @@ def _segment_wrench(fr: Frames, motion: Motion, seg: Segment) -> ca.SX:
     return ca.vertcat(moment + ca.cross(c, force), force)
 
 
-def _external_wrenches(model: HumanModel, loads: Loads) -> list[ca.SX]:
+def external_wrenches(model: HumanModel, loads: Loads) -> list[ca.SX]:
     """Per DOF, the sum of the external wrenches [p × f + m; f] on its segment (moment pairs: +m on the
     distal segment, −m on the proximal one)."""
     ext = [ca.SX.zeros(6) for _ in range(model.ndof)]
@@ -201,12 +201,19 @@ def _external_wrenches(model: HumanModel, loads: Loads) -> list[ca.SX]:
 def newton_euler_forces(model: HumanModel, fr: Frames, motion: Motion, loads: Loads) -> list[ca.SX]:
     """The RNEA's backward pass: per DOF, the world wrench [n_O; f] its joint transmits to the subtree."""
     by_dof = {s.dof: s for s in model.segments}
-    ext = _external_wrenches(model, loads)
-    f = [(_segment_wrench(fr, motion, by_dof[i]) if i in by_dof else 0) - ext[i] for i in range(model.ndof)]
-    for dof in reversed(model.dofs):  # children after their parents in model.dofs: subtrees sum up
+    ext = external_wrenches(model, loads)
+    return subtree_sums(model, [(_segment_wrench(fr, motion, by_dof[i]) if i in by_dof else 0) - ext[i]
+                                for i in range(model.ndof)])
+
+
+def subtree_sums(model: HumanModel, values: list) -> list:
+    """Per DOF, the sum of the per-DOF `values` over its subtree (children come after their parents in
+    model.dofs, so one backward sweep sums them)."""
+    out = list(values)
+    for dof in reversed(model.dofs):
         if dof.parent >= 0:
-            f[dof.parent] = f[dof.parent] + f[dof.index]
-    return f
+            out[dof.parent] = out[dof.parent] + out[dof.index]
+    return out
 
 
 def newton_euler_torques(model: HumanModel, fr: Frames, qd: ca.SX, qdd: ca.SX, loads: Loads) -> ca.SX:

@@ -294,11 +294,13 @@ class LiftProblem:
         """Symbols y = (y_q, y_q̇, y_q̈) (the point's free coordinates, x = (I₃ ⊗ S) y: ``posture_basis``) and prm
         and the outputs of y: those FJ, F_lite and FH differentiate, along as many directions as the mode has
         free DOF (24 symmetric, 53 full) instead of 55."""
-        ns = self.ns
-        y, prm = ca.SX.sym("y", 3 * ns), ca.SX.sym("prm", N_PRM)
-        S = ca.sparsify(ca.DM(self.S))
-        qy, qdy, qddy = (ca.mtimes(S, y[k * ns:(k + 1) * ns]) for k in range(3))
-        return y, prm, self._point_outputs(qy, qdy, qddy, prm)
+        y, prm = ca.SX.sym("y", 3 * self.ns), ca.SX.sym("prm", N_PRM)
+        return y, prm, self._point_outputs(*self._free_states(y), prm)
+
+    def _free_states(self, y: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
+        """(q, q̇, q̈) = (I₃ ⊗ S) y of a point's free coordinates y (``posture_basis``)."""
+        ns, S = self.ns, ca.sparsify(ca.DM(self.S))
+        return tuple(ca.mtimes(S, y[k * ns:(k + 1) * ns]) for k in range(3))
 
     @_per_point
     def FJ(self) -> ca.Function:
@@ -313,9 +315,8 @@ class LiftProblem:
     def _dynamic_jacobian(self, y: ca.SX, prm: ca.SX) -> ca.SX:
         """∂/∂y of the dynamic rows (torques and ``_ground_rows``: those before ``kinematic_rows``, kept in every mode)
         by ``derivatives.standing_jacobian``."""
-        m, n, ns = self.model, self.n, self.ns
-        S = ca.sparsify(ca.DM(self.S))
-        qy, qdy, qddy = (ca.mtimes(S, y[k * ns:(k + 1) * ns]) for k in range(3))
+        m, n = self.model, self.n
+        qy, qdy, qddy = self._free_states(y)
         q = ca.SX.sym("q", n)
         assist = self.assist_moments(q, prm)
         assist, d_assist = ca.substitute([assist, ca.jacobian(assist, q)], [q], [ca.densify(qy)])
@@ -360,9 +361,10 @@ class LiftProblem:
 
     @_per_point
     def ik_problems(self) -> list[IKProblem]:
-        """The initial guess's three small NLPs (shared by the grids, as the per-point functions they are made of), each over the start and end postures q = S y of this mode
-        (``posture_basis``) at once, with the per-point rows each keeps: the ZMP and the kinematic rows (hands on the
-        box handles, feet planted, static ZMP in the support region, body clear of the box). The postures nearest
+        """The initial guess's three small NLPs (shared by the grids, as the per-point functions they are made of),
+        each over the start and end postures q = S y of this mode (``posture_basis``) at once, with the per-point
+        rows each keeps: the ZMP and the kinematic rows (hands on the box handles, feet planted, static ZMP in the
+        support region, body clear of the box). The postures nearest
         the zero posture without the clearance rows (an easy feasible point, symmetric for a symmetric task), the
         same with them, then the postures of least static effort and joint-limit discomfort (near the optimal
         lift's end postures). Parameters: the start's and the end's per-point parameters, the body joints'
