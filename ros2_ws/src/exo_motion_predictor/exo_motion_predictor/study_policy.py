@@ -164,9 +164,14 @@ def _record(case: Case, label: str, best: Prediction, log: list[dict[str, Any]],
         "iterations": int(sum(e["iterations"] for e in log)), "solve_time": float(sum(e["solve_time"] for e in log)),
         "wall_time": wall_time, "max_violation": float(best.max_violation), "worker": _worker(),
         "error": "" if best.success else "; ".join(f"{n} ({v:.2e})" for n, v in best.most_violated),
-        "attempts": "; ".join(f"{e['label']}: {e['status']} {e['value']:.6g} ({e['iterations']} it)" for e in log),
+        "attempts": _attempts(log),
         "log": log,
     }
+
+
+def _attempts(log: list[dict[str, Any]]) -> str:
+    """The table's summary of a case's starts (its ``log``)."""
+    return "; ".join(f"{e['label']}: {e['status']} {e['value']:.6g} ({e['iterations']} it)" for e in log)
 
 
 def _attempt(job: CaseJob, warm: Prediction | None) -> Prediction:
@@ -213,7 +218,7 @@ def solve_case(job: CaseJob, previous: CaseOutcome | Prediction | None = None) -
             k += 1
             attempt(f"perturbed:{k}", _perturbed(best, task, _seed(case.id, k)))
     except ValueError as exc:  # the task has no feasible start (e.g. the load out of reach): not retried
-        if not attempts:
+        if not any(p.success for _, p in attempts):  # a failed warm start from a neighbour does not hide why
             return CaseOutcome(case, failure_record(case, "invalid_task", str(exc), started))
     except Exception as exc:  # noqa: BLE001 - a failed case is recorded, the sweep goes on
         if not attempts:
@@ -242,15 +247,18 @@ def solve_from_neighbour(job: CaseJob, neighbour: Case, source: Prediction) -> C
 
 def merged_outcome(old: CaseOutcome | None, new: CaseOutcome) -> CaseOutcome:
     """A case's outcome after one more start (`new`; `old` None: its first): the better prediction, every start in
-    the log."""
+    the log. A case without a prediction (an invalid task, an error) keeps its record and reason unless the new
+    start converged."""
     if old is None:
         return new
     log = old.record.get("log", []) + new.record.get("log", [])
     wall = float(old.record.get("wall_time", 0.0)) + float(new.record.get("wall_time", 0.0))
-    keep = new if new.prediction is not None and (old.prediction is None or _better(new.prediction, old.prediction)) \
-        else old
+    better = new.prediction is not None and (new.prediction.success if old.prediction is None
+                                             else _better(new.prediction, old.prediction))
+    keep = new if better else old
     if keep.prediction is None:
-        return CaseOutcome(old.case, {**old.record, "log": log, "starts": len(log), "wall_time": wall})
+        return CaseOutcome(old.case, {**old.record, "log": log, "starts": len(log), "attempts": _attempts(log),
+                                      "wall_time": wall})
     return CaseOutcome(old.case, _record(old.case, keep.record["start"], keep.prediction, log, wall), keep.prediction)
 
 

@@ -1,10 +1,15 @@
 """The case policy of a study (study_policy.py): the neighbour pass leaves the local optimum a cold start falls
 into."""
+import time
+
 import pytest
 
-from exo_motion_predictor.study_grid import StudyGrid
-from exo_motion_predictor.study_policy import NEIGHBOUR_GAIN, neighbour_bound
-from exo_motion_predictor.study_store import StudyStore
+from exo_motion_predictor.problem import ProblemOptions
+from exo_motion_predictor.solve import SolverOptions, predict_lift
+from exo_motion_predictor.study_grid import Case, StudyGrid
+from exo_motion_predictor.study_policy import (NEIGHBOUR_GAIN, CaseJob, failure_record, merged_outcome,
+                                               neighbour_bound, solve_from_neighbour)
+from exo_motion_predictor.study_store import CaseOutcome, StudyStore
 from exo_motion_predictor.studies import run_sweep
 from exo_motion_predictor.tasks import LiftTask
 
@@ -36,3 +41,22 @@ def test_neighbour_pass_leaves_a_local_optimum(tmp_path):
     # knee assist
     assert 60 < t.loc['load15_waist0_knee0', 'stoop_squat_index'] < 95
     assert (t['knee_assist_work'] == 0).all() and (t.loc['load15_waist20_knee0', 'hip_assist_work'] > 0)
+
+
+def test_a_case_without_a_prediction_keeps_its_reason_unless_a_start_converges():
+    """An invalid task's record (no prediction, the reason in its error) is not replaced by a neighbour start
+    that did not converge, only by one that did; the log keeps every start."""
+    case, task, small = Case(15.0, 0.0, 0.0), LiftTask(), ProblemOptions(n_control=4, n_times=3)
+    source = predict_lift(task, small)
+    invalid = CaseOutcome(case, failure_record(case, "invalid_task", "no standing posture", time.perf_counter()))
+    for max_iter, success in ((1, False), (100, True)):
+        job = CaseJob(case, task, small, SolverOptions(max_iter=max_iter), "auto", 1)
+        new = solve_from_neighbour(job, Case(15.0, 10.0, 0.0), source)
+        assert new.prediction.success == success
+        merged = merged_outcome(invalid, new)
+        assert merged.record["starts"] == 1 and merged.record["attempts"] == new.record["attempts"]
+        if success:
+            assert merged.prediction is new.prediction and merged.record["status"] == new.prediction.status
+        else:
+            assert merged.prediction is None and merged.record["status"] == "invalid_task"
+            assert merged.record["error"] == "no standing posture"
