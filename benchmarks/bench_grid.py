@@ -1,13 +1,14 @@
 #!/usr/bin/env python3
 """How a cold solve of the default 15 kg task grows with the time grid and the control points (issue 14).
 
-Run: scripts/run.sh python benchmarks/bench_grid.py [--control 6 10] [--times 7 11 21 31] [--tasks]
+Run: scripts/run.sh python benchmarks/bench_grid.py [--control 6 10] [--times 7 11 21 31] [--tasks coarse|barrier]
 
 One cold solve per size (build apart): variables, constraints, build and solve time, iterations, effort, status.
 On grids finer than SolverOptions.coarse_grid the solve starts from the coarse grid's solution; a second solve
 of the same size without that start (coarse_grid=None, the inverse-kinematics guess) is printed beside it.
-With --tasks, twelve tasks (loads 5-30 kg, assists, a slower lift) at the chapter's size, with and without the
-coarse start alternately: times, iterations and minimised values (effort + joint-limit term), and the medians.
+With --tasks coarse, twelve tasks (loads 5-30 kg, assists, a slower lift) at the chapter's size, with and without
+the coarse start alternately: times, iterations and minimised values (effort + joint-limit term), and the medians;
+with --tasks barrier the same with the monotone barrier (SolverOptions.barrier, default) and the adaptive one.
 The grid must be finer than the splines: with about as many control points as grid points the effort on the
 grid drops far below that of finer grids (the torques between the grid points are not seen).
 """
@@ -30,32 +31,37 @@ TASKS = {f"{load:g} kg {waist:g}/{knee:g} N·m{' 1.5 s' if duration != 1.0 else 
 
 
 def compare_tasks(solvers: dict[str, SolverOptions]) -> None:
-    """Each of TASKS at the chapter's size with each solver's options (builds first, apart)."""
+    """Each of TASKS at the chapter's size with each of the two solvers' options (builds first, apart)."""
     for so in solvers.values():
         predict_lift(LiftTask(), CHAPTER, so)
     times: dict[str, list[float]] = {label: [] for label in solvers}
+    iterations: dict[str, int] = {label: 0 for label in solvers}
     ratios = []
     for name, task in TASKS.items():
         line, values = [], []
         for label, so in solvers.items():
             p = predict_lift(task, CHAPTER, so)
             times[label].append(p.solve_time)
+            iterations[label] += p.iterations
             values.append(p.effort_objective + p.discomfort_objective)
-            line.append(f"{label or 'coarse start'} {p.solve_time:.2f} s, {p.iterations} iterations, "
+            line.append(f"{label} {p.solve_time:.2f} s, {p.iterations} iterations, "
                         f"{values[-1]:,.1f}{'' if p.success else ' ' + p.status}")
         ratios.append(values[0] / values[1] - 1)
         print(f"{name:22s} {'; '.join(line)} ({100 * ratios[-1]:+.2f} %)", flush=True)
-    with_, without = times.values()
-    print(f"median {statistics.median(with_):.2f} s with the coarse start, {statistics.median(without):.2f} s without; "
-          f"worst {max(with_):.2f} / {max(without):.2f} s; faster in {sum(a < b for a, b in zip(with_, without))} of "
-          f"{len(TASKS)}; minimised values {100 * min(ratios):+.2f} … {100 * max(ratios):+.2f} %")
+    (a, first), (b, second) = times.items()
+    print(f"median {statistics.median(first):.2f} s {a}, {statistics.median(second):.2f} s {b}; "
+          f"worst {max(first):.2f} / {max(second):.2f} s; iterations {iterations[a]} / {iterations[b]}; faster in "
+          f"{sum(x < y for x, y in zip(first, second))} of {len(TASKS)}; minimised values {100 * min(ratios):+.2f} … "
+          f"{100 * max(ratios):+.2f} %")
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--control", type=int, nargs="+", default=[6, 10], help="control points per DOF")
     ap.add_argument("--times", type=int, nargs="+", default=[7, 11, 21, 31], help="time-grid points")
-    ap.add_argument("--tasks", action="store_true", help="also the twelve tasks at the chapter's size")
+    ap.add_argument("--tasks", choices=("coarse", "barrier"),
+                    help="also the twelve tasks at the chapter's size, with and without the coarse start (coarse) "
+                         "or with the monotone (default) and the adaptive barrier (barrier)")
     args = ap.parse_args()
     task = LiftTask()
     solvers = {"": SolverOptions(), "without the coarse start": SolverOptions(coarse_grid=None)}
@@ -70,8 +76,10 @@ def main() -> None:
                       f"variables, {p.n_constraints} constraints; build {p.build_time:.2f} s, cold "
                       f"{p.solve_time:.2f} s, {p.iterations} iterations, effort {p.effort_objective:.1f}, {p.status}",
                       flush=True)
-    if args.tasks:
-        compare_tasks(solvers)
+    if args.tasks == "coarse":
+        compare_tasks({"coarse start": solvers[""], "without": solvers["without the coarse start"]})
+    elif args.tasks == "barrier":
+        compare_tasks({"monotone": SolverOptions(), "adaptive": SolverOptions(barrier="adaptive")})
 
 
 if __name__ == "__main__":

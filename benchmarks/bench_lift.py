@@ -5,7 +5,8 @@ Run: scripts/run.sh python benchmarks/bench_lift.py [--repeats 3] [--naive-cap 3
 Prints, for the default 15 kg task without assist on the full 55-DOF model:
 * which per-point functions run as machine code (--compiled, ProblemOptions.compiled; default "cached": those
   the set-up compiled);
-* problem build time and the median cold solve time (build excluded) over --repeats solves;
+* problem build time and the median cold solve time (build excluded) over --repeats solves, and the same with
+  IPOPT's adaptive barrier (SolverOptions.barrier);
 * a warm re-solve after a 10 N·m change of the waist assist, and the spread of twelve such re-solves (+10 N·m
   waist or knee from six tasks of 15 and 30 kg), with their efforts against cold solves of the same tasks;
 * peak resident memory of the process;
@@ -55,6 +56,8 @@ def main() -> None:
     cold = [predict_lift(task, options) for _ in range(args.repeats)]
     times = [p.solve_time for p in cold]
     ref = cold[0]
+    adaptive = [predict_lift(task, options, SolverOptions(barrier="adaptive")) for _ in range(args.repeats)]
+    adaptive_times = [p.solve_time for p in adaptive]
     warm = predict_lift(LiftTask(assist=Assist(waist=10.0)), options, warm_start=ref)
     cold_10 = predict_lift(LiftTask(assist=Assist(waist=10.0)), options)
     transitions = []  # (cold base, warm, cold) of +10 N·m waist or knee from neighbouring tasks
@@ -87,6 +90,9 @@ def main() -> None:
     print(f"cold solve: median {statistics.median(times):.2f} s over {len(times)} "
           f"({', '.join(f'{t:.2f}' for t in times)} s), {ref.iterations} iterations, status {ref.status}, "
           f"effort {ref.effort_objective:.1f} N²·m²·s")
+    print(f"the same with IPOPT's adaptive barrier (SolverOptions(barrier='adaptive'), before the eighth round): "
+          f"median {statistics.median(adaptive_times):.2f} s ({', '.join(f'{t:.2f}' for t in adaptive_times)} s), "
+          f"{adaptive[0].iterations} iterations, effort {adaptive[0].effort_objective:.1f} N²·m²·s")
     print(f"warm re-solve after +10 N·m waist assist: {warm.solve_time:.2f} s, {warm.iterations} iterations, "
           f"effort {warm.effort_objective:.1f} (cold: {cold_10.solve_time:.2f} s, {cold_10.iterations} iterations, "
           f"effort {cold_10.effort_objective:.1f})")
@@ -103,7 +109,8 @@ def main() -> None:
     print(f"peak memory: {peak_mb:.0f} MB")
     print(f"naive (MX graph, CasADi derivatives, limited-memory Hessian): {naive_time:.1f} s, "
           f"{naive_stats.get('iter_count')} iterations, status {naive_stats.get('return_status')}, effort {naive_f:.1f}")
-    print(f"ratio naive / ours (cold): {naive_time / statistics.median(times):.1f}x"
+    print(f"ratio naive / ours (cold): {naive_time / statistics.median(times):.1f}x (adaptive barrier: "
+          f"{naive_time / statistics.median(adaptive_times):.1f}x)"
           + ("" if naive_stats.get("success") else f" (naive did not converge within its cap of {args.naive_cap:.0f} s)"))
     print(f"effort difference ours vs naive: {np.abs(ref.effort_objective - naive_f) / ref.effort_objective:.2%}")
 

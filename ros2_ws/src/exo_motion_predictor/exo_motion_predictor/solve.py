@@ -33,6 +33,10 @@ SOLVERS = ("ipopt", "sqp")
 MUMPS_ORDERINGS = {"amd": {"linear_solver": "mumps", "mumps_pivot_order": 0, "mumps_permuting_scaling": 0,
                            "mumps_scaling": 0},
                    "auto": {"linear_solver": "mumps"}}
+# IPOPT options of SolverOptions.barrier (the cold solves'; warm starts have their own, Solver._build)
+BARRIERS = {"monotone": {"mu_strategy": "monotone", "mu_init": 5e-4}, "adaptive": {"mu_strategy": "adaptive"}}
+# IPOPT's statuses of a solve stopped by a cap of SolverOptions, which a fallback does not retry
+CAPS = ("Maximum_Iterations_Exceeded", "Maximum_CpuTime_Exceeded", "Maximum_WallTime_Exceeded")
 
 
 class _CasadiOpenBLAS(OpenBLASController):
@@ -64,7 +68,14 @@ class SolverOptions:
     Solver performance: sixth and seventh rounds); None: always the inverse-kinematics guess. ``coarse_tol``: the
     KKT and objective-change tolerance of that coarse solve (``tol`` and ``objective_change_tol`` where those
     are looser): a start needs no tighter optimum (at ``tol`` the twelve tasks took a median 3.8 s, 212
-    iterations in all, against 167)."""
+    iterations in all, against 167). ``barrier``: how IPOPT's barrier parameter μ falls in a cold solve
+    ("monotone", default: from 5·10⁻⁴, lowered as each barrier problem is solved; "adaptive": IPOPT's adaptive
+    strategy, which at this problem's starts drops μ from 0.1 to ~10⁻⁶ at the first iterate and then takes steps
+    cut to ~0.1-0.5 by the fraction-to-the-boundary rule for ~25 iterations: twelve tasks took 1,043 iterations
+    on the default grid against 595, 2,097 at the chapter's size against 1,189; README, Solver performance:
+    eighth round). A cold solve with the monotone barrier that fails (other than by reaching ``max_iter`` or
+    ``max_time``) is solved again from the same start with the adaptive one (``Solver.fallback``; both counted in
+    the iterations)."""
 
     solver: str = "ipopt"
     tol: float = 1e-4
@@ -77,12 +88,15 @@ class SolverOptions:
     mumps_ordering: str = "amd"
     coarse_grid: tuple[int, int] | None = (7, 11)
     coarse_tol: float = 1e-3
+    barrier: str = "monotone"
 
     def validate(self) -> None:
         if self.solver not in SOLVERS:
             raise ValueError(f"solver must be one of {SOLVERS}, got {self.solver!r}")
         if self.mumps_ordering not in MUMPS_ORDERINGS:
             raise ValueError(f"mumps_ordering must be one of {tuple(MUMPS_ORDERINGS)}, got {self.mumps_ordering!r}")
+        if self.barrier not in BARRIERS:
+            raise ValueError(f"barrier must be one of {tuple(BARRIERS)}, got {self.barrier!r}")
         for name in ("tol", "constraint_tol", "acceptable_tol", "objective_change_tol", "max_time", "coarse_tol"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and np.isfinite(v) and v > 0):
@@ -174,6 +188,7 @@ class Solver:
         self.hooks = {k: _IterationHook(problem.nz, rows.size, problem.npar) for k, rows in self.rows.items()}
         self.callbacks = {k: self.oracle.callbacks(rows) for k, rows in self.rows.items()}  # kept alive here
         self.fns = {(k, warm): self._build(k, warm) for k in self.rows for warm in (False, True)}
+        self._fallbacks: dict[str, ca.Function] = {}
         linear = MUMPS_ORDERINGS[options.mumps_ordering]
         self._ik = _ik_solvers(problem, linear)
         self._path_oracle = PathOracle(problem)
@@ -181,7 +196,17 @@ class Solver:
         self._path = _path_solver(problem, self._path_callbacks, linear)
         self.build_time = time.perf_counter() - t0
 
-    def _build(self, rows: str, warm: bool) -> ca.Function:
+    def fallback(self, rows: str) -> ca.Function:
+        """The cold NLP of `rows` with IPOPT's adaptive barrier (built on first use), which a cold solve with the
+        monotone barrier that fails starts again with from the same guess: on the coarsest grids the monotone
+        one can fail where the adaptive one does not (4 control points, 3 grid points, 30 kg: local
+        infeasibility after 502 iterations, against 305 iterations to an optimum)."""
+        if rows not in self._fallbacks:
+            self._fallbacks[rows] = self._build(rows, False, "adaptive")
+        return self._fallbacks[rows]
+
+    def _build(self, rows: str, warm: bool, barrier: str | None = None) -> ca.Function:
+        """The NLP solver of `rows`, cold or warm; `barrier` (cold: ``SolverOptions.barrier`` by default)."""
         o, p = self.options, self.problem
         derivatives = self.callbacks[rows]
         common = {"iteration_callback": self.hooks[rows], "print_time": False, "error_on_fail": False}
@@ -193,9 +218,9 @@ class Solver:
             ipopt = {"tol": o.tol, "constr_viol_tol": o.constraint_tol, "acceptable_tol": o.acceptable_tol,
                      "acceptable_obj_change_tol": o.objective_change_tol, "acceptable_iter": 5,
                      "acceptable_constr_viol_tol": o.constraint_tol, "max_iter": o.max_iter,
-                     "print_level": 5 if o.verbose else 0, "sb": "yes", "mu_strategy": "adaptive",
-                     "nlp_scaling_method": "gradient-based", "constr_mult_init_max": 0.0,
-                     **MUMPS_ORDERINGS[o.mumps_ordering]}
+                     "print_level": 5 if o.verbose else 0, "sb": "yes", "nlp_scaling_method": "gradient-based",
+                     "constr_mult_init_max": 0.0, **MUMPS_ORDERINGS[o.mumps_ordering],
+                     **BARRIERS[barrier or o.barrier]}
             if warm:
                 # a monotone barrier from 1e-5: the adaptive one first drops μ to ~1e-9 at the near-complementary
                 # start and then recovers for ~10 short steps; the Hessian's regularisation kept from one iteration
@@ -334,6 +359,22 @@ def predict_lift(task: LiftTask, problem_options: ProblemOptions = ProblemOption
         return _solve(task, model, problem, solver, build_time, warm_start, progress, coarse)
 
 
+def _run(solver: Solver, fn: ca.Function, stage: str, hook: Callable[[np.ndarray, float, np.ndarray], bool],
+         x: np.ndarray, par: np.ndarray, args: dict[str, np.ndarray]) -> tuple[dict[str, ca.DM], dict]:
+    """One solve of the NLP `fn` (rows `stage`) from `x` with `hook` on its iterations: its result and stats."""
+    problem, rows = solver.problem, solver.rows[stage]
+    solver.hooks[stage].fn = hook
+    solver.oracle.reset()
+    try:
+        res = fn(x0=x, p=par, lbx=problem.lbx, ubx=problem.ubx, lbg=problem.lbg[rows], ubg=problem.ubg[rows], **args)
+    finally:
+        solver.hooks[stage].fn = None
+    try:
+        return res, fn.stats()
+    except RuntimeError as exc:  # sqpmethod leaves no status when its QP subproblem fails
+        return res, {"return_status": f"solver_error: {str(exc).splitlines()[-1]}", "success": False}
+
+
 def _solve(task: LiftTask, model: HumanModel, problem: LiftProblem, solver: Solver, build_time: float,
            warm_start: Prediction | None, progress: Callable[[Progress], bool | None] | None,
            coarse: ProblemOptions | None = None) -> Prediction:
@@ -343,7 +384,8 @@ def _solve(task: LiftTask, model: HumanModel, problem: LiftProblem, solver: Solv
     multipliers are zero). A warm start whose torque-limit multipliers are not all zero starts with the full
     NLP; one on another grid gives its motion (primal only). With `coarse` (``SolverOptions.coarse_problem``)
     the start is the task's solution on that grid (its iterations, progress and build time count here; if it
-    fails, the inverse-kinematics guess). ``max_iter`` applies to each solve, ``max_time`` to all together."""
+    fails, the inverse-kinematics guess). A cold solve with the monotone barrier that fails other than by a cap
+    starts again with the adaptive one (``Solver.fallback``). ``max_iter`` applies to each solve, ``max_time`` to all together."""
     options = solver.options
     prm, par = task_parameters(problem, task, model)
     weights = task.weights(model)
@@ -392,19 +434,13 @@ def _solve(task: LiftTask, model: HumanModel, problem: LiftProblem, solver: Solv
     success, status, iterations = False, "unknown", coarse_iterations
     for stage in stages:
         rows = state["rows"] = solver.rows[stage]
-        fn = solver.fns[stage, warm]
         args = {"lam_g0": lam_g[rows], "lam_x0": lam_x} if warm else {}
-        solver.hooks[stage].fn = hook
-        solver.oracle.reset()
-        try:
-            res = fn(x0=x, p=par, lbx=problem.lbx, ubx=problem.ubx, lbg=problem.lbg[rows], ubg=problem.ubg[rows],
-                     **args)
-        finally:
-            solver.hooks[stage].fn = None
-        try:
-            stats = fn.stats()
-        except RuntimeError as exc:  # sqpmethod leaves no status when its QP subproblem fails
-            stats = {"return_status": f"solver_error: {str(exc).splitlines()[-1]}", "success": False}
+        res, stats = _run(solver, solver.fns[stage, warm], stage, hook, x, par, args)
+        if (not stats.get("success", False) and not warm and options.solver == "ipopt"
+                and options.barrier == "monotone" and stats.get("return_status") not in CAPS
+                and not (state["canceled"] or state["timed_out"])):
+            iterations += int(stats.get("iter_count", 0))
+            res, stats = _run(solver, solver.fallback(stage), stage, hook, x, par, args)
         x, lam_x = np.asarray(res["x"]).ravel(), np.asarray(res["lam_x"]).ravel()
         lam_g = np.zeros(problem.lbg.size)
         lam_g[rows] = np.asarray(res["lam_g"]).ravel()

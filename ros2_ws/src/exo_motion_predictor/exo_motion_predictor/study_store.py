@@ -241,6 +241,7 @@ def study_settings(out_dir: str | Path) -> tuple[LiftTask, ProblemOptions, Solve
     so["coarse_grid"] = tuple(so["coarse_grid"]) if so.get("coarse_grid") is not None else None
     if so["coarse_grid"] is not None and "coarse_tol" not in so:  # stored before coarse_tol: coarse solves at tol
         so["coarse_tol"] = so.get("tol", SolverOptions().tol)
+    so.setdefault("barrier", "adaptive")  # stored before SolverOptions.barrier: cold solves had the adaptive one
     return base, po, SolverOptions(**so)
 
 

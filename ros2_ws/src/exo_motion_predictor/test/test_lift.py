@@ -370,6 +370,36 @@ def test_mumps_orderings_reach_the_same_optimum(solved):
         predict_lift(LiftTask(), GRID, SolverOptions(mumps_ordering="metis"))
 
 
+def test_both_barriers_reach_the_same_optimum(solved):
+    """The cold solve's monotone barrier (default) and IPOPT's adaptive one end at the same optimum of the
+    default task (to 1e-3 of the effort: both stop once it changes by less than 1e-4 over five iterations)."""
+    adaptive = predict_lift(LiftTask(), GRID, SolverOptions(max_time=300.0, barrier="adaptive"))
+    _converged(adaptive, solved["15"])
+    assert adaptive.effort_objective == pytest.approx(solved["15"].effort_objective, rel=1e-3)
+    with pytest.raises(ValueError, match="barrier must be one of"):
+        predict_lift(LiftTask(), GRID, SolverOptions(barrier="probing"))
+
+
+def test_a_failed_monotone_cold_solve_is_solved_again_with_the_adaptive_barrier(monkeypatch):
+    """On 4 control points and 3 grid points the 30 kg task's cold solve with the monotone barrier ends at a
+    point of local infeasibility; the solve then starts again from the same guess with the adaptive barrier
+    (Solver.fallback) and ends at that barrier's optimum, with both solves' iterations counted. A solve stopped
+    by max_iter is not solved again."""
+    from exo_motion_predictor import solve
+
+    task, coarsest = LiftTask(load_mass=30.0), ProblemOptions(n_control=4, n_times=3)
+    adaptive = predict_lift(task, coarsest, SolverOptions(max_time=300.0, barrier="adaptive"))
+    fallbacks, fallback = [], solve.Solver.fallback
+    monkeypatch.setattr(solve.Solver, "fallback", lambda s, rows: fallbacks.append(rows) or fallback(s, rows))
+    pred = predict_lift(task, coarsest, SOLVER)
+    assert fallbacks == ["screened"], "the monotone barrier no longer fails here: the test needs another case"
+    _converged(adaptive, pred)
+    assert pred.effort_objective == pytest.approx(adaptive.effort_objective, rel=1e-9)
+    assert pred.iterations > adaptive.iterations
+    capped = predict_lift(task, coarsest, replace(SOLVER, max_iter=5))  # a cap the caller set is not retried
+    assert capped.status == "Maximum_Iterations_Exceeded" and capped.iterations == 5 and fallbacks == ["screened"]
+
+
 def test_the_sqp_solver_runs_on_the_oracles_hessian():
     """SolverOptions(solver="sqp") (the chapter's method: sqpmethod with qpOASES, the oracle's full Hessian,
     the NLP graph's own gradient and Jacobian): 60 iterations on a small grid reach a feasible motion whose

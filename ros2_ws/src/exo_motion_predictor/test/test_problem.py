@@ -12,7 +12,7 @@ import pytest
 from exo_motion_predictor.body_model import random_state, subject_model
 from exo_motion_predictor.kinematics import forward_kinematics
 from exo_motion_predictor.problem import N_PRM, PRM, LiftProblem, ProblemOptions
-from exo_motion_predictor.solve import predict_lift, task_parameters
+from exo_motion_predictor.solve import SolverOptions, predict_lift, task_parameters
 from exo_motion_predictor.tasks import Assist, LiftTask
 
 OPTIONS = ProblemOptions(n_control=6, n_times=3, threads=1)
@@ -124,10 +124,13 @@ def test_both_forms_of_the_dynamics_give_the_same_per_point_functions():
 
 def test_both_forms_of_the_dynamics_reach_the_same_optimum():
     """A small-grid solve with the fast path and with the reference path: the same optimum (effort to the
-    solver's relative objective tolerance, motions alike)."""
+    solver's relative objective tolerance, motions alike). With IPOPT's adaptive barrier, whose iterates on this
+    grid the two forms share to rounding; the default monotone one ends both at the same effort (to 1.3e-5) but
+    1° apart along the elbow pronation, a direction that costs almost no effort, which it drifts along for most
+    of its 117 and 172 iterations before the acceptable-level stop, so the rounding decides where it stops."""
     task = LiftTask()
-    preds = [predict_lift(task, ProblemOptions(n_control=5, n_times=5, threads=1, dynamics=m))
-             for m in ("newton-euler", "lagrangian")]
+    preds = [predict_lift(task, ProblemOptions(n_control=5, n_times=5, threads=1, dynamics=m),
+                          SolverOptions(barrier="adaptive")) for m in ("newton-euler", "lagrangian")]
     assert all(p.success for p in preds), [p.status for p in preds]
     fast, ref = preds
     assert fast.effort_objective == pytest.approx(ref.effort_objective, rel=1e-4)

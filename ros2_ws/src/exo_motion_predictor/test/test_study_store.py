@@ -57,6 +57,22 @@ def test_the_coarse_start_is_a_setting_where_the_grid_is_finer(tmp_path):
     assert study_settings(store.path)[2] == SolverOptions(coarse_tol=SolverOptions().tol)
 
 
+def test_the_barrier_is_a_setting_and_studies_stored_before_it_read_back_the_adaptive_one(tmp_path):
+    """A study's cold solves depend on SolverOptions.barrier: it is stored, a study with another one does not
+    resume, and one stored before the option (its cold solves had IPOPT's adaptive barrier) reads that back."""
+    grid = StudyGrid((15.0,), (10.0,), (10.0,), baseline=False)
+    store = StudyStore(tmp_path / 'adaptive')
+    store.prepare(sweep_settings(grid, LiftTask(), ProblemOptions(), SolverOptions(barrier='adaptive'), 'auto', 1))
+    assert study_settings(store.path)[2] == SolverOptions(coarse_grid=None, barrier='adaptive')
+    with pytest.raises(StudyError, match=r"solver_options \(barrier: 'adaptive' -> 'monotone'\)"):
+        store.check(sweep_settings(grid, LiftTask(), ProblemOptions(), SolverOptions(), 'auto', 1))
+    old = sweep_settings(grid, LiftTask(), ProblemOptions(), SolverOptions(), 'auto', 1)
+    del old['solver_options']['barrier']
+    store = StudyStore(tmp_path / 'old')
+    store.prepare(old)
+    assert study_settings(store.path)[2] == SolverOptions(coarse_grid=None, barrier='adaptive')
+
+
 def test_load_study_and_bad_folder(tmp_path):
     with pytest.raises(StudyError, match='holds no study'):
         load_study(tmp_path)
