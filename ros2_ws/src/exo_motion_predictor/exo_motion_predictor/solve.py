@@ -352,9 +352,11 @@ def predict_lift(task: LiftTask, problem_options: ProblemOptions = ProblemOption
     t_build = time.perf_counter()
     with threadpool_limits(limits=1, user_api="blas"):
         problem = cached_problem(model, problem_options, task.objective, task.solve_symmetric(model))
-        solver = cached_solver(problem, replace(solver_options, coarse_grid=None))  # the same solvers either way
+        # the same solvers whatever the coarse start's settings (its own solve has its own options)
+        solver = cached_solver(problem, replace(solver_options, coarse_grid=None, coarse_tol=SolverOptions.coarse_tol))
     build_time = time.perf_counter() - t_build
-    coarse = solver_options.coarse_problem(problem_options) if warm_start is None else None
+    coarse_grid = solver_options.coarse_problem(problem_options) if warm_start is None else None
+    coarse = None if coarse_grid is None else (coarse_grid, solver_options.coarse_solver())
     with threadpool_limits(limits=1, user_api="blas"):
         return _solve(task, model, problem, solver, build_time, warm_start, progress, coarse)
 
@@ -377,15 +379,16 @@ def _run(solver: Solver, fn: ca.Function, stage: str, hook: Callable[[np.ndarray
 
 def _solve(task: LiftTask, model: HumanModel, problem: LiftProblem, solver: Solver, build_time: float,
            warm_start: Prediction | None, progress: Callable[[Progress], bool | None] | None,
-           coarse: ProblemOptions | None = None) -> Prediction:
+           coarse: tuple[ProblemOptions, SolverOptions] | None = None) -> Prediction:
     """Solve the screened NLP (no torque-limit rows: the limits are rarely reached and their rows are four fifths
     of the constraint Jacobian), then, if its solution exceeds a torque limit on the grid, the full NLP from
     there. A solution of the screened NLP that keeps every limit solves the full NLP too (the limits'
     multipliers are zero). A warm start whose torque-limit multipliers are not all zero starts with the full
-    NLP; one on another grid gives its motion (primal only). With `coarse` (``SolverOptions.coarse_problem``)
-    the start is the task's solution on that grid (its iterations, progress and build time count here; if it
-    fails, the inverse-kinematics guess). A cold solve with the monotone barrier that fails other than by a cap
-    starts again with the adaptive one (``Solver.fallback``). ``max_iter`` applies to each solve, ``max_time`` to all together."""
+    NLP; one on another grid gives its motion (primal only). With `coarse` (``SolverOptions.coarse_problem``
+    and ``coarse_solver``) the start is the task's solution on that grid (its iterations, progress and build
+    time count here; if it fails, the inverse-kinematics guess). A cold solve with the monotone barrier that
+    fails other than by a cap starts again with the adaptive one (``Solver.fallback``). ``max_iter`` applies to
+    each solve, ``max_time`` to all together."""
     options = solver.options
     prm, par = task_parameters(problem, task, model)
     weights = task.weights(model)
@@ -409,7 +412,7 @@ def _solve(task: LiftTask, model: HumanModel, problem: LiftProblem, solver: Solv
             state["iterations"] = report.iteration
             return None if progress is None else progress(report)
 
-        start = predict_lift(task, coarse, options.coarse_solver(), progress=forward)
+        start = predict_lift(task, *coarse, progress=forward)
         coarse_build, coarse_iterations = start.build_time, start.iterations
         state["canceled"] = start.status == "canceled"
         state["timed_out"] = start.status == "Maximum_WallTime_Exceeded"

@@ -329,6 +329,17 @@ def test_a_fine_grid_starts_from_the_coarse_grids_solution(monkeypatch):
     assert pred.effort_objective == pytest.approx(direct.effort_objective, rel=5e-3)
 
 
+def test_the_coarse_start_settings_build_no_solver_of_their_own(solved):
+    """The solvers of a problem do not depend on coarse_grid and coarse_tol (the coarse start's solve has its
+    own options): a solve with other ones reuses the cached solver of the default options."""
+    from exo_motion_predictor.solve import cached_solver
+
+    before = cached_solver.cache_info()
+    predict_lift(LiftTask(), GRID, replace(SOLVER, coarse_grid=None, coarse_tol=1e-2))  # no coarse start on GRID
+    after = cached_solver.cache_info()
+    assert after.currsize == before.currsize and after.hits == before.hits + 1
+
+
 def test_a_solve_canceled_in_its_coarse_start_returns_on_its_own_grid():
     reports = []
     pred = predict_lift(LiftTask(), FINE, SOLVER, progress=lambda r: reports.append(r) or r.iteration >= 3)
