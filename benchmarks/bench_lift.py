@@ -5,8 +5,8 @@ Run: scripts/run.sh python benchmarks/bench_lift.py [--repeats 3] [--naive-cap 3
 Prints, for the default 15 kg task without assist on the full 55-DOF model:
 * which per-point functions run as machine code (--compiled, ProblemOptions.compiled; default "cached": those
   the set-up compiled);
-* problem build time and the median cold solve time (build excluded) over --repeats solves, and the same with
-  IPOPT's adaptive barrier (SolverOptions.barrier);
+* problem build time and the median cold solve time (build excluded) over --repeats solves, the median time of
+  its initial guess, and the same cold solve with IPOPT's adaptive barrier (SolverOptions.barrier);
 * a warm re-solve after a 10 N·m change of the waist assist, and the spread of twelve such re-solves (+10 N·m
   waist or knee from six tasks of 15 and 30 kg), with their efforts against cold solves of the same tasks;
 * peak resident memory of the process;
@@ -26,6 +26,7 @@ import time
 
 import casadi as ca
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from exo_motion_predictor.compiled import COMPILED
 from exo_motion_predictor.problem import ProblemOptions, cached_problem
@@ -50,7 +51,7 @@ def main() -> None:
 
     t0 = time.perf_counter()
     problem = cached_problem(model, options, task.objective, task.solve_symmetric(model))
-    solver = cached_solver(problem, SolverOptions())
+    solver = cached_solver(problem, SolverOptions(coarse_grid=None))  # the one predict_lift uses
     build = time.perf_counter() - t0
 
     cold = [predict_lift(task, options) for _ in range(args.repeats)]
@@ -58,6 +59,13 @@ def main() -> None:
     ref = cold[0]
     adaptive = [predict_lift(task, options, SolverOptions(barrier="adaptive")) for _ in range(args.repeats)]
     adaptive_times = [p.solve_time for p in adaptive]
+    prm, par = task_parameters(problem, task, model)
+    guess_times = []
+    with threadpool_limits(limits=1, user_api="blas"):  # as predict_lift runs it
+        for _ in range(args.repeats):
+            t0 = time.perf_counter()
+            x0 = _initial_guess(solver, task, prm)
+            guess_times.append(time.perf_counter() - t0)
     warm = predict_lift(LiftTask(assist=Assist(waist=10.0)), options, warm_start=ref)
     cold_10 = predict_lift(LiftTask(assist=Assist(waist=10.0)), options)
     transitions = []  # (cold base, warm, cold) of +10 N·m waist or knee from neighbouring tasks
@@ -69,8 +77,6 @@ def main() -> None:
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
     # the naive formulation: same NLP, CasADi's automatic derivatives of the MX graph, L-BFGS Hessian
-    prm, par = task_parameters(problem, task, model)
-    x0 = _initial_guess(solver, task, prm)
     naive = ca.nlpsol("naive", "ipopt", problem.nlp, {
         "print_time": False, "error_on_fail": False,
         "ipopt": {"hessian_approximation": "limited-memory", "print_level": 0, "sb": "yes",
@@ -90,6 +96,10 @@ def main() -> None:
     print(f"cold solve: median {statistics.median(times):.2f} s over {len(times)} "
           f"({', '.join(f'{t:.2f}' for t in times)} s), {ref.iterations} iterations, status {ref.status}, "
           f"effort {ref.effort_objective:.1f} N²·m²·s")
+    print(f"its initial guess on this grid (inverse kinematics, path projection; solve._initial_guess): median "
+          f"{statistics.median(guess_times):.2f} s ({', '.join(f'{t:.2f}' for t in guess_times)} s)"
+          + ("" if SolverOptions().coarse_problem(options) is None else ", not used: the cold solve starts from "
+             "the coarse grid's solution"))
     print(f"the same with IPOPT's adaptive barrier (SolverOptions(barrier='adaptive'), before the eighth round): "
           f"median {statistics.median(adaptive_times):.2f} s ({', '.join(f'{t:.2f}' for t in adaptive_times)} s), "
           f"{adaptive[0].iterations} iterations, effort {adaptive[0].effort_objective:.1f} N²·m²·s")
