@@ -197,9 +197,9 @@ class Solver:
         self.build_time = time.perf_counter() - t0
 
     def fallback(self, rows: str) -> ca.Function:
-        """The cold NLP of `rows` with IPOPT's adaptive barrier (built on first use), which a cold solve with the
-        monotone barrier that fails starts again with from the same guess: on the coarsest grids the monotone
-        one can fail where the adaptive one does not (4 control points, 3 grid points, 30 kg: local
+        """The cold NLP of `rows` with IPOPT's adaptive barrier (built on first use): a cold solve with the
+        monotone barrier that fails starts again with it from the same guess. On the coarsest grids the
+        monotone one can fail where the adaptive one does not (4 control points, 3 grid points, 30 kg: local
         infeasibility after 502 iterations, against 305 iterations to an optimum)."""
         if rows not in self._fallbacks:
             self._fallbacks[rows] = self._build(rows, False, "adaptive")
