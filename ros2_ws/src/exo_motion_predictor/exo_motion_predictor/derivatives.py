@@ -30,10 +30,10 @@ s_i·B_i is invariant under the common rotation, which is why only the non-inert
 first case. The chain through u is CasADi's derivative of s_i·X_i(u), a small graph.
 
 This is O(n·depth) 6-vector products instead of a tangent pass per coordinate, and it is taken directly in a
-mode's free coordinates y (q = S y, ``problem.LiftProblem.posture_basis``). ``test/test_derivatives.py``
+mode's free coordinates y (q = S y, ``problem.LiftProblem.posture_basis``). ``test/test_dynamics.py``
 checks it against Pinocchio's computeRNEADerivatives (``hanging_jacobian``, the load as point masses) and
-against CasADi's derivatives of the Newton–Euler graph and of Eq. (10) (standing, with load, exoskeleton and
-ground reaction), values and every block, at 200 random states.
+against CasADi's derivatives of Eq. (10) (standing, with load, exoskeleton and ground reaction), values and
+every block, at 200 random states.
 """
 
 from __future__ import annotations
@@ -44,7 +44,7 @@ import casadi as ca
 import numpy as np
 
 from .body_model import HumanModel
-from .dynamics import (FEET, Loads, Motion, assist_pairs, cross_motion, external_wrenches, foot_loads, spatial_motion,
+from .dynamics import (Loads, Motion, assist_pairs, cross_motion, external_wrenches, foot_wrenches, spatial_motion,
                        split_between, subtree_sums)
 from .kinematics import Frames, hand_points
 
@@ -80,6 +80,7 @@ class _Body:
     def __init__(self, model: HumanModel, fr: Frames, qd: ca.SX, qdd: ca.SX, load_mass: ca.SX, basis: np.ndarray):
         n = model.ndof
         self.model = model
+        self.ancestors = [set(model.ancestors(k)) for k in range(n)]  # DOF from the root to k
         self.columns = np.flatnonzero(np.abs(basis).sum(axis=1)).tolist()
         self.reduce = ca.sparsify(ca.DM(np.kron(np.eye(3), basis[self.columns])))  # (q, q̇, q̈) of the columns → y
         motion: Motion = spatial_motion(model, fr, qd, qdd)
@@ -123,10 +124,10 @@ class _Body:
 
     def d_tau(self, rows: list[int], external: list[ca.SX] | None = None) -> ca.SX:
         """∂τ/∂y of `rows` with the wrenches X_i (`external`, per row) held fixed in the world."""
-        s, model = self.s, self.model
+        s = self.s
         out = []
         for r, i in enumerate(rows):
-            anc = set(model.ancestors(i))
+            anc = self.ancestors[i]
             Fi, Pi = ca.mtimes(self.Y[i], s[i]), ca.mtimes(self.P[i].T, s[i])
             Qi = ca.SX.zeros(6) if external is None else _cross_force(s[i], external[r])
             dq, dqd, dqdd = [], [], []
@@ -136,7 +137,7 @@ class _Body:
                     dq.append(ca.dot(Fi, be) + ca.dot(Pi, al) - ca.dot(s[j], Qi))
                     dqd.append(ca.dot(Pi, s[j]) + 2 * ca.dot(Fi, al))
                     dqdd.append(ca.dot(Fi, s[j]))
-                elif i in model.ancestors(j):
+                elif i in self.ancestors[j]:
                     dq.append(ca.dot(s[i], self.G[j]))
                     dqd.append(ca.dot(s[i], self.Gd[j]))
                     dqdd.append(ca.dot(s[i], self.F[j]))
@@ -177,17 +178,17 @@ def standing_jacobian(model: HumanModel, fr: Frames, qd: ca.SX, qdd: ca.SX, load
     # X_i as functions of u = (R, y_R, y_L, assist): the moment pairs and the feet's wrenches
     u = ca.SX.sym("u", 12)
     ext = subtree_sums(model, external_wrenches(model, Loads([], [], assist_pairs(model, u[8:12]))))
-    contact = split_between(u[3:6], u[:3], u[6], u[7])
-    feet = [model.segment_dof(seg) for seg in FEET]
-    for k, (cop, grf, m) in zip(feet, foot_loads(contact)):
-        for i in model.ancestors(k):
-            ext[i] = ext[i] + ca.vertcat(ca.cross(cop, grf) + m, grf)
+    wrenches = foot_wrenches(model, split_between(u[3:6], u[:3], u[6], u[7]))
+    for k, w in wrenches:
+        for i in body.ancestors[k]:
+            ext[i] = ext[i] + w
+    feet = [k for k, _ in wrenches]
     u_value = ca.vertcat(body.wrench, *(fr.A[k][1, 3] for k in feet), assist)
     torques = ca.vertcat(*[ca.dot(s[i], ext[i]) for i in rows])  # s_i · X_i(u), s_i held
     d_torques = ca.substitute(ca.jacobian(torques, u), u, u_value)
     external = [ca.substitute(ext[i], u, u_value) for i in rows]
     # ∂u/∂y: ∂R, the feet's ∂y = (s_j,ω × p + s_j,v)_y on their paths, the assist law's
-    d_feet = [ca.horzcat(*[(ca.cross(s[j][:3], fr.A[k][:3, 3])[1] + s[j][4]) if j in model.ancestors(k)
+    d_feet = [ca.horzcat(*[(ca.cross(s[j][:3], fr.A[k][:3, 3])[1] + s[j][4]) if j in body.ancestors[k]
                            else ca.SX(1, 1) for j in cols], ca.SX(1, 2 * len(cols))) for k in feet]
     d_wrench = body.d_wrench()
     du = ca.vertcat(d_wrench, ca.mtimes(ca.vertcat(*d_feet, ca.horzcat(d_assist[:, cols], ca.SX(4, 2 * len(cols)))),

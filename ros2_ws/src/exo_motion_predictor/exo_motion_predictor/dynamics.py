@@ -321,12 +321,11 @@ def standing_dynamics(model: HumanModel, fr: Frames, qd: ca.SX, qdd: ca.SX, load
         root = sum(f[d.index] for d in model.dofs if d.parent < 0)
         force, moment = root[3:], root[:3]
     contact = split_contact(model, fr, force, moment)
-    feet = [(model.segment_dof(seg), *load) for seg, load in zip(FEET, foot_loads(contact))]
     if method == "lagrangian":
+        feet = [(model.segment_dof(seg), *load) for seg, load in zip(FEET, foot_loads(contact))]
         loads = Loads(loads.forces + [ft[:3] for ft in feet], [(k, m) for k, _, _, m in feet], pairs)
         return lagrangian_torques(model, fr, loads), contact
-    for k, cop, grf, m in feet:  # the feet's wrenches, on every DOF between the ground and the foot
-        w = ca.vertcat(ca.cross(cop, grf) + m, grf)
+    for k, w in foot_wrenches(model, contact):  # on every DOF between the ground and the foot
         for i in model.ancestors(k):
             f[i] = f[i] - w
     return ca.vertcat(*[ca.dot(motion.s[i], f[i]) for i in range(model.ndof)]), contact
@@ -338,6 +337,12 @@ def foot_loads(contact: Contact) -> list[tuple[ca.SX, ca.SX, ca.SX]]:
     return [(cop, grf, ca.vertcat(0, 0, share * contact.free_moment))
             for cop, grf, share in ((contact.cop_right, contact.force_right, shares[0]),
                                     (contact.cop_left, contact.force_left, shares[1]))]
+
+
+def foot_wrenches(model: HumanModel, contact: Contact) -> list[tuple[int, ca.SX]]:
+    """Per foot of ``FEET``: its DOF and the ground's wrench on it, [p × f + m; f] about the origin."""
+    return [(model.segment_dof(seg), ca.vertcat(ca.cross(cop, grf) + m, grf))
+            for seg, (cop, grf, m) in zip(FEET, foot_loads(contact))]
 
 
 def energy(model: HumanModel, fr: Frames) -> tuple[ca.SX, ca.SX]:
