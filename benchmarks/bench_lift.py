@@ -1,6 +1,7 @@
 """Lift-prediction benchmark (issue 4): cold solve, warm re-solve, memory, and a naive formulation side by side.
 
-Run: scripts/run.sh python benchmarks/bench_lift.py [--repeats 3] [--naive-cap 300] [--times 11] [--compiled off]
+Run: scripts/run.sh python benchmarks/bench_lift.py [--repeats 3] [--naive both|control-points|reduced] [--naive-cap 2400]
+     [--times 11] [--compiled off]
 
 Prints, for the default 15 kg task without assist on the full 55-DOF model:
 * which per-point functions run as machine code (--compiled, ProblemOptions.compiled; default "cached": those
@@ -10,10 +11,16 @@ Prints, for the default 15 kg task without assist on the full 55-DOF model:
 * a warm re-solve after a 10 N·m change of the waist assist, and the spread of twelve such re-solves (+10 N·m
   waist or knee from six tasks of 15 and 30 kg), with their efforts against cold solves of the same tasks;
 * peak resident memory of the process;
-* the same NLP (the same 161 variables, where a first user would more likely keep all 330 control points
-  and 157 equality rows) solved the way a first CasADi user would write it (the
-  MX graph with CasADi's own derivatives, IPOPT with a limited-memory Hessian, no code generation, all
-  constraint rows), capped at --naive-cap seconds, and the ratio of the two times;
+* the naive formulation (``--naive``), the way a first CasADi user writes the problem: an MX graph with CasADi's
+  own derivatives, IPOPT with a limited-memory Hessian, no code generation, every constraint row, from our
+  initial guess's motion; capped at --naive-cap seconds each, and the ratios of the times:
+  - "control-points": the same problem (the same feasible motions and objective) as a first user writes it
+    (``control_point_form``): every DOF's control points as variables (330, as the chapter counts them), both
+    sides' rows, and the relations our variables substitute (static ends, toes flat, the symmetric task's
+    left = right) as equality rows;
+  - "reduced": our NLP itself (``LiftProblem.nlp``: the symmetry mode's free variables, 96 on the default grid),
+    which gives the naive solve the symmetry mode's halved variables and the substituted relations (issue 14
+    counts the halved variables among the ways to be fast);
 * the problem size next to the chapter's (330 variables, 1,766 constraints).
 """
 
@@ -29,7 +36,7 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from exo_motion_predictor.compiled import COMPILED
-from exo_motion_predictor.problem import ProblemOptions, cached_problem
+from exo_motion_predictor.problem import OBJECTIVE_SCALE, LiftProblem, ProblemOptions, cached_problem
 from exo_motion_predictor.solve import SolverOptions, task_parameters, _initial_guess, cached_solver, predict_lift
 from exo_motion_predictor.tasks import Assist, LiftTask
 
@@ -38,10 +45,51 @@ TRANSITION_BASES = ((15.0, 0.0, 0.0), (15.0, 20.0, 20.0), (15.0, 40.0, 10.0), (3
                     (30.0, 40.0, 10.0))
 
 
+def control_point_form(problem: LiftProblem, full: LiftProblem) -> tuple[dict[str, ca.MX], dict[str, np.ndarray]]:
+    """`problem`'s NLP as a first user writes the chapter's (section 4): the control points P of every DOF as the
+    variables, with the joint limits as bounds; the rows of `full` (the problem without the symmetry mode: both
+    feet, both sides' clearance, every torque limit) and, as equality rows, the relations that `problem`'s
+    variables z substitute (P = E z: the static ends repeat a control point, the toes lie flat, in the symmetry
+    mode the left side equals the right). Returns the NLP {x, p, f, g} and its bounds."""
+    E = problem.E
+    pairs = [(r, rows[0]) for rows in (np.flatnonzero(E[:, j]) for j in range(E.shape[1])) for r in rows[1:]]
+    fixed = np.flatnonzero(~E.any(axis=1))
+    A = np.zeros((len(pairs) + fixed.size, E.shape[0]))
+    for i, (r, r0) in enumerate(pairs):
+        A[i, r], A[i, r0] = 1.0, -1.0
+    A[np.arange(len(pairs), A.shape[0]), fixed] = 1.0
+    P, par = ca.MX.sym("P", E.shape[0]), ca.MX.sym("par", full.npar)
+    f, g = full.objective_and_rows(P, par)
+    lo, hi = full.model.limits()
+    bounds = {"lbx": np.tile(lo, full.nc), "ubx": np.tile(hi, full.nc),
+              "lbg": np.concatenate([full.lbg, np.zeros(A.shape[0])]),
+              "ubg": np.concatenate([full.ubg, np.zeros(A.shape[0])])}
+    return {"x": P, "p": par, "f": f, "g": ca.vertcat(g, ca.mtimes(ca.sparsify(ca.DM(A)), P))}, bounds
+
+
+def solve_naive(nlp: dict[str, ca.MX], bounds: dict[str, np.ndarray], x0: np.ndarray, par: np.ndarray,
+                cap: float) -> tuple[float, dict, float, float]:
+    """The naive solve of `nlp` from x0 (CasADi's derivatives of the MX graph, limited-memory Hessian, our
+    tolerance), capped at `cap` s: wall time, IPOPT's stats, the minimised value (N²·m²·s) and the largest
+    violation of a row at the solution."""
+    naive = ca.nlpsol("naive", "ipopt", nlp, {
+        "print_time": False, "error_on_fail": False,
+        "ipopt": {"hessian_approximation": "limited-memory", "print_level": 0, "sb": "yes",
+                  "max_wall_time": cap, "tol": SolverOptions().tol}})
+    t0 = time.perf_counter()
+    res = naive(x0=x0, p=par, **bounds)
+    elapsed = time.perf_counter() - t0
+    g = np.asarray(res["g"]).ravel()
+    violation = float(np.max(np.maximum(bounds["lbg"] - g, g - bounds["ubg"]), initial=0.0))
+    return elapsed, naive.stats(), float(res["f"]) * OBJECTIVE_SCALE, violation
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--naive-cap", type=float, default=300.0, help="wall-time cap of the naive solve, s")
+    ap.add_argument("--naive", choices=("both", "control-points", "reduced"), default="both",
+                    help="the naive formulations to solve (module docstring)")
+    ap.add_argument("--naive-cap", type=float, default=2400.0, help="wall-time cap of each naive solve, s")
     ap.add_argument("--times", type=int, default=11, help="time-grid points")
     ap.add_argument("--compiled", choices=COMPILED, default=COMPILED[0], help="ProblemOptions.compiled")
     args = ap.parse_args()
@@ -76,16 +124,19 @@ def main() -> None:
             transitions.append((base, predict_lift(new, options, warm_start=base), predict_lift(new, options)))
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
-    # the naive formulation: same NLP, CasADi's automatic derivatives of the MX graph, L-BFGS Hessian
-    naive = ca.nlpsol("naive", "ipopt", problem.nlp, {
-        "print_time": False, "error_on_fail": False,
-        "ipopt": {"hessian_approximation": "limited-memory", "print_level": 0, "sb": "yes",
-                  "max_wall_time": args.naive_cap, "tol": SolverOptions().tol}})
-    t0 = time.perf_counter()
-    res = naive(x0=x0, p=par, lbx=problem.lbx, ubx=problem.ubx, lbg=problem.lbg, ubg=problem.ubg)
-    naive_time = time.perf_counter() - t0
-    naive_stats = naive.stats()
-    naive_f = float(res["f"]) * 1e4
+    # the naive formulations (module docstring), from our initial guess's motion
+    naive = {}
+    if args.naive in ("both", "control-points"):
+        full = cached_problem(model, options, task.objective, False)
+        nlp, bounds = control_point_form(problem, full)
+        size = (f"every control point a variable: {problem.n * problem.nc} variables, {bounds['lbg'].size} rows, "
+                f"{bounds['lbg'].size - full.lbg.size} of them the relations")
+        naive["control-points"] = (solve_naive(nlp, bounds, problem.E @ x0, par, args.naive_cap), size)
+    if args.naive in ("both", "reduced"):
+        bounds = {"lbx": problem.lbx, "ubx": problem.ubx, "lbg": problem.lbg, "ubg": problem.ubg}
+        naive["reduced"] = (solve_naive(problem.nlp, bounds, x0, par, args.naive_cap),
+                            f"our NLP: {problem.nz} variables, {problem.lbg.size} rows")
+    ours_f = float(problem.f_eval(problem.free_variables(ref.control_points), par)) * OBJECTIVE_SCALE
 
     print(f"problem: {problem.n * problem.nc} control points, {problem.nz} NLP variables after the linear relations; "
           f"{problem.lbg.size} constraints, {problem.torque_rows.size} of them torque limits (screened) "
@@ -117,12 +168,14 @@ def main() -> None:
     print(f"their efforts against cold solves of the same tasks: {', '.join(f'{r:+.2%}' for r in rel)} "
           f"(cold median {statistics.median([c.solve_time for _, _, c in transitions]):.2f} s)")
     print(f"peak memory: {peak_mb:.0f} MB")
-    print(f"naive (MX graph, CasADi derivatives, limited-memory Hessian): {naive_time:.1f} s, "
-          f"{naive_stats.get('iter_count')} iterations, status {naive_stats.get('return_status')}, effort {naive_f:.1f}")
-    print(f"ratio naive / ours (cold): {naive_time / statistics.median(times):.1f}x (adaptive barrier: "
-          f"{naive_time / statistics.median(adaptive_times):.1f}x)"
-          + ("" if naive_stats.get("success") else f" (naive did not converge within its cap of {args.naive_cap:.0f} s)"))
-    print(f"effort difference ours vs naive: {np.abs(ref.effort_objective - naive_f) / ref.effort_objective:.2%}")
+    for label, ((naive_time, stats, naive_f, violation), size) in naive.items():
+        print(f"naive, {label} ({size}; MX graph, CasADi derivatives, limited-memory Hessian): {naive_time:.1f} s, "
+              f"{stats.get('iter_count')} iterations, status {stats.get('return_status')}, minimised value "
+              f"{naive_f:.1f} against our {ours_f:.1f} ({naive_f / ours_f - 1:+.2%}), rows held to {violation:.1e}")
+        print(f"ratio naive ({label}) / ours (cold): {naive_time / statistics.median(times):.1f}x (adaptive barrier: "
+              f"{naive_time / statistics.median(adaptive_times):.1f}x)"
+              + ("" if stats.get("success") else f" (the naive solve did not converge within its cap of "
+                                                 f"{args.naive_cap:.0f} s: a lower bound)"))
 
 
 if __name__ == "__main__":

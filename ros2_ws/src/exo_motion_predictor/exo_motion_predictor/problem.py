@@ -480,33 +480,40 @@ class LiftProblem:
 
     # ---------------------------------------------------------------- the NLP
     def _assemble(self) -> None:
-        n, nc, nt = self.n, self.nc, self.nt
-        b = self.basis
         z = ca.MX.sym("z", self.nz)
-        E = ca.sparsify(ca.DM(self.E))
-        P = ca.mtimes(E, z)
-        rows = self.parameter_rows
         par = ca.MX.sym("par", self.npar)
+        f, g = self.objective_and_rows(ca.mtimes(ca.sparsify(ca.DM(self.E)), z), par)
+        self.nlp = {"x": z, "p": par, "f": f, "g": g}
+        self.f_eval = ca.Function("f", [z, par], [f])
+        self.g_eval = ca.Function("g", [z, par], [g])
+        self._bounds_and_names()
+
+    def _parameter_symbols(self, par: ca.MX) -> tuple[ca.MX, ca.MX, ca.MX, ca.MX, ca.MX]:
+        """Of the NLP parameters `par`: the duration T, the per-point parameters (N_PRM × n_times), the body
+        joints' weights, the joint-limit weight and the quadrature weights of the scaled objective."""
+        rows = self.parameter_rows
         T = par[rows["duration"]]
-        PRMS = ca.reshape(par[rows["points"]], N_PRM, nt)
-        wb = par[rows["joint_weights"]][self.body]
-        c_limit = par[rows["joint_limit_weight"]]
+        prms = ca.reshape(par[rows["points"]], N_PRM, self.nt)
+        quad = ca.DM(self.quadrature).T * T / OBJECTIVE_SCALE
+        return T, prms, par[rows["joint_weights"]][self.body], par[rows["joint_limit_weight"]], quad
+
+    def objective_and_rows(self, P: ca.MX, par: ca.MX) -> tuple[ca.MX, ca.MX]:
+        """The scaled objective (Eq. (12): weighted squared body torques, with the joint-limit and regularisation
+        terms, by the trapezoidal rule on the grid) and the per-point rows of every grid point (``point_names``,
+        point after point) of the control points P (n_dof·n_control, column after column) and parameters `par`.
+        The NLP takes P = E z; the benchmarks' naive formulation takes P itself."""
+        n, nc, nt, nb = self.n, self.nc, self.nt, self.nb
+        b = self.basis
+        T, prms, wb, c_limit, quad = self._parameter_symbols(par)
         Q = ca.reshape(P, n, nc)
         X = ca.vertcat(ca.mtimes(Q, ca.DM(b.N.T)), ca.mtimes(Q, ca.DM(b.dN.T)) / T, ca.mtimes(Q, ca.DM(b.ddN.T)) / T ** 2)
-        nb, no = self.nb, self.n_out
-        OUT = self.F.map(nt, self.mode, self.options.threads)(X, PRMS)
-        quad = ca.DM(self.quadrature).T * T / OBJECTIVE_SCALE
+        OUT = self.F.map(nt, self.mode, self.options.threads)(X, prms)
         tau = OUT[:nb, :]
         qd_body = X[n:2 * n, :][self.body, :]
-        eps = self.options.regularization
-        PHI, _, PHI_H = self.F_limit.map(nt)(X[:n, :])
-        f = ca.sum2(quad * (ca.sum1(self._objective_weights(tau, wb) * tau ** 2) + eps * ca.sum1(qd_body ** 2)
-                            + c_limit * PHI))
-        self.nlp = {"x": z, "p": par, "f": f, "g": ca.vec(OUT)}
-        self.f_eval = ca.Function("f", [z, par], [f])
-        self.g_eval = ca.Function("g", [z, par], [self.nlp["g"]])
-        self._bounds_and_names()
-        self._symbols = (z, par, T, PRMS, wb, c_limit, quad, PHI_H)
+        PHI = self.F_limit.map(nt)(X[:n, :])[0]
+        f = ca.sum2(quad * (ca.sum1(self._objective_weights(tau, wb) * tau ** 2)
+                            + self.options.regularization * ca.sum1(qd_body ** 2) + c_limit * PHI))
+        return f, ca.vec(OUT)
 
     @property
     def jac_g(self) -> ca.Function:
@@ -524,8 +531,10 @@ class LiftProblem:
         """jac_g and hess, built on first use (the solvers use oracle.py; the graphs cost build time and memory)."""
         n, nc, nt, nb, no = self.n, self.nc, self.nt, self.nb, self.n_out
         b = self.basis
-        z, par, T, PRMS, wb, c_limit, quad, PHI_H = self._symbols
+        z, par = self.nlp["x"], self.nlp["p"]
+        T, PRMS, wb, c_limit, quad = self._parameter_symbols(par)
         E = ca.sparsify(ca.DM(self.E))
+        PHI_H = self.F_limit.map(nt)(ca.mtimes(ca.reshape(ca.mtimes(E, z), n, nc), ca.DM(b.N.T)))[2]
         eps = self.options.regularization
         # exact constraint Jacobian: one mapped Jacobian per time point in the point coordinates y, chained through
         # ∂y_k/∂z (the spline basis)

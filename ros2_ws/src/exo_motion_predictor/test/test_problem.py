@@ -92,6 +92,23 @@ def test_symmetry_mode_leaves_out_the_rows_it_satisfies_identically():
     assert abs(row["clearance:left_thigh_3"] - row["clearance:right_thigh_3"]) < 1e-12
 
 
+def test_the_full_problem_of_symmetric_control_points_is_the_symmetric_nlp():
+    """``objective_and_rows`` of the full problem (bench_lift's naive control-point form) at the control points of
+    symmetric variables z: the symmetric NLP's objective, and its rows where the two modes share them."""
+    full, sym = (LiftProblem(subject_model(), OPTIONS, symmetric=s) for s in (False, True))
+    task = LiftTask(load_mass=20.0, assist=Assist(waist=30.0, knee=10.0))
+    _, par = task_parameters(sym, task, sym.model)
+    P, p = ca.MX.sym("P", full.n * full.nc), ca.MX.sym("p", full.npar)
+    chapter = ca.Function("chapter", [P, p], list(full.objective_and_rows(P, p)))
+    rng = np.random.default_rng(11)
+    for _ in range(3):
+        z = rng.uniform(sym.lbx, sym.ubx) * 0.3
+        f, g = (np.asarray(v).ravel() for v in chapter(sym.E @ z, par))
+        np.testing.assert_allclose(f, float(sym.f_eval(z, par)), rtol=1e-12)
+        rows = [full.g_names.index(name) for name in sym.g_names]
+        np.testing.assert_allclose(g[rows], np.asarray(sym.g_eval(z, par)).ravel(), rtol=1e-10, atol=1e-10)
+
+
 def test_both_forms_of_the_dynamics_give_the_same_per_point_functions():
     """Newton–Euler (default; FJ's dynamic rows by the analytic RNEA derivatives) and Eq. (10) (CasADi's
     derivatives): the same per-point outputs and derivatives (FJ, F_lite, FH), with a spring assist."""
