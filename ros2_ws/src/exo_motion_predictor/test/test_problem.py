@@ -1,5 +1,6 @@
 """The NLP's change of variables P = E z (problem.LiftProblem._reduction) in both modes, the mirror map of the
-body model it rests on, the per-point rows the symmetry mode leaves out, and the two forms of the dynamics
+body model it rests on, the per-point rows the symmetry mode leaves out, the full problem at the symmetry mode's
+control points (its objective and rows: the symmetric NLP's), and the two forms of the dynamics
 (Newton–Euler, Eq. (10)): the same per-point functions and the same optimum; the per-point functions shared by
 the problems of every grid."""
 
@@ -99,11 +100,11 @@ def test_the_full_problem_of_symmetric_control_points_is_the_symmetric_nlp():
     task = LiftTask(load_mass=20.0, assist=Assist(waist=30.0, knee=10.0))
     _, par = task_parameters(sym, task, sym.model)
     P, p = ca.MX.sym("P", full.n * full.nc), ca.MX.sym("p", full.npar)
-    chapter = ca.Function("chapter", [P, p], list(full.objective_and_rows(P, p)))
+    form = ca.Function("control_point_form", [P, p], list(full.objective_and_rows(P, p)))
     rng = np.random.default_rng(11)
     for _ in range(3):
         z = rng.uniform(sym.lbx, sym.ubx) * 0.3
-        f, g = (np.asarray(v).ravel() for v in chapter(sym.E @ z, par))
+        f, g = (np.asarray(v).ravel() for v in form(sym.E @ z, par))
         np.testing.assert_allclose(f, float(sym.f_eval(z, par)), rtol=1e-12)
         rows = [full.g_names.index(name) for name in sym.g_names]
         np.testing.assert_allclose(g[rows], np.asarray(sym.g_eval(z, par)).ravel(), rtol=1e-10, atol=1e-10)
