@@ -18,7 +18,7 @@ import pytest
 REPO = Path(__file__).resolve().parents[2]
 CONFIG = REPO / 'ros2_ws' / 'src' / 'exo_motion_predictor' / 'config'
 NAMESPACE = 'test'
-MAX_ITER = 25  # with machine code 8 iterations took under a tenth of a second: too few feedback messages
+MAX_ITER = 15  # below every remote task's iterations on this grid (18-30); 8 iterations were too few feedback messages
 PLANNER_PARAMS = ['problem.n_times:=5', 'problem.n_control:=4', f'solver.max_iter:={MAX_ITER}',
                   'publish_unconverged:=true']
 

@@ -18,7 +18,7 @@ from cdr_strict import check_exact_cdr
 from exo_motion_predictor.remote.client import NoReply, RemoteError, RemotePlanner
 
 NAMESPACE = 'test'  # the bridges' namespace parameter in conftest.py
-MAX_ITER = 25  # the planner's solver.max_iter in conftest.py
+MAX_ITER = 15  # the planner's solver.max_iter in conftest.py
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow, pytest.mark.timeout(240)]
 

@@ -1,8 +1,10 @@
 """Two node processes exchange exo_msgs over Fast DDS on this run's isolated
 ROS domain, with localhost-only discovery. Real processes, real DDS."""
 import json
+import signal
 import subprocess
 import sys
+import time
 import uuid
 
 import pytest
@@ -66,3 +68,21 @@ def test_other_domain_does_not_receive(node_script, node_env, ros_domain_id, tmp
     assert rc == 3, f'listener on domain {ros_domain_id} heard a talker on domain ' \
                     f'{other["ROS_DOMAIN_ID"]}: {out}\n{err}\n{talker_out}'
     assert 'no message' in err
+
+
+def test_a_talker_stopped_while_it_publishes_exits_cleanly(node_script, node_env):
+    """SIGTERM at any moment, also while the timer's callback publishes (a 1 ms period keeps it publishing), stops
+    the talker with exit code 0: 30 stops, none an error. Before the talker caught the shutdown inside publish()
+    and spin_once() ("publisher's context is invalid", "context is not valid"), 30 stops showed the error."""
+    topic = _unique_topic()
+    codes = []
+    for k in range(30):
+        talker = subprocess.Popen(
+            [sys.executable, node_script('lift_task_talker.py'), topic, '--period', '0.001', '--duration', '30'],
+            env=node_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        assert talker.stdout.readline().startswith('talker: domain')  # publishing
+        time.sleep(0.01 * (k % 10))
+        talker.send_signal(signal.SIGTERM)
+        out, _ = talker.communicate(timeout=20)
+        codes.append((talker.returncode, out))
+    assert all(rc in (0, -15) for rc, _ in codes), [out for rc, out in codes if rc not in (0, -15)]

@@ -23,7 +23,12 @@ class LiftTaskTalker(Node):
         self.create_timer(period, self._tick)
 
     def _tick(self):
-        self._pub.publish(make_lift_task(self._seq))
+        try:
+            self._pub.publish(make_lift_task(self._seq))
+        except Exception:  # rclpy's RCLError: a SIGTERM shut the context down while this callback published
+            if self.context.ok():
+                raise
+            return
         self._seq += 1
 
 
@@ -43,6 +48,9 @@ def main(argv=None):
             rclpy.spin_once(node, timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except Exception:  # rclpy's RCLError: a SIGTERM shut the context down inside spin_once
+        if rclpy.ok():
+            raise
     finally:
         node.destroy_node()
         rclpy.try_shutdown()

@@ -479,6 +479,18 @@ class HumanModel:
     def torque_limits(self) -> tuple[np.ndarray, np.ndarray]:
         return np.array([d.tau_lower for d in self.dofs]), np.array([d.tau_upper for d in self.dofs])
 
+    def neutral_weights(self) -> np.ndarray:
+        """γ_i of the discomfort of displacement from the neutral posture per DOF (data/neutral_posture.csv; a
+        bilateral row gives both sides; 0 where the file has none)."""
+        gamma = np.zeros(self.ndof)
+        names = self.dof_names
+        for r in _read_csv("neutral_posture.csv"):
+            hits = [i for i, n in enumerate(names) if n in (r["dof"], f"right_{r['dof']}", f"left_{r['dof']}")]
+            if not hits:
+                raise ValueError(f"neutral_posture.csv: unknown DOF {r['dof']!r}")
+            gamma[hits] = float(r["gamma"])
+        return gamma
+
     def local_point(self, segment: str, landmark: str) -> np.ndarray:
         """A zero-posture landmark expressed in the DH frame that carries `segment`."""
         i = self.segment_dof(segment)

@@ -78,7 +78,7 @@ def _compile(args: argparse.Namespace) -> int:
     model = task.model()
     t0 = time.perf_counter()
     problem = cached_problem(model, ProblemOptions(hessian=args.hessian, compiled="build"), task.objective,
-                             task.solve_symmetric(model))
+                             task.solve_symmetric(model), task.human_model)
     names, missing = compile_problem(problem)
     print(f"{len(names) - len(missing)} of {len(names)} per-point functions as machine code "
           f"({problem.point_key()}) in {time.perf_counter() - t0:.1f} s")
@@ -199,8 +199,8 @@ def _add_task_arguments(p: argparse.ArgumentParser) -> None:
                    help="box depth (x), width (y) and height (z) in m (default %(default)s); the grip width must "
                         "fit the width")
     p.add_argument("--joint-limit-weight", type=float, default=LiftTask().joint_limit_weight, metavar="C",
-                   help="weight of the joint-limit discomfort term in N²·m² (default %(default)g; 0 = the plain "
-                        "objective)")
+                   help="weight of the discomfort term (joint limits, spine and hip displacement from neutral) in "
+                        "N²·m² (default %(default)g; 0 = the plain objective)")
     p.add_argument("--symmetry", choices=SYMMETRY, default="auto",
                    help="mirror-symmetric solve: auto (when the task is symmetric; default), on (required) or off")
     p.add_argument("--solver", choices=("ipopt", "sqp"), default="ipopt")

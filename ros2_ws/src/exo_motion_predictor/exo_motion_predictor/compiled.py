@@ -45,7 +45,7 @@ _RUNNING: set[subprocess.Popen] = set()
 """The compilers running in this process, each the leader of its own process group (``stop_compilers``)."""
 _LOG = logging.getLogger(__name__)
 _PACKAGE = Path(__file__).resolve().parent
-_GRAPH_MODULES = ("body_model", "kinematics", "dynamics", "derivatives", "splines", "tasks", "problem")
+_GRAPH_MODULES = ("body_model", "kinematics", "dynamics", "derivatives", "passive", "splines", "tasks", "problem")
 
 
 def cache_dir() -> Path:

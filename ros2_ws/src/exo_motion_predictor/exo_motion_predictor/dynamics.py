@@ -30,11 +30,26 @@ Ground reaction ("global force transformation"): the wrench the ground must supp
 force of Eq. (10) along six world-fixed virtual axes through the inertial frame (translations along and
 rotations about x, y, z). It is applied where the body meets the ground, split between the feet:
 
-* ZMP: x = −M_y/F_z, y = M_x/F_z on the ground (z = 0), moments about the inertial origin.
-* Split (documented choice): the right foot takes w = (y_L − y_zmp)/(y_L − y_R) of the force and the free
-  moment, the left foot 1 − w, where y_R, y_L are the lateral positions of the ankle joint centres. Each
-  foot's centre of pressure is (x_zmp, y_foot, 0), so the two forces reproduce the total force and moment
-  exactly and the residual at the six global DOF vanishes. The task keeps y_R ≤ y_zmp ≤ y_L (0 ≤ w ≤ 1).
+* ZMP: with F the ground force and M its moment about the inertial origin (world coordinates),
+  x_zmp = −M_y/F_z, y_zmp = M_x/F_z on the ground plane z = 0; the free moment τ_free = M_z − (x_zmp F_y −
+  y_zmp F_x) is what is left of M about the ZMP (its x and y components vanish there), about world z.
+* Feet's lateral positions (documented choice): y_R, y_L are the world y of the origins of the right and left
+  hindfoot DH frames (the frames of the ankle_inversion DOF that carry the hindfoot segments,
+  ``fr.A[k][1, 3]``, ``kinematics.foot_frames``) in the current posture q. That origin lies on the toe-flexion
+  axis; at the zero posture it is the MTP landmark (x_MTP, y_AJC, 0), on the ground under the balls of the foot
+  and in line with the ankle joint centre. It is not the ankle joint centre: when the foot rolls or yaws its y
+  differs from the current ankle joint centre's, and when the foot moves at all it differs from the zero-posture
+  ankle lines (the standing foot targets that bound y_zmp in the task; the task's foot tolerances keep these
+  differences sub-millimetre, but 0.25 mm at ~450 N per foot is already ~0.1 N·m).
+* Split: w = (y_L − y_zmp)/(y_L − y_R). The right hindfoot segment (``FEET``; the toes take none) takes the
+  force w·F (all three components) at its centre of pressure (x_zmp, y_R, 0) and the pure moment (0, 0, w·τ_free)
+  about world z; the left foot (1 − w)·F at (x_zmp, y_L, 0) and (0, 0, (1 − w)·τ_free). Both centres of pressure
+  are on the ground plane z = 0 at the ZMP's x, not at the hindfoot origins' current x, z. Since
+  w·y_R + (1 − w)·y_L = y_zmp, the two wrenches sum to exactly F and M (about the origin: (x_zmp, y_zmp, 0) × F
+  + τ_free·ẑ = M) for any posture with y_R ≠ y_L, so the residual at the six global DOF vanishes to rounding.
+  w is not clamped: if y_zmp leaves [y_R, y_L], one foot's share is negative (it pulls). The task bounds
+  y_zmp between the standing targets' y, which the current y_R, y_L follow within the foot position tolerance,
+  so w stays within [0, 1] up to that tolerance over the foot spacing.
 
 Exoskeleton assist (section 5.1): a moment G about an axis parallel to the inertial y-axis, applied to
 the distal segment of a joint and its reaction to the proximal one (an exoskeleton acts between two
@@ -246,7 +261,8 @@ def ground_wrench(model: HumanModel, fr: Frames, loads: Loads) -> tuple[ca.SX, c
 
 @dataclass
 class Contact:
-    """Ground contact at one time: ZMP (m), right-foot share w, per-foot forces (N), CoPs (m), free moment (N·m)."""
+    """Ground contact at one time (world coordinates): ZMP (x, y; m), right-foot share w, per-foot forces (N), CoPs
+    (x_zmp, y of the foot's hindfoot frame origin, 0; m), free moment about world z (N·m), total ground force (N)."""
 
     zmp: ca.SX
     weight_right: ca.SX
@@ -263,13 +279,15 @@ FEET = ("right_hindfoot", "left_hindfoot")
 
 
 def split_contact(model: HumanModel, fr: Frames, force: ca.SX, moment: ca.SX) -> Contact:
-    """ZMP and the documented split of the ground reaction between the feet (module docstring)."""
+    """ZMP and the documented split of the ground reaction between the feet (module docstring), by the world y of
+    the hindfoot DH-frame origins in the posture of `fr`."""
     y_r, y_l = (fr.A[model.segment_dof(seg)][1, 3] for seg in FEET)
     return split_between(force, moment, y_r, y_l)
 
 
 def split_between(force: ca.SX, moment: ca.SX, y_r: ca.SX, y_l: ca.SX) -> Contact:
-    """``split_contact`` for the feet's lateral positions y_r, y_l (m)."""
+    """``split_contact`` for the feet's lateral positions y_r, y_l (m, world; each foot's CoP is (x_zmp, y_foot, 0)),
+    from the ground force and its moment about the inertial origin."""
     x = -moment[1] / force[2]
     y = moment[0] / force[2]
     free = moment[2] - (x * force[1] - y * force[0])
@@ -332,7 +350,8 @@ def standing_dynamics(model: HumanModel, fr: Frames, qd: ca.SX, qdd: ca.SX, load
 
 
 def foot_loads(contact: Contact) -> list[tuple[ca.SX, ca.SX, ca.SX]]:
-    """Per foot of ``FEET``: centre of pressure (m), force (N) and its share of the free moment (N·m, about z)."""
+    """Per foot of ``FEET``: centre of pressure (m), force (N) and its share of the free moment (N·m, about world z),
+    all in world coordinates."""
     shares = (contact.weight_right, 1 - contact.weight_right)
     return [(cop, grf, ca.vertcat(0, 0, share * contact.free_moment))
             for cop, grf, share in ((contact.cop_right, contact.force_right, shares[0]),

@@ -110,7 +110,7 @@ def fine_trajectory(pred: Prediction, n: int = 61) -> Trajectory:
     model, task = _model(pred), _task(pred)
     times = np.linspace(0.0, pred.duration, n)
     return evaluate(model, pred.control_points, pred.duration, times, task.load_mass,
-                    assist_function(model, task, times))
+                    assist_function(model, task, times), task.human_model)
 
 
 def _new_figure(w: float, h: float, dpi: int = 110):
@@ -258,7 +258,7 @@ def snapshot_figure(predictions: Prediction | Sequence[Prediction], path: str | 
         times = np.linspace(0.0, pred.duration, n)
         model, task = _model(pred), _task(pred)
         traj = evaluate(model, pred.control_points, pred.duration, times, task.load_mass,
-                        assist_function(model, task, times))
+                        assist_function(model, task, times), task.human_model)
         frames.append((times, traj, *_frame_limits(pred, fine_trajectory(pred, 11))))
     # one scale and one panel shape for every panel: the widest span of any view, the union of the heights
     span = max(hi - lo for *_, horizontal, _ in frames for lo, hi in horizontal.values())

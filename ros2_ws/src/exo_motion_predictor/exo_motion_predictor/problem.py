@@ -8,13 +8,21 @@ mode, the mirror relations of ``HumanModel.mirror``: every left DOF equals its r
 lateral DOF (pelvis sideways translation, yaw and roll, spine and neck lateral bending and rotation) are
 zero, which halves the variables (96 against 212 by default).
 
+The human model (``LiftProblem.human``, ``LiftTask.human_model``; without it the chapter's model): the body DOF's
+rows are the active (muscular) torques τ = τ_net − τ_passive(q), the net torques of Eq. (10) less the passive
+moments of stretched muscles and ligaments (passive.py); the hamstrings' rows below; the discomfort's
+displacement term.
+
 Objective (Eq. (12)): f = ∫₀ᵀ Σ_i w_i τ_i² dt over the 49 body DOF ("normalized" divides each τ_i by its
-torque limit in the direction of τ_i) plus the joint-limit discomfort c ∫ Σ_i φ_i(q_i) dt (c =
+torque limit in the direction of τ_i) plus the discomfort c ∫ Σ_i [φ_i(q_i) + γ_i (q_i / range_i)²] dt (c =
 ``LiftTask.joint_limit_weight``; c = 0 is the chapter's plain objective) and a small velocity
-regularisation (``ProblemOptions.regularization``); trapezoidal rule on the time grid. φ_i = (1 − u)³ for
-u < 1 at either end of the joint's range, u = distance to the limit / (zone × range), else 0: a C² penalty
-that acts only within ``joint_limit_zone`` (10 %) of each limit, as the discomfort function of Marler et
-al. 2005 (SAE 2005-01-2680) does, and keeps joints off their limits unless the effort needs them there.
+regularisation (``ProblemOptions.regularization``); trapezoidal rule on the time grid. The discomfort is
+that of Marler et al. 2005 (SAE 2005-01-2680) in two parts. Joint limits: φ_i = (1 − u)³ for u < 1 at either
+end of the joint's range, u = distance to the limit / (zone × range), else 0: a C² penalty that acts only
+within ``joint_limit_zone`` (10 %) of each limit and keeps joints off their limits unless the effort needs
+them there. Displacement from the neutral posture q = 0, normalised by the range, with the weights γ_i of
+data/neutral_posture.csv (the spine's DOF and the hips' adduction and rotation; the others 0), in the human
+model only.
 
 Constraints on the time grid t_k:
 * Eq. (13) joint limits: bounds on z (the convex-hull property of B-splines then keeps q(t) within the
@@ -30,14 +38,17 @@ Constraints on the time grid t_k:
   ``grip_tolerance`` in between, the progress along the path 0 at t = 0, 1 at t = T and within [0, 1] in between.
 * Box clearance: every sphere of the body surface (``HumanModel.surface``: thighs, shanks, forearms, trunk)
   outside the box (signed distance ≥ radius).
+* Hamstrings (human model): each hip's flexion within the range its knee's flexion leaves
+  (``passive.hamstring_range`` ≥ 0).
 * Eq. (16) ZMP inside the foot support region (heels to the balls of the feet, between the ankle lines, with
   a margin), a ground reaction that pushes (F_z ≥ 0) within a friction cone.
-In the symmetry mode the rows the mirror relations satisfy identically (the left foot, the left spheres,
-the grips' sideways offset and their separation along x and z) are left out.
+In the symmetry mode the rows the mirror relations satisfy identically (the left foot, the left spheres, the
+left hamstrings, the grips' sideways offset and their separation along x and z) are left out.
 
 Derivatives: exact first derivatives, one Jacobian per time point, mapped over the grid: in the recursive
 Newton–Euler form (``ProblemOptions.dynamics``, the default) the torque and ground rows' by the analytic RNEA
-derivatives (``derivatives``), the rest by automatic differentiation of the SX graph (all of it in Eq. (10)'s),
+derivatives (``derivatives``; the passive moments' by automatic differentiation), the rest by automatic
+differentiation of the SX graph (all of it in Eq. (10)'s),
 taken w.r.t. the point's free coordinates y (q = S y, ``posture_basis``: the mirror relations and the flat
 toes hold inside the point functions, so each differentiates along only the directions this mode can move)
 and chained to z through the spline basis. Hessian of the Lagrangian ("quasi-static", default): Gauss–Newton for
@@ -63,6 +74,7 @@ from .compiled import COMPILED
 from .derivatives import standing_jacobian
 from .dynamics import DYNAMICS, Contact, check_method, frames_for, split_between, standing_dynamics
 from .kinematics import foot_frames, hand_points, point, recursion
+from .passive import hamstring_range, passive_moments
 from .splines import SplineBasis, basis
 from .tasks import DEFAULTS, assist_law
 
@@ -174,6 +186,11 @@ def reverse_jacobian(ex: ca.SX, x: ca.SX, p: ca.SX) -> ca.SX:
     return fn.factory("rows_jac", fn.name_in(), ["jac:o0:i0"])(x, p)
 
 
+def neutral_discomfort(q: ca.SX, gamma: np.ndarray, span: np.ndarray) -> ca.SX:
+    """Σ γ_i (q_i / range_i)² of the module docstring: the displacement from the neutral posture (q = 0)."""
+    return ca.sum1(ca.DM(gamma) * (q / ca.DM(span)) ** 2)
+
+
 def limit_discomfort(q: ca.SX, lo: np.ndarray, hi: np.ndarray, zone: float) -> ca.SX:
     """Σ φ_i(q_i) of the module docstring: (1 − u)³ within `zone` × range of either limit, else 0."""
     width = zone * (hi - lo)
@@ -182,8 +199,8 @@ def limit_discomfort(q: ca.SX, lo: np.ndarray, hi: np.ndarray, zone: float) -> c
 
 
 _POINT_FUNCTIONS: dict[tuple, dict[str, Any]] = {}
-"""The per-point functions built so far, by (model, symmetry mode, Hessian kind, form of the dynamics): what they
-depend on (``LiftProblem.point_key``), not the grid."""
+"""The per-point functions built so far, by (model, symmetry mode, Hessian kind, form of the dynamics, model kind):
+what they depend on (``LiftProblem.point_key``), not the grid."""
 
 
 def _per_point(build: Callable[[LiftProblem], Any]) -> property:
@@ -201,14 +218,16 @@ def _per_point(build: Callable[[LiftProblem], Any]) -> property:
 
 
 class LiftProblem:
-    """The NLP for one body model, discretisation and symmetry mode; task data (load, box, path, assist,
+    """The NLP for one body model, discretisation, symmetry mode and model kind (``human``: the module docstring's
+    human model, else the chapter's); task data (load, box, path, assist,
     duration, weights) are parameters, so the problem is built once and re-solved for any task of the same
     subject (and, with ``symmetric``, any symmetric task)."""
 
     def __init__(self, model: HumanModel, options: ProblemOptions = ProblemOptions(), objective: str = "effort",
-                 symmetric: bool = False):
+                 symmetric: bool = False, human: bool = True):
         options.validate()
         self.model, self.options, self.objective, self.symmetric = model, options, objective, symmetric
+        self.human = human
         n, nc, nt = model.ndof, options.n_control, options.n_times
         self.n, self.nc, self.nt = n, nc, nt
         self.s = np.linspace(0.0, 1.0, nt)
@@ -220,7 +239,8 @@ class LiftProblem:
         self.mode = "thread" if options.threads > 1 else "serial"
         self.spheres = model.surface()
         self.foot_targets = [model.frame_zero(model.segment_dof(s + "_hindfoot")) for s in ("right", "left")]
-        self._point_functions = _POINT_FUNCTIONS.setdefault((model, symmetric, options.hessian, options.dynamics), {})
+        self._point_functions = _POINT_FUNCTIONS.setdefault((model, symmetric, options.hessian, options.dynamics, human),
+                                                            {})
         self._rows()
         self._reduction()
         self._assemble()
@@ -233,7 +253,9 @@ class LiftProblem:
         names += ["vertical_ground_reaction", "zmp_x", "zmp_y", "friction_cone", *HAND_ROWS]
         names += [f"{side}_foot_{c}" for side in ("right", "left") for c in FOOT_ROWS]
         names += [f"clearance:{s.name}" for s in self.spheres]
-        dropped = ("grips_across_path_2", "grip_separation_x", "grip_separation_z", "left_foot_", "clearance:left_")
+        names += [f"hamstring_range:{side}" for side in ("right", "left")] if self.human else []
+        dropped = ("grips_across_path_2", "grip_separation_x", "grip_separation_z", "left_foot_", "clearance:left_",
+                   "hamstring_range:left")
         self.keep = [i for i, nm in enumerate(names) if not (self.symmetric and nm.startswith(dropped))]
         self.point_names = [names[i] for i in self.keep]
         self.n_out = len(self.keep)
@@ -314,7 +336,7 @@ class LiftProblem:
 
     def _dynamic_jacobian(self, y: ca.SX, prm: ca.SX) -> ca.SX:
         """∂/∂y of the dynamic rows (torques and ``_ground_rows``: those before ``kinematic_rows``, kept in every mode)
-        by ``derivatives.standing_jacobian``."""
+        by ``derivatives.standing_jacobian``, less the passive moments' (functions of q only)."""
         m, n = self.model, self.n
         qy, qdy, qddy = self._free_states(y)
         q = ca.SX.sym("q", n)
@@ -325,7 +347,11 @@ class LiftProblem:
         wrench, feet_y = ca.SX.sym("wrench", 6), ca.SX.sym("feet_y", 2)
         ground = self._ground_rows(split_between(wrench[3:], wrench[:3], feet_y[0], feet_y[1]))
         d_ground = ca.mtimes(ca.substitute(ca.jacobian(ground, wrench), wrench, jac.ground_wrench), jac.d_ground_wrench)
-        return ca.vertcat(jac.d_tau, d_ground)
+        d_tau = jac.d_tau
+        if self.human:
+            d_passive = ca.substitute(ca.jacobian(passive_moments(m, q)[self.body.tolist()], q), q, ca.densify(qy))
+            d_tau = d_tau - ca.horzcat(ca.mtimes(d_passive, ca.DM(self.S)), ca.SX(self.nb, 2 * self.ns))
+        return ca.vertcat(d_tau, d_ground)
 
     @_per_point
     def F_lite(self) -> ca.Function:
@@ -353,10 +379,15 @@ class LiftProblem:
 
     @_per_point
     def F_limit(self) -> ca.Function:
-        """The joint-limit discomfort Σ φ_i of q (module docstring), its gradient and its Hessian's diagonal."""
+        """The discomfort Σ φ_i of q (module docstring: joint limits and displacement from neutral), its gradient and
+        its Hessian's diagonal (both terms are separable: the diagonal is the Hessian)."""
         q = ca.SX.sym("q", self.n)
         lo, hi = self.model.limits()
         phi = limit_discomfort(q[self.body.tolist()], lo[self.body], hi[self.body], DEFAULTS["joint_limit_zone"])
+        gamma = self.model.neutral_weights()[self.body] * self.human
+        weighted = [int(i) for i in np.flatnonzero(gamma)]
+        rows = [int(self.body[i]) for i in weighted]
+        phi = phi + neutral_discomfort(q[rows], gamma[weighted], (hi - lo)[self.body][weighted])
         return ca.Function("F_limit", [q], [phi, ca.gradient(phi, q), ca.diag(ca.hessian(phi, q)[0])])
 
     @_per_point
@@ -389,10 +420,10 @@ class LiftProblem:
 
     def point_key(self) -> str:
         """What the per-point functions depend on besides the code: subject, symmetry mode, Hessian kind, form
-        of the dynamics."""
+        of the dynamics, human or chapter model."""
         m = self.model
         return (f"stature={m.stature!r} mass={m.mass_parameter!r} symmetric={self.symmetric} "
-                f"hessian={self.options.hessian} dynamics={self.options.dynamics}")
+                f"hessian={self.options.hessian} dynamics={self.options.dynamics} human={self.human}")
 
     def _point_outputs(self, q: ca.SX, qd: ca.SX, qdd: ca.SX, prm: ca.SX) -> ca.SX:
         """The kept rows of: body-DOF torques (Eq. (10), in the form ``options.dynamics``), vertical ground
@@ -401,6 +432,8 @@ class LiftProblem:
         method = self.options.dynamics
         fr = frames_for(m, q, qd, qdd, method)
         tau, contact = standing_dynamics(m, fr, qd, qdd, prm[PRM["load_mass"]], self.assist_moments(q, prm), method)
+        if self.human:
+            tau = tau - passive_moments(m, q)  # the active part (passive.py)
         rh, lh = hand_points(m, fr)
         centre = (rh + lh) / 2
         rel = centre - prm[PRM["path_start"]]
@@ -410,7 +443,8 @@ class LiftProblem:
                 for f, t in zip(foot_frames(m, fr), self.foot_targets)]
         half = prm[PRM["box_half"]]
         clearance = [box_distance(point(fr.A[s.dof], s.centre), centre, half) - s.radius for s in self.spheres]
-        out = ca.vertcat(tau[self.body], self._ground_rows(contact), hands, *feet, *clearance)
+        hamstrings = [hamstring_range(m, q)] if self.human else []
+        out = ca.vertcat(tau[self.body], self._ground_rows(contact), hands, *feet, *clearance, *hamstrings)
         return out[self.keep]
 
     def _ground_rows(self, contact: Contact) -> ca.SX:
@@ -607,9 +641,9 @@ class LiftProblem:
         foot = np.array([pos, pos, pos, ang, ang, ang] * 2)
         ns = len(self.spheres)
         lb = np.concatenate([tl[self.body], [DEFAULTS["min_vertical_grf"], x_lo, y_r, 0.0], np.full(5, -grip),
-                             [progress[0]], -foot, np.zeros(ns)])
+                             [progress[0]], -foot, np.zeros(ns), np.zeros(2 * self.human)])
         ub = np.concatenate([tu[self.body], [np.inf, x_hi, y_l, np.inf], np.full(5, grip), [progress[1]], foot,
-                             np.full(ns, np.inf)])
+                             np.full(ns, np.inf), np.full(2 * self.human, np.inf)])
         return lb[self.keep], ub[self.keep]
 
     def _bounds_and_names(self) -> None:
@@ -675,6 +709,8 @@ class LiftProblem:
 
 
 @lru_cache(maxsize=8)
-def cached_problem(model: HumanModel, options: ProblemOptions, objective: str, symmetric: bool) -> LiftProblem:
-    """Problems are built once per (model, options, objective, symmetry mode) and re-used for every task."""
-    return LiftProblem(model, options, objective, symmetric)
+def cached_problem(model: HumanModel, options: ProblemOptions, objective: str, symmetric: bool,
+                   human: bool = True) -> LiftProblem:
+    """Problems are built once per (model, options, objective, symmetry mode, model kind) and re-used for every
+    task."""
+    return LiftProblem(model, options, objective, symmetric, human)

@@ -20,6 +20,7 @@ from scipy.integrate import trapezoid
 from .body_model import ASSIST_JOINTS, HumanModel, subject_model
 from .dynamics import standing_function
 from .kinematics import fk_function
+from .passive import passive_trajectory
 from .splines import basis
 from .strategy import LiftStrategy, lift_strategy
 from .tasks import LiftTask, assist_function
@@ -43,12 +44,19 @@ class Trajectory:
     left_grip: np.ndarray
     right_foot: np.ndarray  # (n, 4, 4) hindfoot frame poses
     left_foot: np.ndarray
+    tau_passive: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))  # N·m, passive part of tau (passive.py)
+
+    @property
+    def tau_active(self) -> np.ndarray:
+        """The active (muscular) part of the joint torques, τ − τ_passive (N·m)."""
+        return self.tau - self.tau_passive if self.tau_passive.shape == self.tau.shape else self.tau
 
 
 def evaluate(model: HumanModel, control_points: np.ndarray, duration: float, times: np.ndarray,
-             load_mass: float, assist_fn) -> Trajectory:
+             load_mass: float, assist_fn, passive: bool = True) -> Trajectory:
     """Motion from the B-spline control points (n_dof × n_control) and its inverse dynamics standing on the
-    feet; ``assist_fn(q) -> (4,)`` gives the assist extension moments at a posture and time index."""
+    feet; ``assist_fn(q) -> (4,)`` gives the assist extension moments at a posture and time index;
+    ``passive``: the joints' passive moments (passive.py; the human model's), else zero."""
     b = basis(control_points.shape[1], duration, times)
     q, qd, qdd = (m.T for m in b.evaluate(control_points))
     nt = len(times)
@@ -57,7 +65,9 @@ def evaluate(model: HumanModel, control_points: np.ndarray, duration: float, tim
     tau, zmp, fr, fl, _, _ = (np.asarray(v).T for v in sd(q.T, qd.T, qdd.T, load_mass, assist.T))
     rg, lg, rf, lf, com, _ = (np.asarray(v) for v in fk(q.T))
     feet = [m.reshape(4, nt, 4).transpose(1, 0, 2) for m in (rf, lf)]  # the maps' 4 × 4n → (n, 4, 4)
-    return Trajectory(np.asarray(times, float), q, qd, qdd, tau, assist, fr, fl, zmp, com.T, rg.T, lg.T, *feet)
+    tau_passive = passive_trajectory(model, q) if passive else np.zeros_like(q)
+    return Trajectory(np.asarray(times, float), q, qd, qdd, tau, assist, fr, fl, zmp, com.T, rg.T, lg.T, *feet,
+                      tau_passive=tau_passive)
 
 
 @lru_cache(maxsize=32)
@@ -67,9 +77,10 @@ def _over_the_grid(model: HumanModel, n: int) -> tuple[ca.Function, ca.Function]
 
 
 def objective_values(model: HumanModel, traj: Trajectory, weights: np.ndarray) -> tuple[float, float]:
-    """Eq. (12) by the trapezoidal rule: effort ∫Σ w τ² dt (N²·m²·s) and normalised ∫Σ w (τ/τ_lim)² dt (s)."""
+    """Eq. (12) by the trapezoidal rule over the active torques (``Trajectory.tau_active``): effort ∫Σ w τ² dt
+    (N²·m²·s) and normalised ∫Σ w (τ/τ_lim)² dt (s)."""
     body = model.body_dofs
-    tau = traj.tau[:, body]
+    tau = traj.tau_active[:, body]
     w = weights[body]
     tl, tu = model.torque_limits()
     lim = np.where(tau >= 0, tu[body], -tl[body])
@@ -122,7 +133,7 @@ class Prediction:
             f"status: {self.status} ({'success' if self.success else 'FAILED'}), {self.iterations} iterations, "
             f"solve {self.solve_time:.2f} s (build {self.build_time:.2f} s)",
             f"effort ∫Στ²dt = {self.effort_objective:.1f} N²·m²·s, normalised = {self.normalized_objective:.4f} s"
-            f" (optimised: {self.objective}, plus joint-limit discomfort {self.discomfort_objective:.1f})",
+            f" (optimised: {self.objective}, plus discomfort {self.discomfort_objective:.1f})",
             f"max constraint violation {self.max_violation:.2e}; {self.n_variables} variables, "
             f"{self.n_constraints} constraints",
             "peak torques: " + ", ".join(f"{n} {v:.1f} N·m" for v, n in top),
@@ -149,6 +160,7 @@ class Prediction:
         d = dict(d)
         d.pop("assist_joints", None)
         d["trajectory"] = Trajectory(**{k: np.asarray(v, float) for k, v in d["trajectory"].items()})
+        d["task"] = {"human_model": False, **d["task"]}  # saved before the human model: the chapter's
         for k in ("control_points", "knots", "lam_g", "lam_x"):
             d[k] = np.asarray(d[k], float)
         d["most_violated"] = [tuple(v) for v in d["most_violated"]]
@@ -190,6 +202,6 @@ def fixed_motion_objective(prediction: Prediction, task: LiftTask) -> float:
         raise ValueError(f"the prediction lasts {prediction.duration} s, the task {task.duration} s")
     times = np.asarray(prediction.trajectory.time, float)
     traj = evaluate(model, prediction.control_points, task.duration, times, task.load_mass,
-                    assist_function(model, task, times))
+                    assist_function(model, task, times), task.human_model)
     effort, normalized = objective_values(model, traj, task.weights(model))
     return float(normalized if task.objective == "normalized" else effort)

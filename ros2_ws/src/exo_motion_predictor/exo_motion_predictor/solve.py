@@ -351,7 +351,7 @@ def predict_lift(task: LiftTask, problem_options: ProblemOptions = ProblemOption
     # amplifies into a different local optimum, must not depend on the machine's or the process's thread settings.
     t_build = time.perf_counter()
     with threadpool_limits(limits=1, user_api="blas"):
-        problem = cached_problem(model, problem_options, task.objective, task.solve_symmetric(model))
+        problem = cached_problem(model, problem_options, task.objective, task.solve_symmetric(model), task.human_model)
         # the same solvers whatever the coarse start's settings (its own solve has its own options)
         solver = cached_solver(problem, replace(solver_options, coarse_grid=None, coarse_tol=SolverOptions.coarse_tol))
     build_time = time.perf_counter() - t_build
@@ -472,7 +472,8 @@ def _solve(task: LiftTask, model: HumanModel, problem: LiftProblem, solver: Solv
     most = [(problem.g_names[i], float(viol_g[i])) for i in order if viol_g[i] > options.constraint_tol]
     max_viol = float(max(viol_g.max(initial=0.0), viol_x.max(initial=0.0)))
     times = problem.s * task.duration
-    traj = evaluate(model, ctrl, task.duration, times, task.load_mass, assist_function(model, task, times))
+    traj = evaluate(model, ctrl, task.duration, times, task.load_mass, assist_function(model, task, times),
+                    task.human_model)
     effort, normalized = objective_values(model, traj, weights)
     phi = np.asarray(problem.F_limit.map(times.size)(traj.q.T)[0]).ravel()
     return Prediction(

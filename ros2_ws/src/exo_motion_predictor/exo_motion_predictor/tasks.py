@@ -140,10 +140,15 @@ class LiftTask:
     ground, 0.25 m in front of the heels, raised 0.15 m). The box does not turn. ``stature``/``mass`` of the
     subject (None: default 50th-percentile male). ``joint_weights``: weights w_i of Eq. (12) by DOF name
     (others 1; the six global DOF carry reactions, not effort, and their weights are not used). ``objective``:
-    "effort" (Σ w τ²) or "normalized" (Σ w (τ/τ_limit)²); ``joint_limit_weight`` c (N²·m²) adds the joint-limit
-    discomfort c ∫ Σ φ(q) dt (problem.py; 0 gives the chapter's plain objective). ``symmetry``: "auto" solves
+    "effort" (Σ w τ²) or "normalized" (Σ w (τ/τ_limit)²); ``joint_limit_weight`` c (N²·m²) adds the
+    discomfort c ∫ Σ [φ(q) + γ (q/range)²] dt of joint limits and of the spine's and hips' displacement from
+    neutral (problem.py; 0 gives the chapter's plain objective). ``symmetry``: "auto" solves
     a task that is mirror-symmetric about the sagittal plane (load path at y = 0; stance and assist are) with
-    mirrored left and right sides, "on" requires that, "off" solves the full problem."""
+    mirrored left and right sides, "on" requires that, "off" solves the full problem. ``human_model``: the joints
+    carry the passive moments of stretched muscles and ligaments, with the hamstrings' coupling of the hip's
+    flexion range to the knee's (passive.py; the effort and the torque limits then apply to the active
+    torques), and the discomfort adds the spine's and hips' displacement from neutral (problem.py); False gives
+    the chapter's model (rigid joints, the joint-limit discomfort only)."""
 
     load_mass: float = DEFAULTS["load_mass"]
     load_start: tuple[float, float, float] | None = None
@@ -158,6 +163,7 @@ class LiftTask:
     box_size: tuple[float, float, float] = (DEFAULTS["box_depth"], DEFAULTS["box_width"], DEFAULTS["box_height"])
     joint_limit_weight: float = DEFAULTS["joint_limit_weight"]
     symmetry: str = "auto"
+    human_model: bool = True
 
     def validate(self) -> None:
         """Raise TaskError naming the first invalid field."""
@@ -192,6 +198,8 @@ class LiftTask:
         if not (_finite("joint_limit_weight", self.joint_limit_weight) >= 0):
             raise TaskError("joint_limit_weight",
                             f"joint_limit_weight must be >= 0 N²·m², got {self.joint_limit_weight}")
+        if not isinstance(self.human_model, bool):
+            raise TaskError("human_model", f"human_model must be true or false, got {self.human_model!r}")
         if self.symmetry not in SYMMETRY:
             raise TaskError("symmetry", f"symmetry must be one of {SYMMETRY}, got {self.symmetry!r}")
         if not isinstance(self.assist, Assist):

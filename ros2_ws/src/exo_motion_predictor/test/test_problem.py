@@ -78,7 +78,8 @@ def test_symmetry_mode_leaves_out_the_rows_it_satisfies_identically():
     full, sym = (LiftProblem(subject_model(), OPTIONS, symmetric=s) for s in (False, True))
     dropped = set(full.point_names) - set(sym.point_names)
     assert {"left_foot_x", "grip_separation_x", "grip_separation_z", "grips_across_path_2"} <= dropped
-    assert all(n.startswith(("left_foot_", "clearance:left_", "grip_separation_", "grips_across_path_2"))
+    assert all(n.startswith(("left_foot_", "clearance:left_", "hamstring_range:left", "grip_separation_",
+                             "grips_across_path_2"))
                for n in dropped)
     # at a symmetric posture the full problem's left-out rows equal their right twins or vanish
     task = LiftTask()
@@ -141,12 +142,13 @@ def test_both_forms_of_the_dynamics_give_the_same_per_point_functions():
 
 
 def test_both_forms_of_the_dynamics_reach_the_same_optimum():
-    """A small-grid solve with the fast path and with the reference path: the same optimum (effort to the
-    solver's relative objective tolerance, motions alike). With IPOPT's adaptive barrier, whose iterates on this
+    """A small-grid solve of the chapter's model with the fast path and with the reference path: the same optimum
+    (effort to the solver's relative objective tolerance, motions alike; the human model's per-point functions are
+    compared above). With IPOPT's adaptive barrier, whose iterates on this
     grid the two forms share to rounding; the default monotone one ends both at the same effort (to 1.3e-5) but
     1° apart along the elbow pronation, a direction that costs almost no effort, which it drifts along for most
     of its 117 and 172 iterations before the acceptable-level stop, so the rounding decides where it stops."""
-    task = LiftTask()
+    task = LiftTask(human_model=False)
     preds = [predict_lift(task, ProblemOptions(n_control=5, n_times=5, threads=1, dynamics=m),
                           SolverOptions(barrier="adaptive")) for m in ("newton-euler", "lagrangian")]
     assert all(p.success for p in preds), [p.status for p in preds]

@@ -17,12 +17,12 @@ from exo_motion_predictor.tasks import LiftTask
 @pytest.mark.slow
 @pytest.mark.timeout(400)
 def test_neighbour_pass_leaves_a_local_optimum(tmp_path):
-    """On the default discretisation the cold 30 kg lift ends in a round-back stoop (spine flexed, hips
+    """On the default discretisation the chapter's model's cold 30 kg lift ends in a round-back stoop (spine flexed, hips
     little) that costs more than the hip hinge the 15 kg lift finds; the neighbour pass's start from the 15 kg
     motion reaches the cheaper optimum. Afterwards no neighbour's motion costs less under a case's own load and
     assist than the case's optimum (beyond NEIGHBOUR_GAIN) without that start having been tried."""
-    grid = StudyGrid((15.0, 30.0), (20.0,), (0.0,), baseline=True)
-    result = run_sweep(grid, tmp_path / 's', scheduler='synchronous', progress=False)
+    grid, base = StudyGrid((15.0, 30.0), (20.0,), (0.0,), baseline=True), LiftTask(human_model=False)
+    result = run_sweep(grid, tmp_path / 's', base_task=base, scheduler='synchronous', progress=False)
     t = result.table.set_index('case_id')
     assert t['success'].all() and result.neighbour_starts >= 2
     root = t.loc['load30_waist0_knee0']
@@ -35,7 +35,7 @@ def test_neighbour_pass_leaves_a_local_optimum(tmp_path):
         row, tried = t.loc[c.id], t.loc[c.id, 'attempts']
         assert row['minimised'] == pytest.approx(row['objective_value'] + row['discomfort'], rel=1e-12)
         for n in grid.neighbours(c):
-            bound = neighbour_bound(store.prediction(n.id), c.task(LiftTask()))
+            bound = neighbour_bound(store.prediction(n.id), c.task(base))
             assert bound >= row['minimised'] * (1 - NEIGHBOUR_GAIN) or f'neighbour:{n.id}: ' in tried, (c, n)
     # the strategy columns: the hip hinge at 15 kg is a stoop-like mixed lift (SSI 60-95), knee work 0 without
     # knee assist
@@ -46,7 +46,7 @@ def test_neighbour_pass_leaves_a_local_optimum(tmp_path):
 def test_a_case_without_a_prediction_keeps_its_reason_unless_a_start_converges():
     """An invalid task's record (no prediction, the reason in its error) is not replaced by a neighbour start
     that did not converge, only by one that did; the log keeps every start."""
-    case, task, small = Case(15.0, 0.0, 0.0), LiftTask(), ProblemOptions(n_control=4, n_times=3)
+    case, task, small = Case(15.0, 0.0, 0.0), LiftTask(human_model=False), ProblemOptions(n_control=4, n_times=3)
     source = predict_lift(task, small)
     invalid = CaseOutcome(case, failure_record(case, "invalid_task", "no standing posture", time.perf_counter()))
     for max_iter, success in ((1, False), (100, True)):

@@ -8,7 +8,7 @@
 # along y and centred on the box.
 # A default-constructed message is the chapter's task: a 15 kg box centred 0.5 m high, 0.25 m
 # in front of the heels, raised 0.15 m in 1 s, default subject, no assist, effort objective
-# with the joint-limit discomfort term, mirror-symmetric solve (the task is symmetric).
+# with the discomfort term, mirror-symmetric solve (the task is symmetric).
 
 # Assist modes (assist_mode).
 uint8 CONSTANT=0     # waist_assist/knee_assist: constant extension moments over the lift [N·m]
@@ -48,7 +48,7 @@ float64 subject_stature 0.0         # standing height of the subject; 0 = the pl
 float64 subject_mass 0.0            # body mass of the subject; 0 = the planner's default subject [kg]
 
 uint8 objective 0                   # one of EFFORT, NORMALIZED [enum]
-float64 joint_limit_weight 2500.0   # weight c of the joint-limit discomfort term c·∫ Σ φ(q) dt added to the objective, ≥ 0; 0 = the plain objective (effort or normalized) [N²·m²]
+float64 joint_limit_weight 2500.0   # weight c of the discomfort term c·∫ Σ [φ(q) + γ·(q/range)²] dt (joint limits; spine and hip displacement from neutral) added to the objective, ≥ 0; 0 = the plain objective (effort or normalized) [N²·m²]
 # Optional joint weights w of the objective (others 1). With joint_weight_names empty,
 # joint_weights is empty (defaults) or has one weight per DOF in the order of
 # Prediction.trajectory.joint_names; otherwise both arrays have the same length.

@@ -220,7 +220,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--box-size", type=float, nargs=3, metavar=("D", "W", "H"), default=None,
                    help="box depth (x), width (y) and height (z) [m] (LiftTask.box_depth/box_width/box_height)")
     p.add_argument("--joint-limit-weight", type=float, default=None, metavar="C",
-                   help="weight of the joint-limit discomfort term [N^2.m^2]; 0 = the plain objective")
+                   help="weight of the discomfort term (joint limits, spine and hip displacement from neutral) "
+                        "[N^2.m^2]; 0 = the plain objective")
     p.add_argument("--symmetry", choices=("AUTO", "ON", "OFF"), type=str.upper, default=None,
                    help="mirror-symmetric solve: AUTO (when the task is symmetric), ON (required) or OFF")
     p.add_argument("--task-file", default=None, help="a JSON task (fields of exo_msgs/msg/LiftTask); the "

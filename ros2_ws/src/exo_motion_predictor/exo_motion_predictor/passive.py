@@ -1,0 +1,84 @@
+"""Passive joint moments: the moments that stretched muscles, tendons and ligaments exert without activation.
+
+The legs follow Riener & Edrich 1999 (J Biomech 32:539; coefficients and their sign conventions in
+data/passive_moments.csv): double exponentials of the joint's own angle and its neighbours', so a two-joint
+muscle couples the joints it crosses. The hamstrings make hip flexion stiffer as the knee extends, the
+gastrocnemius makes ankle dorsiflexion stiffer as the knee extends, and both pull the knee into flexion when
+stretched. At hip flexion 90° the passive hip moment is −51 N·m with a straight knee and −7 N·m with the knee
+at 60°.
+
+The net joint torque of the inverse dynamics (Eq. (10)) is the sum of the active (muscular) torque and the
+passive moment. The effort and the torque limits apply to the active part, τ_active = τ − τ_passive(q)
+(``problem.LiftProblem``). The passive moments are internal: they act between two segments and do not change
+the ground reaction. The arithmetic is generic, so the same function serves CasADi symbols and NumPy arrays.
+"""
+
+from __future__ import annotations
+
+import math
+from functools import lru_cache
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from .body_model import HumanModel, _read_csv, _table
+
+DEFAULTS = _table("task_defaults.csv")
+
+_ANGLES = ("hip", "knee", "ankle")
+_DOF = {"hip": "hip_flexion", "knee": "knee_flexion", "ankle": "ankle_dorsiflexion"}
+
+
+@lru_cache(maxsize=1)
+def coefficients() -> dict[str, dict[str, float]]:
+    """The rows of data/passive_moments.csv by DOF (hip_flexion, knee_flexion, ankle_dorsiflexion); blank = 0."""
+    rows = _read_csv("passive_moments.csv")
+    return {r["dof"]: {k: float(v) if v else 0.0 for k, v in r.items() if k not in ("dof", "source")} for r in rows}
+
+
+def _moment(c: dict[str, float], deg: dict[str, Any]) -> Any:
+    """M (N·m) of one row of coefficients at the angles `deg` (degrees, by ``_ANGLES``)."""
+    a = c["a0"] + sum(c[f"a_{j}"] * deg[j] for j in _ANGLES)
+    b = c["b0"] + sum(c[f"b_{j}"] * deg[j] for j in _ANGLES)
+    out = ca.exp(a) - ca.exp(b) + c["c"]
+    if c["d0"] or c["d_knee"]:
+        out = out + ca.exp(c["d0"] + c["d_knee"] * deg["knee"])
+    return out
+
+
+def passive_moments(model: HumanModel, q: ca.SX) -> ca.SX:
+    """τ_passive (n_dof; N·m along each DOF, zero where the model has none) at posture q (CasADi SX)."""
+    tau = [ca.SX(0)] * model.ndof
+    rows = coefficients()
+    for side in ("right", "left"):
+        deg = {j: q[model.dof_index(f"{side}_{_DOF[j]}")] * (180.0 / math.pi) for j in _ANGLES}
+        for j in _ANGLES:
+            dof = _DOF[j]
+            tau[model.dof_index(f"{side}_{dof}")] = _moment(rows[dof], deg)
+    return ca.vertcat(*tau)
+
+
+@lru_cache(maxsize=16)
+def passive_function(model: HumanModel) -> ca.Function:
+    """q ↦ τ_passive (``passive_moments``) as a CasADi Function."""
+    q = ca.SX.sym("q", model.ndof)
+    return ca.Function("passive_moments", [q], [passive_moments(model, q)], ["q"], ["tau_passive"])
+
+
+def passive_trajectory(model: HumanModel, q: np.ndarray) -> np.ndarray:
+    """τ_passive per row of q (n × n_dof), N·m."""
+    q = np.atleast_2d(np.asarray(q, float))
+    return np.asarray(passive_function(model).map(q.shape[0])(q.T)).T
+
+
+
+def hamstring_range(model: HumanModel, q: ca.SX) -> ca.SX:
+    """The hip flexion left to each hip before its hamstrings' passive resistance reaches
+    ``hamstring_moment_limit`` (data/task_defaults.csv), as the margin (N·m, right and left) of the passive hip
+    moment over −limit: ≥ 0 within the range. The hip's flexion range so depends on the knee's, as the
+    hamstrings make it: 80° with a straight knee (the straight-leg raise), 113° at 45° of knee flexion, the
+    joint's own 125° from 61° on."""
+    limit = DEFAULTS["hamstring_moment_limit"]
+    tau = passive_moments(model, q)
+    return ca.vertcat(*(tau[model.dof_index(f"{side}_hip_flexion")] + limit for side in ("right", "left")))

@@ -1,0 +1,98 @@
+"""The human model on the task battery (data/battery.csv) against the gates of data/human_gates.csv and the
+issue's figures from the lifting literature; each prediction is also re-checked against Pinocchio
+(test_ground_reaction.recheck: the ground reaction's split and the body torques at every grid point).
+
+Solves: the 15 kg floor lift in both models, the chapter's lift with the load 2 cm to the left and to the right,
+the centred one. The full battery, with figures, is benchmarks/bench_battery.py."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from exo_motion_predictor.battery import battery_task
+from exo_motion_predictor.lift_measures import LiftMeasures, check_gates
+from exo_motion_predictor.solve import predict_lift
+from exo_motion_predictor.tasks import task_with
+from test_ground_reaction import recheck
+
+pytestmark = pytest.mark.slow
+
+
+def _solve(task):
+    pred = predict_lift(task)
+    assert pred.success, pred.status
+    return pred
+
+
+def _recheck_every_point(pred, task) -> None:
+    """Pinocchio's torques and feet wrenches at every grid point equal the reported ones (1e-6 N·m)."""
+    model, t = task.model(), pred.trajectory
+    for k in range(t.time.size):
+        err = recheck(model, t.q[k], t.qd[k], t.qdd[k], task.load_mass, t.assist[k])
+        assert err["torque"] < 1e-6 and err["residual"] < 1e-6 and err["momentum"] < 1e-6, (k, err)
+
+
+@pytest.fixture(scope="module")
+def floor():
+    task = battery_task("floor_to_knuckle")
+    return task, _solve(task), _solve(task_with(task, human_model=False))
+
+
+def test_the_floor_lift_passes_every_gate(floor):
+    """Floor to knuckle height, 15 kg: knees ≥ 45° and SSI < 90 at lift-off, trunk ≤ 100° and spine ≤ 75° at
+    all times, upright (≤ 20°) at the end, ≤ 3 DOF at a limit."""
+    task, pred, _ = floor
+    results = check_gates(LiftMeasures.from_prediction(pred), task)
+    assert {r.name for r in results} == {"trunk_max", "spine_flexion_max", "joints_at_limit", "floor_knee_flexion",
+                                         "floor_not_stoop", "upright_end"}
+    assert all(r.passed for r in results), [r.describe() for r in results if not r.passed]
+    _recheck_every_point(pred, task)
+
+
+def test_the_chapter_model_folds_the_floor_lift(floor):
+    """Without the human model's terms (LiftTask.human_model=False, the chapter's model) the same task is the
+    hairpin: trunk beyond 100° from vertical, spine beyond 75° summed."""
+    task, human, chapter = floor
+    failed = {r.name for r in check_gates(LiftMeasures.from_prediction(chapter), task) if not r.passed}
+    assert {"trunk_max", "spine_flexion_max"} <= failed
+    m = LiftMeasures.from_prediction(human)
+    assert m.trunk_angle_max < math.radians(100) < LiftMeasures.from_prediction(chapter).trunk_angle_max
+
+
+@pytest.fixture(scope="module")
+def offcentre():
+    centred = _solve(battery_task("knee_to_waist"))
+    left = battery_task("knee_to_waist_offset_2cm")
+    start, end = left.load_positions(left.model())
+    right = task_with(left, load_start=(start[0], -start[1], start[2]), load_end=(end[0], -end[1], end[2]))
+    return centred, (left, _solve(left)), (right, _solve(right))
+
+
+def test_a_load_2_cm_off_the_middle_is_lifted_as_the_centred_one(offcentre):
+    """Pelvis yaw and roll ≤ 2°, left–right hip/knee/ankle differences ≤ 5°, effort within 3 % of the centred
+    lift (a person moves a box held 2 cm off the middle almost exactly as a centred one)."""
+    centred, (task, pred), _ = offcentre
+    m = LiftMeasures.from_prediction(pred)
+    assert max(m.pelvis_yaw_max, m.pelvis_roll_max) <= math.radians(2.0), m.summary()
+    assert max(m.hip_asymmetry_max, m.knee_asymmetry_max, m.ankle_asymmetry_max) <= math.radians(5.0), m.summary()
+    assert pred.effort_objective == pytest.approx(centred.effort_objective, rel=0.03)
+    assert all(r.passed for r in check_gates(m, task))
+    _recheck_every_point(pred, task)
+
+
+def test_the_mirrored_task_gives_the_mirrored_motion(offcentre):
+    """The load 2 cm to the right: the mirror image of the motion with the load 2 cm to the left (the same
+    effort to 0.5 %, pelvis yaw and roll of opposite sign, the sides' flexions exchanged, within 1°)."""
+    _, (_, left), (_, right) = offcentre
+    assert right.effort_objective == pytest.approx(left.effort_objective, rel=5e-3)
+    names = left.dof_names
+    ql, qr = left.trajectory.q, right.trajectory.q
+    for dof in ("global_yaw", "global_roll"):
+        i = names.index(dof)
+        assert np.abs(ql[:, i] + qr[:, i]).max() <= math.radians(1.0), dof
+    for joint in ("hip_flexion", "knee_flexion", "ankle_dorsiflexion"):
+        r, l_ = names.index(f"right_{joint}"), names.index(f"left_{joint}")
+        assert np.abs(ql[:, r] - qr[:, l_]).max() <= math.radians(1.0), joint
