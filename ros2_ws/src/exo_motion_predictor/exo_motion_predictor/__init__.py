@@ -9,8 +9,8 @@ Module map, lowest layer first; a module imports only modules above it in this l
     kinematics, dynamics                  forward kinematics (Eq. 3-4); Newton–Euler and Lagrangian dynamics (Eq. 5-10)
     passive                               passive joint moments (Riener & Edrich 1999), the hamstrings' hip range
     derivatives                           the Newton–Euler dynamics' analytic first derivatives
-    tasks, strategy, results              LiftTask and the assist law; lift strategy (SSI); Prediction, evaluation
-    battery, lift_measures                the task battery (named lifts); a lift's measures and human gates
+    tasks, strategy, lift_measures        LiftTask and the assist law; lift strategy (SSI); measures, human gates
+    results, battery                      Prediction, evaluation; the task battery (named lifts)
     problem, oracle, solve                the NLP (Eq. 11-16); its derivatives; predict_lift
     study_grid, study_store               a study's grid (warm-start tree, neighbours); its folder of results
     study_policy, study_cluster           the starts each case takes; where cases run (Dask, or this process)

@@ -20,6 +20,7 @@ from scipy.integrate import trapezoid
 from .body_model import ASSIST_JOINTS, HumanModel, subject_model
 from .dynamics import standing_function
 from .kinematics import fk_function
+from .lift_measures import GateResult, LiftMeasures, check_gates
 from .passive import passive_trajectory
 from .splines import basis
 from .strategy import LiftStrategy, lift_strategy
@@ -124,6 +125,11 @@ class Prediction:
         task = self.task
         return lift_strategy(subject_model(task.get("stature"), task.get("mass")), self.trajectory)
 
+    def human_gates(self) -> list[GateResult]:
+        """The gates of data/human_gates.csv that apply to this lift, checked on its motion (lift_measures.py):
+        which a motion no person would make fails, and by how much."""
+        return check_gates(LiftMeasures.from_prediction(self), self.task)
+
     def summary(self) -> str:
         t = self.trajectory
         body = [i for i, n in enumerate(self.dof_names) if not n.startswith("global_")]
@@ -142,6 +148,10 @@ class Prediction:
             f"{(t.grf_right[:, 2] + t.grf_left[:, 2]).max():.0f} N; ZMP x {t.zmp[:, 0].min():.3f}–{t.zmp[:, 0].max():.3f} m",
         ]
         lines.append("strategy: " + self.strategy().summary())
+        gates = self.human_gates()
+        failed = [g.describe() for g in gates if not g.passed]
+        lines.append(f"human gates: {len(gates) - len(failed)} of {len(gates)} passed"
+                     + ("" if not failed else "; " + "; ".join(failed) + " (data/human_gates.csv)"))
         if not self.success and self.most_violated:
             lines.append("most violated: " + "; ".join(f"{n} ({v:.2e})" for n, v in self.most_violated))
         return "\n".join(lines)
@@ -150,6 +160,10 @@ class Prediction:
         d = asdict(self)
         d["trajectory"] = {k: np.asarray(v).tolist() for k, v in asdict(self.trajectory).items()}
         d["assist_joints"] = list(ASSIST_JOINTS)
+        d["human_gates"] = [{"name": g.name, "passed": bool(g.passed), "unit": "rad" if g.unit == "deg" else g.unit,
+                             **{k: (v if np.isfinite(v) else None) for k, v in
+                                (("value", g.value), ("threshold", g.threshold), ("margin", g.margin))}}
+                            for g in self.human_gates()]
         for k in ("control_points", "knots", "lam_g", "lam_x"):
             d[k] = np.asarray(d[k]).tolist()
         d["most_violated"] = [list(v) for v in self.most_violated]
@@ -159,6 +173,7 @@ class Prediction:
     def from_dict(cls, d: dict[str, Any]) -> "Prediction":
         d = dict(d)
         d.pop("assist_joints", None)
+        d.pop("human_gates", None)  # recomputed from the motion
         d["trajectory"] = Trajectory(**{k: np.asarray(v, float) for k, v in d["trajectory"].items()})
         d["task"] = {"human_model": False, **d["task"]}  # saved before the human model: the chapter's
         for k in ("control_points", "knots", "lam_g", "lam_x"):

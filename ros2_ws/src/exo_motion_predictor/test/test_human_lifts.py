@@ -7,6 +7,7 @@ the centred one. The full battery, with figures, is benchmarks/bench_battery.py.
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -14,6 +15,7 @@ import pytest
 
 from exo_motion_predictor.battery import battery_task
 from exo_motion_predictor.lift_measures import LiftMeasures, check_gates
+from exo_motion_predictor.results import Prediction
 from exo_motion_predictor.solve import predict_lift
 from exo_motion_predictor.tasks import task_with
 from test_ground_reaction import recheck
@@ -60,6 +62,22 @@ def test_the_chapter_model_folds_the_floor_lift(floor):
     assert {"trunk_max", "spine_flexion_max"} <= failed
     m = LiftMeasures.from_prediction(human)
     assert m.trunk_angle_max < math.radians(100) < LiftMeasures.from_prediction(chapter).trunk_angle_max
+
+
+def test_a_lift_that_fails_a_gate_says_which_and_by_how_much(floor):
+    """The chapter's model's floor lift: the prediction names its failed gates, value against threshold, in its
+    summary and in its JSON (margin < 0, SI units), and they survive the round trip."""
+    _, human, chapter = floor
+    failed = [g for g in chapter.human_gates() if not g.passed]
+    assert {"trunk_max", "spine_flexion_max"} <= {g.name for g in failed}
+    assert all(g.margin < 0 for g in failed)
+    line = chapter.summary().splitlines()[-1]
+    assert line.startswith("human gates: ") and "FAIL trunk_max: 14" in line, line
+    assert human.summary().splitlines()[-1] == "human gates: 6 of 6 passed"
+    rows = {g["name"]: g for g in chapter.to_dict()["human_gates"]}
+    assert rows["trunk_max"]["passed"] is False and rows["trunk_max"]["margin"] < 0 and rows["trunk_max"]["unit"] == "rad"
+    again = Prediction.from_dict(json.loads(json.dumps(chapter.to_dict())))
+    assert [g.describe() for g in again.human_gates()] == [g.describe() for g in chapter.human_gates()]
 
 
 @pytest.fixture(scope="module")
