@@ -39,10 +39,11 @@ def test_json_task_round_trips_through_the_message_and_the_core():
     from exo_motion_predictor.ros.conversions import task_from_msg
     from exo_motion_predictor.ros.zenoh_bridge_node import task_json_from_msg, task_msg_from_json
     j = P.normalize_task({'load_mass': 8.0, 'grip_width': 0.4, 'box_depth': 0.2, 'box_width': 0.32,
-                          'box_height': 0.12, 'joint_limit_weight': 125.5, 'symmetry': 'on'})
-    assert j['symmetry'] == 1
+                          'box_height': 0.12, 'joint_limit_weight': 125.5, 'symmetry': 'on', 'technique': 'squat'})
+    assert j['symmetry'] == 1 and j['technique'] == 1
     core = task_from_msg(task_msg_from_json(j))
     assert (core.box_size, core.joint_limit_weight, core.symmetry) == ((0.2, 0.32, 0.12), 125.5, 'on')
+    assert core.technique == 'squat'
     assert P.task_to_json(core) == j == task_json_from_msg(task_msg_from_json(j))
 
 
@@ -53,6 +54,9 @@ def test_names_points_and_flags():
     assert t['symmetry'] == 0 and t['box_width'] == 0.26 and t['joint_limit_weight'] == 2500.0
     for spelled, value in (('SYMMETRY_ON', 1), ('symmetry_off', 2), ('off', 2), (' Auto ', 0), (1, 1)):
         assert P.normalize_task({'load_mass': 10, 'symmetry': spelled})['symmetry'] == value, spelled
+    assert t['technique'] == 0
+    for spelled, value in (('TECHNIQUE_SQUAT', 1), ('stoop', 2), ('Free', 0), (2, 2)):
+        assert P.normalize_task({'load_mass': 10, 'technique': spelled})['technique'] == value, spelled
     assert t['use_default_load_start'] is False and t['load_start'] == {'x': 0.3, 'y': 0.0, 'z': 0.45}
     assert t['use_default_load_end'] is True
     # the same task spelled differently has the same cache key
@@ -78,6 +82,8 @@ def test_names_points_and_flags():
     (b'{"load_mass": 5, "symmetry": 7}', 'INVALID_TASK', 'symmetry'),
     (b'{"load_mass": 5, "symmetry": "sideways"}', 'INVALID_TASK', 'symmetry'),
     (b'{"load_mass": 5, "symmetry": true}', 'INVALID_TASK', 'symmetry'),
+    (b'{"load_mass": 5, "technique": "kneel"}', 'INVALID_TASK', 'technique'),
+    (b'{"load_mass": 5, "technique": 3}', 'INVALID_TASK', 'technique'),
     (b'{"load_mass": 5, "box_width": "wide"}', 'INVALID_TASK', 'box_width'),
     (b'{"load_mass": 5, "box_height": NaN}', 'INVALID_TASK', 'box_height'),
     (b'{"load_mass": 5, "joint_limit_weight": null}', 'INVALID_TASK', 'joint_limit_weight'),

@@ -194,7 +194,7 @@ def optimize_assist(task: LiftTask, bounds: AssistBounds = AssistBounds(),
         if not np.allclose(a, _assist_of(start)):
             raise ValueError(f"the start assist {_assist_of(start).tolist()} is outside the bounds")
         for key in ("load_mass", "duration", "objective", "stature", "mass", "load_start", "load_end", "grip_width",
-                    "joint_weights", "box_size", "joint_limit_weight"):
+                    "joint_weights", "box_size", "joint_limit_weight", "human_model", "technique"):
             sv, tv = start.task.get(key), getattr(task, key)
             if (list(sv) if isinstance(sv, (list, tuple)) else sv) != (list(tv) if isinstance(tv, tuple) else tv):
                 raise ValueError(f"the start prediction is for another task ({key} {sv!r} ≠ {tv!r})")

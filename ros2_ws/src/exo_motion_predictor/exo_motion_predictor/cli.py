@@ -11,7 +11,7 @@ from pathlib import Path
 
 from .body_model import HumanModel
 from .compiled import COMPILED
-from .tasks import SYMMETRY, LiftTask
+from .tasks import SYMMETRY, TECHNIQUES, LiftTask
 
 
 def _model(args: argparse.Namespace) -> int:
@@ -90,7 +90,8 @@ def _compile(args: argparse.Namespace) -> int:
 
 
 def _task_options(args: argparse.Namespace, threads: int = 1):
-    """The task (defaults but duration, subject, objective, box size, joint-limit weight, symmetry) and the options
+    """The task (defaults but duration, subject, objective, box size, discomfort weight, symmetry, technique, model)
+    and the options
     of the common arguments; studies use one thread per solve (their workers run solves side by side)."""
     from .problem import ProblemOptions
     from .solve import SolverOptions
@@ -98,7 +99,7 @@ def _task_options(args: argparse.Namespace, threads: int = 1):
 
     task = LiftTask(duration=args.duration, stature=args.stature, mass=args.mass, objective=args.objective,
                     box_size=tuple(args.box_size), joint_limit_weight=args.joint_limit_weight,
-                    symmetry=args.symmetry)
+                    symmetry=args.symmetry, technique=args.technique, human_model=not args.chapter_model)
     task.validate()
     return (task, ProblemOptions(n_control=args.control_points, n_times=args.times, threads=threads,
                                  hessian=args.hessian, compiled=args.compiled),
@@ -203,6 +204,11 @@ def _add_task_arguments(p: argparse.ArgumentParser) -> None:
                         "N²·m² (default %(default)g; 0 = the plain objective)")
     p.add_argument("--symmetry", choices=SYMMETRY, default="auto",
                    help="mirror-symmetric solve: auto (when the task is symmetric; default), on (required) or off")
+    p.add_argument("--technique", choices=TECHNIQUES, default=TECHNIQUES[0],
+                   help="lifting technique at lift-off: free (the model's choice; default), squat (knees >= 90°) or "
+                        "stoop (Stoop–Squat Index > 90)")
+    p.add_argument("--chapter-model", action="store_true",
+                   help="the chapter's model (rigid joints, joint-limit discomfort only) instead of the human model")
     p.add_argument("--solver", choices=("ipopt", "sqp"), default="ipopt")
     p.add_argument("--control-points", type=int, default=6, help="B-spline control points per DOF")
     p.add_argument("--times", type=int, default=11, help="time-grid points")

@@ -40,6 +40,8 @@ Constraints on the time grid t_k:
   outside the box (signed distance ≥ radius).
 * Hamstrings (human model): each hip's flexion within the range its knee's flexion leaves
   (``passive.hamstring_range`` ≥ 0).
+* Instructed technique (``LiftTask.technique`` "squat" or "stoop"; none for "free"), at lift-off only: a squat
+  bends the knees at least 90° (mean of both), a stoop has a Stoop–Squat Index above 90 (``_technique_row``).
 * Eq. (16) ZMP inside the foot support region (heels to the balls of the feet, between the ankle lines, with
   a margin), a ground reaction that pushes (F_z ≥ 0) within a friction cone.
 In the symmetry mode the rows the mirror relations satisfy identically (the left foot, the left spheres, the
@@ -73,10 +75,10 @@ from .body_model import ASSIST_DOF, ASSIST_JOINTS, HumanModel
 from .compiled import COMPILED
 from .derivatives import standing_jacobian
 from .dynamics import DYNAMICS, Contact, check_method, frames_for, split_between, standing_dynamics
-from .kinematics import foot_frames, hand_points, point, recursion
+from .kinematics import Frames, foot_frames, hand_points, point, recursion
 from .passive import hamstring_range, passive_moments
 from .splines import SplineBasis, basis
-from .tasks import DEFAULTS, assist_law
+from .tasks import DEFAULTS, TECHNIQUES, assist_law
 
 HESSIANS = ("quasi-static", "exact")
 OBJECTIVE_SCALE = 1e4  # N²·m²·s: keeps the scaled objective O(1)
@@ -89,6 +91,13 @@ HAND_ROWS = ("grips_across_path_1", "grips_across_path_2", "grip_separation_x", 
              "grip_separation_z", "load_progress")
 FOOT_ROWS = ("x", "y", "z", "roll", "pitch", "yaw")
 _SMOOTH = 1e-4  # m: smoothing of the box distance's norm, sqrt(d² + ε²) − ε
+SQUAT_KNEE = np.pi / 2
+"""rad: an instructed squat starts with the knees bent at least this much (a squat lift begins from knee flexion
+of 90° or more: Kingma et al. 2004 and van Dieën et al. 1999 describe squat lifts as deep knee flexion with an
+upright trunk; the Stoop–Squat Index's squat range, below 30 (Schmid 2022), cannot be reached with the box in
+front of the feet, where the trunk must lean to reach it)."""
+STOOP_INDEX = 90.0
+"""An instructed stoop starts with a Stoop–Squat Index above this (Schmid 2022: above 90 in instructed stoops)."""
 
 
 @dataclass(frozen=True)
@@ -224,10 +233,12 @@ class LiftProblem:
     subject (and, with ``symmetric``, any symmetric task)."""
 
     def __init__(self, model: HumanModel, options: ProblemOptions = ProblemOptions(), objective: str = "effort",
-                 symmetric: bool = False, human: bool = True):
+                 symmetric: bool = False, human: bool = True, technique: str = TECHNIQUES[0]):
         options.validate()
+        if technique not in TECHNIQUES:
+            raise ValueError(f"technique must be one of {TECHNIQUES}, got {technique!r}")
         self.model, self.options, self.objective, self.symmetric = model, options, objective, symmetric
-        self.human = human
+        self.human, self.technique = human, technique
         n, nc, nt = model.ndof, options.n_control, options.n_times
         self.n, self.nc, self.nt = n, nc, nt
         self.s = np.linspace(0.0, 1.0, nt)
@@ -239,8 +250,8 @@ class LiftProblem:
         self.mode = "thread" if options.threads > 1 else "serial"
         self.spheres = model.surface()
         self.foot_targets = [model.frame_zero(model.segment_dof(s + "_hindfoot")) for s in ("right", "left")]
-        self._point_functions = _POINT_FUNCTIONS.setdefault((model, symmetric, options.hessian, options.dynamics, human),
-                                                            {})
+        self._point_functions = _POINT_FUNCTIONS.setdefault(
+            (model, symmetric, options.hessian, options.dynamics, human, technique), {})
         self._rows()
         self._reduction()
         self._assemble()
@@ -254,6 +265,7 @@ class LiftProblem:
         names += [f"{side}_foot_{c}" for side in ("right", "left") for c in FOOT_ROWS]
         names += [f"clearance:{s.name}" for s in self.spheres]
         names += [f"hamstring_range:{side}" for side in ("right", "left")] if self.human else []
+        names += [f"technique:{self.technique}"] if self.technique != TECHNIQUES[0] else []
         dropped = ("grips_across_path_2", "grip_separation_x", "grip_separation_z", "left_foot_", "clearance:left_",
                    "hamstring_range:left")
         self.keep = [i for i, nm in enumerate(names) if not (self.symmetric and nm.startswith(dropped))]
@@ -423,7 +435,8 @@ class LiftProblem:
         of the dynamics, human or chapter model."""
         m = self.model
         return (f"stature={m.stature!r} mass={m.mass_parameter!r} symmetric={self.symmetric} "
-                f"hessian={self.options.hessian} dynamics={self.options.dynamics} human={self.human}")
+                f"hessian={self.options.hessian} dynamics={self.options.dynamics} human={self.human}"
+                + ("" if self.technique == TECHNIQUES[0] else f" technique={self.technique}"))
 
     def _point_outputs(self, q: ca.SX, qd: ca.SX, qdd: ca.SX, prm: ca.SX) -> ca.SX:
         """The kept rows of: body-DOF torques (Eq. (10), in the form ``options.dynamics``), vertical ground
@@ -444,8 +457,26 @@ class LiftProblem:
         half = prm[PRM["box_half"]]
         clearance = [box_distance(point(fr.A[s.dof], s.centre), centre, half) - s.radius for s in self.spheres]
         hamstrings = [hamstring_range(m, q)] if self.human else []
-        out = ca.vertcat(tau[self.body], self._ground_rows(contact), hands, *feet, *clearance, *hamstrings)
+        technique = [self._technique_row(fr, q)] if self.technique != TECHNIQUES[0] else []
+        out = ca.vertcat(tau[self.body], self._ground_rows(contact), hands, *feet, *clearance, *hamstrings,
+                         *technique)
         return out[self.keep]
+
+    def _technique_row(self, fr: Frames, q: ca.SX) -> ca.SX:
+        """The instructed technique's margin at lift-off (rad, ≥ 0; ``TECHNIQUE_ROWS``). A squat: the knees bent at
+        least SQUAT_KNEE (mean of both). A stoop: the Stoop–Squat Index of ``strategy.stoop_squat_index``
+        (100 θ_T / (θ_T + θ_L), θ_T the mid-hip→C7 line's forward lean, θ_L the mean of knee flexion and ankle
+        dorsiflexion) above STOOP_INDEX (10 θ_T − 90 θ_L ≥ 0)."""
+        m = self.model
+        knee = (q[self.idx["right_knee_flexion"]] + q[self.idx["left_knee_flexion"]]) / 2
+        if self.technique == "squat":
+            return knee - SQUAT_KNEE
+        mid = point(fr.A[m.segment_dof("pelvis")], m.local_point("pelvis", "MIDH"))
+        cerv = point(fr.A[m.segment_dof("upper_thorax")], m.local_point("upper_thorax", "CERV"))
+        lean = ca.atan2(cerv[0] - mid[0], cerv[2] - mid[2])
+        ankle = (q[self.idx["right_ankle_dorsiflexion"]] + q[self.idx["left_ankle_dorsiflexion"]]) / 2
+        legs = (ca.fmax(knee, 0) + ca.fmax(ankle, 0)) / 2  # clipped at 0 as the index is
+        return (100 - STOOP_INDEX) * lean - STOOP_INDEX * legs
 
     def _ground_rows(self, contact: Contact) -> ca.SX:
         """Vertical ground reaction, ZMP and friction-cone margin (module docstring)."""
@@ -641,9 +672,11 @@ class LiftProblem:
         foot = np.array([pos, pos, pos, ang, ang, ang] * 2)
         ns = len(self.spheres)
         lb = np.concatenate([tl[self.body], [DEFAULTS["min_vertical_grf"], x_lo, y_r, 0.0], np.full(5, -grip),
-                             [progress[0]], -foot, np.zeros(ns), np.zeros(2 * self.human)])
+                             [progress[0]], -foot, np.zeros(ns), np.zeros(2 * self.human),
+                             np.full(int(self.technique != TECHNIQUES[0]), 0.0 if k == 0 else -np.inf)])
         ub = np.concatenate([tu[self.body], [np.inf, x_hi, y_l, np.inf], np.full(5, grip), [progress[1]], foot,
-                             np.full(ns, np.inf), np.full(2 * self.human, np.inf)])
+                             np.full(ns, np.inf), np.full(2 * self.human, np.inf),
+                             np.full(int(self.technique != TECHNIQUES[0]), np.inf)])
         return lb[self.keep], ub[self.keep]
 
     def _bounds_and_names(self) -> None:
@@ -710,7 +743,7 @@ class LiftProblem:
 
 @lru_cache(maxsize=8)
 def cached_problem(model: HumanModel, options: ProblemOptions, objective: str, symmetric: bool,
-                   human: bool = True) -> LiftProblem:
-    """Problems are built once per (model, options, objective, symmetry mode, model kind) and re-used for every
-    task."""
-    return LiftProblem(model, options, objective, symmetric, human)
+                   human: bool = True, technique: str = TECHNIQUES[0]) -> LiftProblem:
+    """Problems are built once per (model, options, objective, symmetry mode, model kind, technique) and re-used
+    for every task."""
+    return LiftProblem(model, options, objective, symmetric, human, technique)

@@ -351,7 +351,8 @@ def predict_lift(task: LiftTask, problem_options: ProblemOptions = ProblemOption
     # amplifies into a different local optimum, must not depend on the machine's or the process's thread settings.
     t_build = time.perf_counter()
     with threadpool_limits(limits=1, user_api="blas"):
-        problem = cached_problem(model, problem_options, task.objective, task.solve_symmetric(model), task.human_model)
+        problem = cached_problem(model, problem_options, task.objective, task.solve_symmetric(model), task.human_model,
+                                 task.technique)
         # the same solvers whatever the coarse start's settings (its own solve has its own options)
         solver = cached_solver(problem, replace(solver_options, coarse_grid=None, coarse_tol=SolverOptions.coarse_tol))
     build_time = time.perf_counter() - t_build

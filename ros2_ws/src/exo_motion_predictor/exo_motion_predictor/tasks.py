@@ -19,6 +19,7 @@ DEFAULTS = _table("task_defaults.csv")
 ASSIST_MODES = ("constant", "spring", "profile")
 OBJECTIVES = ("effort", "normalized")
 SYMMETRY = ("auto", "on", "off")
+TECHNIQUES = ("free", "squat", "stoop")
 _SYMMETRIC_TOL = 1e-9  # m: a load path this close to the sagittal plane is symmetric
 
 
@@ -148,7 +149,9 @@ class LiftTask:
     carry the passive moments of stretched muscles and ligaments, with the hamstrings' coupling of the hip's
     flexion range to the knee's (passive.py; the effort and the torque limits then apply to the active
     torques), and the discomfort adds the spine's and hips' displacement from neutral (problem.py); False gives
-    the chapter's model (rigid joints, the joint-limit discomfort only)."""
+    the chapter's model (rigid joints, the joint-limit discomfort only). ``technique``: "free" (the model's
+    choice), or the lift an exoskeleton study instructs at lift-off: "squat" (knees bent at least 90°) or "stoop"
+    (a Stoop–Squat Index above 90: legs nearly straight, bent at the hips and back); problem.py."""
 
     load_mass: float = DEFAULTS["load_mass"]
     load_start: tuple[float, float, float] | None = None
@@ -164,6 +167,7 @@ class LiftTask:
     joint_limit_weight: float = DEFAULTS["joint_limit_weight"]
     symmetry: str = "auto"
     human_model: bool = True
+    technique: str = "free"
 
     def validate(self) -> None:
         """Raise TaskError naming the first invalid field."""
@@ -198,6 +202,8 @@ class LiftTask:
         if not (_finite("joint_limit_weight", self.joint_limit_weight) >= 0):
             raise TaskError("joint_limit_weight",
                             f"joint_limit_weight must be >= 0 N²·m², got {self.joint_limit_weight}")
+        if self.technique not in TECHNIQUES:
+            raise TaskError("technique", f"technique must be one of {TECHNIQUES}, got {self.technique!r}")
         if not isinstance(self.human_model, bool):
             raise TaskError("human_model", f"human_model must be true or false, got {self.human_model!r}")
         if self.symmetry not in SYMMETRY:
@@ -324,4 +330,5 @@ def task_with(task: LiftTask, **changes: Any) -> LiftTask:
     return replace(task, **changes)
 
 
-__all__: Sequence[str] = ("Assist", "LiftTask", "TaskError", "assist_function", "assist_law", "task_with", "DEFAULTS")
+__all__: Sequence[str] = ("Assist", "LiftTask", "TaskError", "TECHNIQUES", "assist_function", "assist_law", "task_with",
+                          "DEFAULTS")

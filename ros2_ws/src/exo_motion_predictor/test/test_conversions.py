@@ -54,6 +54,21 @@ def test_box_symmetry_and_joint_limit_weight_round_trip(symmetry, value):
     assert back == task and back.box_size == (0.6, 0.45, 0.5) and back.symmetry == symmetry
 
 
+@pytest.mark.parametrize("technique, value", [("free", LiftTaskMsg.TECHNIQUE_FREE),
+                                              ("squat", LiftTaskMsg.TECHNIQUE_SQUAT),
+                                              ("stoop", LiftTaskMsg.TECHNIQUE_STOOP)])
+def test_technique_round_trips(technique, value):
+    task = LiftTask(technique=technique)
+    msg = conv.task_to_msg(task)
+    assert msg.technique == value and conv.task_from_msg(msg) == task
+
+
+def test_an_unknown_technique_is_rejected_naming_the_field():
+    with pytest.raises(TaskError) as err:
+        conv.task_from_msg(LiftTaskMsg(technique=3))
+    assert err.value.field == "technique" and "TECHNIQUE_STOOP (2)" in str(err.value)
+
+
 def test_subject_defaults_and_unnamed_weights():
     t = conv.task_from_msg(LiftTaskMsg(joint_weights=[0.5] * len(DOFS)), dof_names=DOFS,
                            default_stature=1.7, default_mass=70.0)

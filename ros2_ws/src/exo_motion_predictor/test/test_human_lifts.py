@@ -114,3 +114,30 @@ def test_the_mirrored_task_gives_the_mirrored_motion(offcentre):
     for joint in ("hip_flexion", "knee_flexion", "ankle_dorsiflexion"):
         r, l_ = names.index(f"right_{joint}"), names.index(f"left_{joint}")
         assert np.abs(ql[:, r] - qr[:, l_]).max() <= math.radians(1.0), joint
+
+
+@pytest.fixture(scope="module")
+def instructed(floor):
+    task, free, _ = floor
+    return free, {t: _solve(task_with(task, technique=t)) for t in ("squat", "stoop")}
+
+
+def test_an_instructed_squat_bends_the_knees_and_costs_more_than_the_free_lift(instructed):
+    """TECHNIQUE_SQUAT: knees at least 90° at lift-off (the instruction), trunk more upright and effort higher
+    than the free lift's (a squat from the floor costs more, van Dieën et al. 1999)."""
+    free, lifts = instructed
+    squat, m_free = LiftMeasures.from_prediction(lifts["squat"]), LiftMeasures.from_prediction(free)
+    assert squat.knee_flexion_start >= math.radians(90.0) - 1e-6
+    assert squat.trunk_angle_max < m_free.trunk_angle_max
+    assert lifts["squat"].effort_objective > free.effort_objective
+    _recheck_every_point(lifts["squat"], task_with(battery_task("floor_to_knuckle"), technique="squat"))
+
+
+def test_an_instructed_stoop_keeps_the_legs_straight(instructed):
+    """TECHNIQUE_STOOP: Stoop–Squat Index ≥ 90 at lift-off (the instruction), knees ≤ 30°, trunk ≥ 70° from
+    vertical at lift-off."""
+    _, lifts = instructed
+    stoop = LiftMeasures.from_prediction(lifts["stoop"])
+    assert stoop.stoop_squat_index_start >= 90.0 - 1e-3
+    assert stoop.knee_flexion_start <= math.radians(30.0)
+    assert stoop.trunk_angle_max >= math.radians(70.0)

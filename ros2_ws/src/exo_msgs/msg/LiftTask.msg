@@ -24,6 +24,11 @@ uint8 SYMMETRY_AUTO=0  # mirrored left and right sides when the task is symmetri
 uint8 SYMMETRY_ON=1    # mirrored sides; a task that is not symmetric is invalid
 uint8 SYMMETRY_OFF=2   # always the full problem
 
+# Lifting technique (technique), at lift-off.
+uint8 TECHNIQUE_FREE=0   # the model's choice
+uint8 TECHNIQUE_SQUAT=1  # instructed squat: knees bent at least 90° at lift-off
+uint8 TECHNIQUE_STOOP=2  # instructed stoop: Stoop–Squat Index above 90 at lift-off (legs nearly straight)
+
 float64 load_mass 15.0              # mass of the lifted load, 0 to 50 [kg]
 bool use_default_load_start true    # true: ignore load_start, use the chapter's start (0.5 m high, 0.25 m in front of the heels) [bool]
 geometry_msgs/Point load_start      # box centre at the start of the lift, inertial frame [m]
@@ -56,3 +61,4 @@ string[] joint_weight_names         # DOF names of the weights below, e.g. "lumb
 float64[] joint_weights             # objective weights, ≥ 0 [1] (dimensionless)
 
 uint8 symmetry 0                    # one of SYMMETRY_AUTO, SYMMETRY_ON, SYMMETRY_OFF [enum]
+uint8 technique 0                   # one of TECHNIQUE_FREE, TECHNIQUE_SQUAT, TECHNIQUE_STOOP [enum]

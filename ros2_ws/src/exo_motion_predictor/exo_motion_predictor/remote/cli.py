@@ -73,7 +73,8 @@ def _task_from_args(args) -> dict:
     for name, value in (("load_mass", args.load), ("waist_assist", args.waist_assist),
                         ("knee_assist", args.knee_assist), ("lift_duration", args.duration),
                         ("assist_mode", args.assist_mode), ("objective", args.objective),
-                        ("joint_limit_weight", args.joint_limit_weight), ("symmetry", args.symmetry)):
+                        ("joint_limit_weight", args.joint_limit_weight), ("symmetry", args.symmetry),
+                        ("technique", args.technique)):
         if value is not None:
             task[name] = value
     if args.box_size is not None:
@@ -224,6 +225,9 @@ def main(argv: list[str] | None = None) -> int:
                         "[N^2.m^2]; 0 = the plain objective")
     p.add_argument("--symmetry", choices=("AUTO", "ON", "OFF"), type=str.upper, default=None,
                    help="mirror-symmetric solve: AUTO (when the task is symmetric), ON (required) or OFF")
+    p.add_argument("--technique", choices=("FREE", "SQUAT", "STOOP"), type=str.upper, default=None,
+                   help="lifting technique at lift-off: FREE (the model's choice), SQUAT (knees >= 90 deg) or "
+                        "STOOP (Stoop-Squat Index > 90)")
     p.add_argument("--task-file", default=None, help="a JSON task (fields of exo_msgs/msg/LiftTask); the "
                                                       "options above override its fields")
     p.add_argument("--out", "-o", default=None, help="write the reply (JSON, exo.plan_reply/1) to this file")

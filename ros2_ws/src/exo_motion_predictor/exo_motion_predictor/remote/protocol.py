@@ -32,8 +32,8 @@ The task (schema ``exo.lift_task/1``) is a JSON object with the fields of ``exo_
 field may be left out and then takes the message's default. Points are ``{"x", "y", "z"}``
 objects (a list of three numbers is accepted too); a given ``load_start``/``load_end`` implies
 ``use_default_load_start``/``use_default_load_end`` false. Enumerations take the message's
-integer or its constant's name (``"SPRING"``, ``"NORMALIZED"``, ``"SYMMETRY_OFF"``; the symmetry
-names also without their ``SYMMETRY_`` prefix: ``"off"``), case-insensitive. Numbers must be finite;
+integer or its constant's name (``"SPRING"``, ``"NORMALIZED"``, ``"SYMMETRY_OFF"``, ``"TECHNIQUE_SQUAT"``; the
+symmetry and technique names also without their prefix: ``"off"``, ``"squat"``), case-insensitive. Numbers must be finite;
 unknown fields are an error.
 
 Successful replies (``exo.plan_reply/1``) carry ``code`` SUCCESS, SOLVER_FAILED or TIMED_OUT (the
@@ -111,6 +111,7 @@ class ResultCode(enum.StrEnum):
 ASSIST_MODE_NAMES = ("CONSTANT", "SPRING", "PROFILE")
 OBJECTIVE_NAMES = ("EFFORT", "NORMALIZED")
 SYMMETRY_NAMES = ("SYMMETRY_AUTO", "SYMMETRY_ON", "SYMMETRY_OFF")
+TECHNIQUE_NAMES = ("TECHNIQUE_FREE", "TECHNIQUE_SQUAT", "TECHNIQUE_STOOP")
 PHASE_NAMES = ("QUEUED", "BUILDING", "SOLVING")
 
 REQUIRED = object()
@@ -153,10 +154,14 @@ TASK_FIELDS: dict[str, tuple[str, Any, str]] = {
                             "the sagittal plane (load path at y = 0), SYMMETRY_ON (1): mirrored sides (a task "
                             "that is not symmetric is invalid) or SYMMETRY_OFF (2): the full problem; the names "
                             "also without SYMMETRY_ (AUTO, ON, OFF)"),
+    "technique": ("enum", 0, "TECHNIQUE_FREE (0): the model's choice, TECHNIQUE_SQUAT (1): knees bent at least "
+                             "90 deg at lift-off, TECHNIQUE_STOOP (2): Stoop-Squat Index above 90 at lift-off; the "
+                             "names also without TECHNIQUE_ (FREE, SQUAT, STOOP)"),
 }
-_ENUMS = {"assist_mode": ASSIST_MODE_NAMES, "objective": OBJECTIVE_NAMES, "symmetry": SYMMETRY_NAMES}
+_ENUMS = {"assist_mode": ASSIST_MODE_NAMES, "objective": OBJECTIVE_NAMES, "symmetry": SYMMETRY_NAMES,
+          "technique": TECHNIQUE_NAMES}
 # Enumerations whose names are accepted without a common prefix too ("OFF" for "SYMMETRY_OFF").
-_ENUM_PREFIXES = {"symmetry": "SYMMETRY_"}
+_ENUM_PREFIXES = {"symmetry": "SYMMETRY_", "technique": "TECHNIQUE_"}
 _REQUEST_ID = re.compile(r"^[A-Za-z0-9_.\-]{1,64}$")
 _NAMESPACE = re.compile(r"^[A-Za-z0-9_\-]{1,64}$")
 
@@ -398,7 +403,7 @@ def canonical_key(task: Mapping[str, Any]) -> str:
 
 def task_to_json(task: Any) -> dict[str, Any]:
     """The JSON task of a core ``tasks.LiftTask`` (as conversions.task_to_msg makes the message)."""
-    from ..tasks import ASSIST_MODES, OBJECTIVES, SYMMETRY  # the core, without ROS
+    from ..tasks import ASSIST_MODES, OBJECTIVES, SYMMETRY, TECHNIQUES  # the core, without ROS
     a = task.assist
     out: dict[str, Any] = {
         "load_mass": float(task.load_mass), "grip_width": float(task.grip_width),
@@ -412,7 +417,7 @@ def task_to_json(task: Any) -> dict[str, Any]:
         "objective": OBJECTIVES.index(task.objective),
         "box_depth": float(task.box_size[0]), "box_width": float(task.box_size[1]),
         "box_height": float(task.box_size[2]), "joint_limit_weight": float(task.joint_limit_weight),
-        "symmetry": SYMMETRY.index(task.symmetry),
+        "symmetry": SYMMETRY.index(task.symmetry), "technique": TECHNIQUES.index(task.technique),
     }
     for end in ("start", "end"):
         p = getattr(task, f"load_{end}")

@@ -25,7 +25,7 @@ from exo_msgs.msg import Prediction as PredictionMsg
 from ..assist_playback import ASSIST_JOINTS, AssistPlan
 from ..body_model import ASSIST_DOF
 from ..remote.protocol import ResultCode
-from ..tasks import ASSIST_MODES, OBJECTIVES, SYMMETRY, Assist, LiftTask, TaskError
+from ..tasks import ASSIST_MODES, OBJECTIVES, SYMMETRY, TECHNIQUES, Assist, LiftTask, TaskError
 
 # Core TaskError field -> LiftTask message field, where the names differ (box_size[i]: BOX_FIELDS[i]).
 _MSG_FIELDS = {
@@ -93,6 +93,9 @@ def task_from_msg(msg: LiftTaskMsg, *, dof_names: Sequence[str] | None = None,
     if msg.symmetry >= len(SYMMETRY):
         raise TaskError("symmetry", f"symmetry must be SYMMETRY_AUTO (0), SYMMETRY_ON (1) or SYMMETRY_OFF (2), "
                                     f"got {msg.symmetry}")
+    if msg.technique >= len(TECHNIQUES):
+        raise TaskError("technique", f"technique must be TECHNIQUE_FREE (0), TECHNIQUE_SQUAT (1) or TECHNIQUE_STOOP "
+                                     f"(2), got {msg.technique}")
     for name, v in zip(BOX_FIELDS, box):
         _finite(name, v)
     subject = {}
@@ -136,7 +139,7 @@ def task_from_msg(msg: LiftTaskMsg, *, dof_names: Sequence[str] | None = None,
         grip_width=float(msg.grip_width), duration=float(msg.lift_duration), assist=assist,
         stature=subject["stature"], mass=subject["mass"], joint_weights=joint_weights,
         objective=OBJECTIVES[msg.objective], box_size=box, joint_limit_weight=float(msg.joint_limit_weight),
-        symmetry=SYMMETRY[msg.symmetry])
+        symmetry=SYMMETRY[msg.symmetry], technique=TECHNIQUES[msg.technique])
     try:
         task.validate()
     except TaskError as exc:
@@ -157,7 +160,8 @@ def task_to_msg(task: LiftTask) -> LiftTaskMsg:
         subject_stature=float(task.stature or 0.0), subject_mass=float(task.mass or 0.0),
         objective=OBJECTIVES.index(task.objective), box_depth=float(task.box_size[0]),
         box_width=float(task.box_size[1]), box_height=float(task.box_size[2]),
-        joint_limit_weight=float(task.joint_limit_weight), symmetry=SYMMETRY.index(task.symmetry))
+        joint_limit_weight=float(task.joint_limit_weight), symmetry=SYMMETRY.index(task.symmetry),
+        technique=TECHNIQUES.index(task.technique))
     msg.use_default_load_start = task.load_start is None
     if task.load_start is not None:
         msg.load_start = Point(x=float(task.load_start[0]), y=float(task.load_start[1]), z=float(task.load_start[2]))
