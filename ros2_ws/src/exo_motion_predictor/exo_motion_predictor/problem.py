@@ -92,10 +92,10 @@ HAND_ROWS = ("grips_across_path_1", "grips_across_path_2", "grip_separation_x", 
 FOOT_ROWS = ("x", "y", "z", "roll", "pitch", "yaw")
 _SMOOTH = 1e-4  # m: smoothing of the box distance's norm, sqrt(d² + ε²) − ε
 SQUAT_KNEE = np.pi / 2
-"""rad: an instructed squat starts with the knees bent at least this much (a squat lift begins from knee flexion
-of 90° or more: Kingma et al. 2004 and van Dieën et al. 1999 describe squat lifts as deep knee flexion with an
-upright trunk; the Stoop–Squat Index's squat range, below 30 (Schmid 2022), cannot be reached with the box in
-front of the feet, where the trunk must lean to reach it)."""
+"""rad: an instructed squat starts with the knees bent at least this much (assumed: a squat lift is deep knee
+flexion with the trunk kept upright, van Dieën et al. 1999; 90° is this model's threshold of "deep"). The
+Stoop–Squat Index's squat range, below 30 (Schmid 2022), cannot be reached with the box in front of the feet,
+where the trunk must lean to reach it."""
 STOOP_INDEX = 90.0
 """An instructed stoop starts with a Stoop–Squat Index above this (Schmid 2022: above 90 in instructed stoops)."""
 
@@ -208,8 +208,8 @@ def limit_discomfort(q: ca.SX, lo: np.ndarray, hi: np.ndarray, zone: float) -> c
 
 
 _POINT_FUNCTIONS: dict[tuple, dict[str, Any]] = {}
-"""The per-point functions built so far, by (model, symmetry mode, Hessian kind, form of the dynamics, model kind):
-what they depend on (``LiftProblem.point_key``), not the grid."""
+"""The per-point functions built so far, by (model, symmetry mode, Hessian kind, form of the dynamics, model kind,
+technique): what they depend on (``LiftProblem.point_key``), not the grid."""
 
 
 def _per_point(build: Callable[[LiftProblem], Any]) -> property:
@@ -227,8 +227,8 @@ def _per_point(build: Callable[[LiftProblem], Any]) -> property:
 
 
 class LiftProblem:
-    """The NLP for one body model, discretisation, symmetry mode and model kind (``human``: the module docstring's
-    human model, else the chapter's); task data (load, box, path, assist,
+    """The NLP for one body model, discretisation, symmetry mode, model kind (``human``: the module docstring's
+    human model, else the chapter's) and instructed technique; task data (load, box, path, assist,
     duration, weights) are parameters, so the problem is built once and re-solved for any task of the same
     subject (and, with ``symmetric``, any symmetric task)."""
 
@@ -273,7 +273,7 @@ class LiftProblem:
         self.n_out = len(self.keep)
         self.nb = len(self.body)
         first = self.point_names.index("grips_across_path_1")
-        self.kinematic_rows = np.arange(first, self.n_out)  # hands, feet, clearance: functions of q only
+        self.kinematic_rows = np.arange(first, self.n_out)  # hands, feet, clearance, hamstrings, technique: of q only
 
     # Each per-point function is built on first use (``_per_point``: once per subject and mode, for the problems of
     # every grid) and named as its attribute (the name of its machine code, compiled.py): with the machine code in
@@ -432,7 +432,7 @@ class LiftProblem:
 
     def point_key(self) -> str:
         """What the per-point functions depend on besides the code: subject, symmetry mode, Hessian kind, form
-        of the dynamics, human or chapter model."""
+        of the dynamics, human or chapter model, instructed technique."""
         m = self.model
         return (f"stature={m.stature!r} mass={m.mass_parameter!r} symmetric={self.symmetric} "
                 f"hessian={self.options.hessian} dynamics={self.options.dynamics} human={self.human}"
@@ -463,7 +463,7 @@ class LiftProblem:
         return out[self.keep]
 
     def _technique_row(self, fr: Frames, q: ca.SX) -> ca.SX:
-        """The instructed technique's margin at lift-off (rad, ≥ 0; ``TECHNIQUE_ROWS``). A squat: the knees bent at
+        """The instructed technique's row (rad; bounded ≥ 0 at lift-off only, ``point_bounds``). A squat: the knees bent at
         least SQUAT_KNEE (mean of both). A stoop: the Stoop–Squat Index of ``strategy.stoop_squat_index``
         (100 θ_T / (θ_T + θ_L), θ_T the mid-hip→C7 line's forward lean, θ_L the mean of knee flexion and ankle
         dorsiflexion) above STOOP_INDEX (10 θ_T − 90 θ_L ≥ 0)."""
