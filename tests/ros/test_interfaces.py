@@ -42,6 +42,7 @@ LIFT_TASK_FIELDS = {
     'joint_weight_names': 'sequence<string>',
     'joint_weights': 'sequence<double>',
     'symmetry': 'uint8',
+    'technique': 'uint8',
 }
 PREDICTION_FIELDS = {
     'header': 'std_msgs/Header',
@@ -112,6 +113,7 @@ def test_types_import_with_agreed_fields_and_constants():
     assert (LiftTask.CONSTANT, LiftTask.SPRING, LiftTask.PROFILE) == (0, 1, 2)
     assert (LiftTask.EFFORT, LiftTask.NORMALIZED) == (0, 1)
     assert (LiftTask.SYMMETRY_AUTO, LiftTask.SYMMETRY_ON, LiftTask.SYMMETRY_OFF) == (0, 1, 2)
+    assert (LiftTask.TECHNIQUE_FREE, LiftTask.TECHNIQUE_SQUAT, LiftTask.TECHNIQUE_STOOP) == (0, 1, 2)
     s = AssistControllerState
     assert (s.IDLE, s.PLAYING, s.FINISHED, s.FAULT) == (0, 1, 2, 3)
     assert PredictLift.Request.get_fields_and_field_types() == {'task': 'exo_msgs/LiftTask'}
@@ -139,6 +141,7 @@ def test_types_import_with_agreed_fields_and_constants():
     assert t.use_default_load_start and t.use_default_load_end and t.assist_mode == LiftTask.CONSTANT
     assert (t.objective, t.symmetry) == (LiftTask.EFFORT, LiftTask.SYMMETRY_AUTO)
     assert (core.objective, core.symmetry) == ('effort', 'auto')
+    assert (t.technique, core.technique) == (LiftTask.TECHNIQUE_FREE, 'free')
     # The action's generated service/message types exist too (as rclpy's ActionServer needs).
     assert PlanLift.Impl.SendGoalService and PlanLift.Impl.FeedbackMessage
 
