@@ -39,11 +39,12 @@ def test_json_task_round_trips_through_the_message_and_the_core():
     from exo_motion_predictor.ros.conversions import task_from_msg
     from exo_motion_predictor.ros.zenoh_bridge_node import task_json_from_msg, task_msg_from_json
     j = P.normalize_task({'load_mass': 8.0, 'grip_width': 0.4, 'box_depth': 0.2, 'box_width': 0.32,
-                          'box_height': 0.12, 'joint_limit_weight': 125.5, 'symmetry': 'on', 'technique': 'squat'})
+                          'box_height': 0.12, 'joint_limit_weight': 125.5, 'symmetry': 'on', 'technique': 'squat',
+                          'chapter_model': True})
     assert j['symmetry'] == 1 and j['technique'] == 1
     core = task_from_msg(task_msg_from_json(j))
     assert (core.box_size, core.joint_limit_weight, core.symmetry) == ((0.2, 0.32, 0.12), 125.5, 'on')
-    assert core.technique == 'squat'
+    assert core.technique == 'squat' and core.human_model is False
     assert P.task_to_json(core) == j == task_json_from_msg(task_msg_from_json(j))
 
 
@@ -84,6 +85,7 @@ def test_names_points_and_flags():
     (b'{"load_mass": 5, "symmetry": true}', 'INVALID_TASK', 'symmetry'),
     (b'{"load_mass": 5, "technique": "kneel"}', 'INVALID_TASK', 'technique'),
     (b'{"load_mass": 5, "technique": 3}', 'INVALID_TASK', 'technique'),
+    (b'{"load_mass": 5, "chapter_model": 1}', 'INVALID_TASK', 'chapter_model'),
     (b'{"load_mass": 5, "box_width": "wide"}', 'INVALID_TASK', 'box_width'),
     (b'{"load_mass": 5, "box_height": NaN}', 'INVALID_TASK', 'box_height'),
     (b'{"load_mass": 5, "joint_limit_weight": null}', 'INVALID_TASK', 'joint_limit_weight'),

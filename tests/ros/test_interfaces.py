@@ -43,6 +43,7 @@ LIFT_TASK_FIELDS = {
     'joint_weights': 'sequence<double>',
     'symmetry': 'uint8',
     'technique': 'uint8',
+    'chapter_model': 'boolean',
 }
 PREDICTION_FIELDS = {
     'header': 'std_msgs/Header',
@@ -142,6 +143,7 @@ def test_types_import_with_agreed_fields_and_constants():
     assert (t.objective, t.symmetry) == (LiftTask.EFFORT, LiftTask.SYMMETRY_AUTO)
     assert (core.objective, core.symmetry) == ('effort', 'auto')
     assert (t.technique, core.technique) == (LiftTask.TECHNIQUE_FREE, 'free')
+    assert (t.chapter_model, core.human_model) == (False, True)
     # The action's generated service/message types exist too (as rclpy's ActionServer needs).
     assert PlanLift.Impl.SendGoalService and PlanLift.Impl.FeedbackMessage
 

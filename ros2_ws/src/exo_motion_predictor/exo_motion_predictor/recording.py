@@ -280,7 +280,8 @@ def _task_message(task: LiftTask):
         subject_mass=float(task.mass or 0.0), objective=OBJECTIVES.index(task.objective),
         box_depth=float(task.box_size[0]), box_width=float(task.box_size[1]), box_height=float(task.box_size[2]),
         joint_limit_weight=float(task.joint_limit_weight), symmetry=SYMMETRY.index(task.symmetry),
-        technique=TECHNIQUES.index(task.technique), use_default_load_start=task.load_start is None, use_default_load_end=task.load_end is None)
+        technique=TECHNIQUES.index(task.technique), chapter_model=not task.human_model,
+        use_default_load_start=task.load_start is None, use_default_load_end=task.load_end is None)
     if task.load_start is not None:
         fields["load_start"] = _point(task.load_start)
     if task.load_end is not None:

@@ -63,6 +63,13 @@ def test_technique_round_trips(technique, value):
     assert msg.technique == value and conv.task_from_msg(msg) == task
 
 
+@pytest.mark.parametrize("human_model", [True, False])
+def test_the_model_kind_round_trips(human_model):
+    task = LiftTask(human_model=human_model)
+    msg = conv.task_to_msg(task)
+    assert msg.chapter_model is (not human_model) and conv.task_from_msg(msg) == task
+
+
 def test_an_unknown_technique_is_rejected_naming_the_field():
     with pytest.raises(TaskError) as err:
         conv.task_from_msg(LiftTaskMsg(technique=3))

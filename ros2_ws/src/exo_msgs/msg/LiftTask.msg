@@ -62,3 +62,4 @@ float64[] joint_weights             # objective weights, ≥ 0 [1] (dimensionles
 
 uint8 symmetry 0                    # one of SYMMETRY_AUTO, SYMMETRY_ON, SYMMETRY_OFF [enum]
 uint8 technique 0                   # one of TECHNIQUE_FREE, TECHNIQUE_SQUAT, TECHNIQUE_STOOP [enum]
+bool chapter_model false            # true: the chapter's model (rigid joints, joint-limit discomfort only); false: the human model (passive joint moments, the hamstrings' hip range, spine and hip displacement from neutral) [bool]

@@ -74,7 +74,7 @@ def _task_from_args(args) -> dict:
                         ("knee_assist", args.knee_assist), ("lift_duration", args.duration),
                         ("assist_mode", args.assist_mode), ("objective", args.objective),
                         ("joint_limit_weight", args.joint_limit_weight), ("symmetry", args.symmetry),
-                        ("technique", args.technique)):
+                        ("technique", args.technique), ("chapter_model", args.chapter_model or None)):
         if value is not None:
             task[name] = value
     if args.box_size is not None:
@@ -225,6 +225,8 @@ def main(argv: list[str] | None = None) -> int:
                         "[N^2.m^2]; 0 = the plain objective")
     p.add_argument("--symmetry", choices=("AUTO", "ON", "OFF"), type=str.upper, default=None,
                    help="mirror-symmetric solve: AUTO (when the task is symmetric), ON (required) or OFF")
+    p.add_argument("--chapter-model", action="store_true",
+                   help="the chapter's model (rigid joints, joint-limit discomfort only) instead of the human model")
     p.add_argument("--technique", choices=("FREE", "SQUAT", "STOOP"), type=str.upper, default=None,
                    help="lifting technique at lift-off: FREE (the model's choice), SQUAT (knees >= 90 deg) or "
                         "STOOP (Stoop-Squat Index > 90)")

@@ -157,6 +157,9 @@ TASK_FIELDS: dict[str, tuple[str, Any, str]] = {
     "technique": ("enum", 0, "TECHNIQUE_FREE (0): the model's choice, TECHNIQUE_SQUAT (1): knees bent at least "
                              "90 deg at lift-off, TECHNIQUE_STOOP (2): Stoop-Squat Index above 90 at lift-off; the "
                              "names also without TECHNIQUE_ (FREE, SQUAT, STOOP)"),
+    "chapter_model": ("bool", False, "true: the chapter's model (rigid joints, joint-limit discomfort only); false: "
+                                     "the human model (passive joint moments, the hamstrings' hip range, spine and "
+                                     "hip displacement from neutral)"),
 }
 _ENUMS = {"assist_mode": ASSIST_MODE_NAMES, "objective": OBJECTIVE_NAMES, "symmetry": SYMMETRY_NAMES,
           "technique": TECHNIQUE_NAMES}
@@ -418,6 +421,7 @@ def task_to_json(task: Any) -> dict[str, Any]:
         "box_depth": float(task.box_size[0]), "box_width": float(task.box_size[1]),
         "box_height": float(task.box_size[2]), "joint_limit_weight": float(task.joint_limit_weight),
         "symmetry": SYMMETRY.index(task.symmetry), "technique": TECHNIQUES.index(task.technique),
+        "chapter_model": not task.human_model,
     }
     for end in ("start", "end"):
         p = getattr(task, f"load_{end}")

@@ -139,7 +139,7 @@ def task_from_msg(msg: LiftTaskMsg, *, dof_names: Sequence[str] | None = None,
         grip_width=float(msg.grip_width), duration=float(msg.lift_duration), assist=assist,
         stature=subject["stature"], mass=subject["mass"], joint_weights=joint_weights,
         objective=OBJECTIVES[msg.objective], box_size=box, joint_limit_weight=float(msg.joint_limit_weight),
-        symmetry=SYMMETRY[msg.symmetry], technique=TECHNIQUES[msg.technique])
+        symmetry=SYMMETRY[msg.symmetry], technique=TECHNIQUES[msg.technique], human_model=not msg.chapter_model)
     try:
         task.validate()
     except TaskError as exc:
@@ -161,7 +161,7 @@ def task_to_msg(task: LiftTask) -> LiftTaskMsg:
         objective=OBJECTIVES.index(task.objective), box_depth=float(task.box_size[0]),
         box_width=float(task.box_size[1]), box_height=float(task.box_size[2]),
         joint_limit_weight=float(task.joint_limit_weight), symmetry=SYMMETRY.index(task.symmetry),
-        technique=TECHNIQUES.index(task.technique))
+        technique=TECHNIQUES.index(task.technique), chapter_model=not task.human_model)
     msg.use_default_load_start = task.load_start is None
     if task.load_start is not None:
         msg.load_start = Point(x=float(task.load_start[0]), y=float(task.load_start[1]), z=float(task.load_start[2]))
