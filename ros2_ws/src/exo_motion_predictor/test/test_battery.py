@@ -10,6 +10,7 @@ from exo_motion_predictor.body_model import HumanModel, subject_model
 from exo_motion_predictor.lift_measures import (NEAR_LIMIT, LiftMeasures, check_gates, gates, task_classes,
                                                 trunk_angle)
 from exo_motion_predictor.results import Prediction, Trajectory
+from synthetic_motion import both, posture, trajectory
 from exo_motion_predictor.tasks import LiftTask
 
 FLOOR = ("floor_to_knuckle", "floor_to_knuckle_small", "floor_to_knuckle_large")
@@ -100,30 +101,8 @@ def test_task_classes():
 
 # ---------------------------------------------------------------- measures of synthetic lifts
 
-def _traj(q, duration=1.0):
-    """A Trajectory with motion q (n × ndof), qd by finite differences, and zeros for the loads."""
-    q = np.asarray(q, float)
-    n = q.shape[0]
-    time = np.linspace(0.0, duration, n)
-    qd = np.gradient(q, time, axis=0)
-    z3, pose = np.zeros((n, 3)), np.tile(np.eye(4), (n, 1, 1))
-    return Trajectory(time, q, qd, np.zeros_like(q), np.zeros_like(q), np.zeros((n, 4)), z3, z3, z3, z3, z3, z3,
-                      pose, pose)
-
-
-def _posture(model, **angles):
-    q = np.zeros(model.ndof)
-    for name, value in angles.items():
-        q[model.dof_index(name)] = value
-    return q
-
-
-def _both(joint, value):
-    return {f"right_{joint}": value, f"left_{joint}": value}
-
-
 def _prediction(model, q, task=None, effort=123.0):
-    traj = _traj(q)
+    traj = trajectory(q)
     task = LiftTask() if task is None else task
     return Prediction(task=task.to_dict(), dof_names=model.dof_names, trajectory=traj,
                       control_points=np.zeros((model.ndof, 4)), knots=np.array([0.0, 1.0]), effort_objective=effort,
@@ -134,7 +113,7 @@ def _prediction(model, q, task=None, effort=123.0):
 
 def _stoop(model, hip=math.pi / 2):
     """Pelvis pitched forward by `hip`, hips flexed as much: straight vertical legs, trunk leaning forward."""
-    return _posture(model, global_pitch=hip, **_both("hip_flexion", hip))
+    return posture(model, global_pitch=hip, **both("hip_flexion", hip))
 
 
 def test_zero_posture(model):
@@ -174,8 +153,8 @@ def test_stoop_fails_the_floor_knee_gate(model):
 
 def test_squat_passes_the_floor_gates(model):
     hip, knee, ankle = 1.6, 1.7, 0.5  # trunk lean = hip − knee + ankle = 0.4 rad
-    squat = _posture(model, global_pitch=hip - knee + ankle, **_both("hip_flexion", hip), **_both("knee_flexion", knee),
-                     **_both("ankle_dorsiflexion", ankle), **_both("elbow_flexion", 0.3))
+    squat = posture(model, global_pitch=hip - knee + ankle, **both("hip_flexion", hip), **both("knee_flexion", knee),
+                     **both("ankle_dorsiflexion", ankle), **both("elbow_flexion", 0.3))
     m = LiftMeasures.from_prediction(_prediction(model, np.vstack([squat, squat * 0.5, np.zeros(model.ndof)])))
     assert m.knee_flexion_start == pytest.approx(knee)
     assert m.trunk_angle_max == pytest.approx(0.4, abs=1e-9)
@@ -185,7 +164,7 @@ def test_squat_passes_the_floor_gates(model):
 
 def test_knees_at_their_limit_are_counted(model):
     lo, hi = model.limits()
-    bent = _posture(model, **_both("elbow_flexion", 0.5))  # elbows off their 0 limit
+    bent = posture(model, **both("elbow_flexion", 0.5))  # elbows off their 0 limit
     at_limit = bent.copy()
     for side in ("right", "left"):
         i = model.dof_index(f"{side}_knee_flexion")
@@ -201,11 +180,11 @@ def test_knees_at_their_limit_are_counted(model):
         for side in ("right", "left"):
             i = model.dof_index(f"{side}_knee_flexion")
             q[i] = max(q[i], 0.2)
-    m = LiftMeasures.from_trajectory(model, _traj(np.vstack([almost, at_limit, almost])))
+    m = LiftMeasures.from_trajectory(model, trajectory(np.vstack([almost, at_limit, almost])))
     assert m.near_limit_count == 2 and m.near_limit_dofs == ("right_knee_flexion", "left_knee_flexion")
     assert m.pelvis_yaw_max == pytest.approx(math.pi / 2)
     assert math.isnan(m.effort)
-    assert LiftMeasures.from_trajectory(model, _traj(np.vstack([almost, almost]))).near_limit_count == 0
+    assert LiftMeasures.from_trajectory(model, trajectory(np.vstack([almost, almost]))).near_limit_count == 0
 
 
 def _asymmetric(model):
@@ -213,7 +192,7 @@ def _asymmetric(model):
     rng = np.random.default_rng(3)
     rows = []
     for k in range(4):
-        q = _posture(model, global_pitch=0.5 - 0.1 * k, global_yaw=0.2, global_roll=-0.1 + 0.02 * k,
+        q = posture(model, global_pitch=0.5 - 0.1 * k, global_yaw=0.2, global_roll=-0.1 + 0.02 * k,
                      lumbar_flexion=0.2, thoracic_flexion=0.1, lumbar_lateral_bending=0.1, thoracic_rotation=0.12,
                      right_hip_flexion=0.9 - 0.1 * k, left_hip_flexion=0.6, right_knee_flexion=1.1,
                      left_knee_flexion=0.7 + 0.05 * k, right_ankle_dorsiflexion=0.3, left_ankle_dorsiflexion=0.1,
@@ -228,8 +207,8 @@ def test_mirrored_lift_gives_the_same_measures(model):
     partner, sign = model.mirror()
     mirrored = np.empty_like(q)
     mirrored[:, partner] = q * sign
-    a = LiftMeasures.from_trajectory(model, _traj(q))
-    b = LiftMeasures.from_trajectory(model, _traj(mirrored))
+    a = LiftMeasures.from_trajectory(model, trajectory(q))
+    b = LiftMeasures.from_trajectory(model, trajectory(mirrored))
     assert a.hip_asymmetry_max > 0.2 and a.pelvis_yaw_max > 0.1 and a.pelvis_roll_max > 0.05  # a real asymmetry
     assert a.trunk_angle_max > abs(a.trunk_inclination_end)  # the 3D angle sees the sideways lean
     # the trunk line mirrors into its image: the same angle from vertical
@@ -246,7 +225,7 @@ def test_mirrored_lift_gives_the_same_measures(model):
 
 
 def test_lift_measures_reject_bad_trajectories(model):
-    one = _traj(np.zeros((2, model.ndof)))
+    one = trajectory(np.zeros((2, model.ndof)))
     one = Trajectory(*(getattr(one, f)[:1] for f in Trajectory.__dataclass_fields__))  # a single instant
     with pytest.raises(ValueError, match="two strictly increasing"):
         LiftMeasures.from_trajectory(model, one)

@@ -8,6 +8,7 @@ import pytest
 from exo_motion_predictor.body_model import HumanModel
 from exo_motion_predictor.body_model import ASSIST_JOINTS
 from exo_motion_predictor.results import Trajectory
+from synthetic_motion import both, posture, trajectory
 from exo_motion_predictor.strategy import LiftStrategy, lift_strategy, stoop_squat_index, trunk_inclination
 
 
@@ -16,41 +17,19 @@ def model():
     return HumanModel()
 
 
-def _traj(q, assist=None, duration=1.0):
-    """A Trajectory with motion q (n × ndof), qd by finite differences, and zeros for the loads."""
-    q = np.asarray(q, float)
-    n = q.shape[0]
-    time = np.linspace(0.0, duration, n)
-    qd = np.gradient(q, time, axis=0)
-    z3, pose = np.zeros((n, 3)), np.tile(np.eye(4), (n, 1, 1))
-    assist = np.zeros((n, 4)) if assist is None else np.asarray(assist, float)
-    return Trajectory(time, q, qd, np.zeros_like(q), np.zeros_like(q), assist, z3, z3, z3, z3, z3, z3, pose, pose)
-
-
-def _posture(model, **angles):
-    q = np.zeros(model.ndof)
-    for name, value in angles.items():
-        q[model.dof_index(name)] = value
-    return q
-
-
-def _both(joint, value):
-    return {f"right_{joint}": value, f"left_{joint}": value}
-
-
 def _stoop(model, lean=0.6):
     """Pelvis pitched forward, hips flexed as much: thighs and shanks vertical."""
-    return _posture(model, global_pitch=lean, **_both("hip_flexion", lean))
+    return posture(model, global_pitch=lean, **both("hip_flexion", lean))
 
 
 def _squat(model, hip=1.1, knee=1.2, ankle=0.4):
     """Feet flat (shank lean = ankle dorsiflexion), trunk lean = hip − knee + ankle."""
-    return _posture(model, global_pitch=hip - knee + ankle, **_both("hip_flexion", hip),
-                    **_both("knee_flexion", knee), **_both("ankle_dorsiflexion", ankle))
+    return posture(model, global_pitch=hip - knee + ankle, **both("hip_flexion", hip),
+                    **both("knee_flexion", knee), **both("ankle_dorsiflexion", ankle))
 
 
 def test_standing_is_upright(model):
-    s = lift_strategy(model, _traj(np.zeros((3, model.ndof))))
+    s = lift_strategy(model, trajectory(np.zeros((3, model.ndof))))
     for name in ("trunk_inclination", "hip_flexion", "knee_flexion", "ankle_dorsiflexion", "spine_flexion"):
         assert getattr(s, name + "_start") == pytest.approx(0.0, abs=1e-12)
         assert getattr(s, name + "_end") == pytest.approx(0.0, abs=1e-12)
@@ -59,16 +38,16 @@ def test_standing_is_upright(model):
 
 
 def test_pelvis_pitch_leans_the_trunk_forward(model):
-    assert trunk_inclination(model, _posture(model, global_pitch=0.6))[0] == pytest.approx(0.6, abs=1e-9)
-    assert trunk_inclination(model, _posture(model, global_pitch=-0.2))[0] == pytest.approx(-0.2, abs=1e-9)
+    assert trunk_inclination(model, posture(model, global_pitch=0.6))[0] == pytest.approx(0.6, abs=1e-9)
+    assert trunk_inclination(model, posture(model, global_pitch=-0.2))[0] == pytest.approx(-0.2, abs=1e-9)
     # spine flexion adds to the lean, but the C7 line turns less than the summed angles (the joints sit above MIDH)
-    bent = trunk_inclination(model, _posture(model, lumbar_flexion=0.2, thoracic_flexion=0.2))[0]
+    bent = trunk_inclination(model, posture(model, lumbar_flexion=0.2, thoracic_flexion=0.2))[0]
     assert 0.0 < bent < 0.4
 
 
 def test_stoop_lift(model):
     q = np.array([_stoop(model, 0.6), _stoop(model, 0.3), np.zeros(model.ndof)])
-    s = lift_strategy(model, _traj(q))
+    s = lift_strategy(model, trajectory(q))
     assert s.trunk_inclination_start == pytest.approx(0.6, abs=1e-9)
     assert s.hip_flexion_start == pytest.approx(0.6)
     assert s.knee_flexion_start == 0.0 and s.trunk_inclination_end == pytest.approx(0.0, abs=1e-9)
@@ -79,7 +58,7 @@ def test_stoop_lift(model):
 
 
 def test_squat_has_a_low_index(model):
-    s = lift_strategy(model, _traj(np.array([_squat(model), _squat(model, 0.5, 0.6, 0.2)])))
+    s = lift_strategy(model, trajectory(np.array([_squat(model), _squat(model, 0.5, 0.6, 0.2)])))
     assert s.trunk_inclination_start == pytest.approx(0.3, abs=1e-9)
     assert s.knee_flexion_start == pytest.approx(1.2) and s.ankle_dorsiflexion_start == pytest.approx(0.4)
     assert s.stoop_squat_index_start == pytest.approx(100 * 0.3 / (0.3 + 0.8))
@@ -96,9 +75,9 @@ def test_index_bounds():
 
 
 def test_spine_flexion_is_the_sum(model):
-    q = _posture(model, lumbar_flexion=0.1, thoracolumbar_flexion=0.2, thoracic_flexion=0.05,
+    q = posture(model, lumbar_flexion=0.1, thoracolumbar_flexion=0.2, thoracic_flexion=0.05,
                  upper_thoracic_flexion=0.15)
-    s = lift_strategy(model, _traj(np.array([q, np.zeros(model.ndof)])))
+    s = lift_strategy(model, trajectory(np.array([q, np.zeros(model.ndof)])))
     assert s.spine_flexion_start == pytest.approx(0.5) and s.spine_flexion_end == 0.0
 
 
@@ -113,7 +92,7 @@ def test_assist_work_is_moment_times_extension(model, joint):
     cols = [i for i, j in enumerate(ASSIST_JOINTS) if j.endswith(joint)]
     assist = np.zeros((n, 4))
     assist[:, cols] = moment
-    s = lift_strategy(model, _traj(q, assist, duration=0.8))
+    s = lift_strategy(model, trajectory(q, assist, duration=0.8))
     per_joint = np.zeros(4)
     per_joint[cols] = moment * (a - b)
     np.testing.assert_allclose(s.assist_work, per_joint, atol=1e-9)
@@ -125,14 +104,14 @@ def test_assist_work_is_moment_times_extension(model, joint):
 def test_mirror_symmetric_sides_are_equal(model):
     q = np.array([_squat(model), _stoop(model, 0.4)])
     assist = np.tile([20.0, 20.0, 8.0, 8.0], (2, 1))
-    s = lift_strategy(model, _traj(q, assist))
+    s = lift_strategy(model, trajectory(q, assist))
     assert s.assist_work[0] == pytest.approx(s.assist_work[1]) and s.assist_work[2] == pytest.approx(s.assist_work[3])
     assert s.hip_flexion_start == pytest.approx(1.1)  # mean of equal sides
     assert s.knee_assist_work == pytest.approx(2 * 8.0 * 1.2)  # knees 1.2 → 0
 
 
 def test_to_dict_is_json_ready(model):
-    s = lift_strategy(model, _traj(np.array([_stoop(model), np.zeros(model.ndof)])))
+    s = lift_strategy(model, trajectory(np.array([_stoop(model), np.zeros(model.ndof)])))
     d = json.loads(json.dumps(s.to_dict(), allow_nan=False))
     assert d["stoop_squat_index_end"] is None and d["assist_joints"] == list(ASSIST_JOINTS)
     assert len(d["assist_work"]) == 4
@@ -142,7 +121,7 @@ def test_to_dict_is_json_ready(model):
 
 
 def test_bad_shapes_are_rejected(model):
-    traj = _traj(np.zeros((3, model.ndof)))
+    traj = trajectory(np.zeros((3, model.ndof)))
     with pytest.raises(ValueError, match="assist"):
         lift_strategy(model, Trajectory(**{**traj.__dict__, "assist": np.zeros((3, 2))}))
     with pytest.raises(ValueError, match="time"):
