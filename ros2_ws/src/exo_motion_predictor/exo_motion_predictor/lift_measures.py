@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Any, Sequence
 import numpy as np
 
 from .body_model import HumanModel, _read_csv, subject_model
-from .strategy import SPINE_FLEXION, lift_strategy, trunk_points_function
+from .strategy import SPINE_FLEXION, lift_strategy, trunk_line
 from .tasks import LiftTask
 
 if TYPE_CHECKING:  # only the type; results.py is not needed to measure a Trajectory
@@ -41,9 +41,7 @@ _UNITS = {"deg": math.pi / 180.0, "rad": 1.0, "count": 1.0, "1": 1.0}  # gate un
 def trunk_angle(model: HumanModel, q: np.ndarray) -> np.ndarray:
     """3D angle (rad, >= 0) of the mid-hip → cervicale (C7) line from the vertical, per row of q (n × ndof).
     Unlike strategy.trunk_inclination (the lean in the x-z plane) it includes sideways bending and twist."""
-    q = np.atleast_2d(np.asarray(q, float))
-    mid, cerv = (np.asarray(v) for v in trunk_points_function(model).map(q.shape[0])(q.T))
-    line = cerv - mid
+    line = trunk_line(model, q)
     return np.arctan2(np.hypot(line[0], line[1]), line[2])
 
 

@@ -126,12 +126,17 @@ def trunk_points_function(model: HumanModel) -> ca.Function:
     return ca.Function("trunk_points", [q], [mid, cerv], ["q"], ["mid_hip", "cervicale"])
 
 
+def trunk_line(model: HumanModel, q: np.ndarray) -> np.ndarray:
+    """The mid-hip → cervicale vector (3 × n, world, m) per row of q (n × ndof)."""
+    q = np.atleast_2d(np.asarray(q, float))
+    mid, cerv = (np.asarray(v) for v in trunk_points_function(model).map(q.shape[0])(q.T))
+    return cerv - mid
+
+
 def trunk_inclination(model: HumanModel, q: np.ndarray) -> np.ndarray:
     """Forward lean (rad, + = forward) of the mid-hip → cervicale line from vertical in the x-z plane, per row
     of q (n × ndof)."""
-    q = np.atleast_2d(np.asarray(q, float))
-    mid, cerv = (np.asarray(v) for v in trunk_points_function(model).map(q.shape[0])(q.T))
-    line = cerv - mid
+    line = trunk_line(model, q)
     return np.arctan2(line[0], line[2])
 
 
