@@ -4,6 +4,7 @@ and clients in this process. robot_description (latched), the joint states and m
 of ~/replay, replay refusals, record_dir (bags read back with the mcap library) and an unwritable record_dir.
 """
 import math
+import time
 import uuid
 import xml.etree.ElementTree as ET
 
@@ -45,9 +46,10 @@ def planner(tmp_path_factory, ros_domain_id, record_dir):
 
 
 class Received:
-    """Messages of a topic with their arrival order."""
+    """Messages of a topic with their arrival order. The reader keeps 1000: a test process stalled for a tenth of
+    a second under load must not drop what a 20x replay sends (the player's own depth of 10 is the writer's)."""
 
-    def __init__(self, client, typ, topic, qos=10):
+    def __init__(self, client, typ, topic, qos=1000):
         self.msgs = []
         client.node.create_subscription(typ, topic, self.msgs.append, qos)
 
@@ -154,6 +156,21 @@ def test_replay_loops_until_the_next_replay(client):
     got = [list(js.position) for js in client.joints.msgs[:3 * N_TIMES]]
     assert got == points * 3  # the knots in order, pass after pass
     assert replay(client, 20.0).accepted  # a replay without loop ends the loop after one pass
+
+
+def test_looping_replays_lose_no_knot(client):
+    """Twenty looping replays at 20x: every replay's first three passes arrive whole and in order (a loss one
+    time in ten would show)."""
+    points = [list(p.positions) for p in client.prediction.trajectory.points]
+    for attempt in range(20):
+        assert replay(client, 20.0).accepted  # ends the previous loop after one pass
+        time.sleep(0.3)  # that pass's messages arrive
+        del client.joints.msgs[:]
+        assert replay(client, 20.0, loop=True).accepted
+        assert wait_until(lambda: len(client.joints.msgs) >= 3 * N_TIMES, 15.0), attempt
+        got = [list(js.position) for js in client.joints.msgs[:3 * N_TIMES]]
+        assert got == points * 3, attempt
+    assert replay(client, 20.0).accepted
 
 
 def test_unwritable_record_dir_is_reported_in_the_status(client, planner, record_dir):
