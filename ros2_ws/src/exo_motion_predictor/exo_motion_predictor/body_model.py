@@ -345,14 +345,14 @@ class HumanModel:
             self.dofs.append(Dof(
                 name=names[i], index=i, parent=p, prismatic=prismatic, theta0=theta0, d=d, a=a, alpha=alpha,
                 pre=pre, lower=float(r["lower_deg"]) * conv, upper=float(r["upper_deg"]) * conv,
-                tau_lower=float(r["tau_lower"]) * self._strength_scale(),
-                tau_upper=float(r["tau_upper"]) * self._strength_scale(),
+                tau_lower=float(r["tau_lower"]) * self.strength_scale(),
+                tau_upper=float(r["tau_upper"]) * self.strength_scale(),
                 rom_source=r["rom_source"], strength_source=r["strength_source"]))
         self._frames0 = frames
         self._pres0 = pres
         self._build_segments(rows, frames)
 
-    def _strength_scale(self) -> float:
+    def strength_scale(self) -> float:
         """Torque limits scale with body mass × stature (Anderson et al. 2007: T = C1·m·g·h)."""
         ref = self._reference
         return self.mass_parameter * self.stature / (ref["strength_reference_mass"] * ref["strength_reference_stature"])

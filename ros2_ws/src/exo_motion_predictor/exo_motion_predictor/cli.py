@@ -202,7 +202,8 @@ def _add_task_arguments(p: argparse.ArgumentParser) -> None:
                         "fit the width")
     p.add_argument("--joint-limit-weight", type=float, default=LiftTask().joint_limit_weight, metavar="C",
                    help="weight of the discomfort term (joint limits, spine and hip displacement from neutral) in "
-                        "N²·m² (default %(default)g; 0 = the plain objective)")
+                        "N²·m² for the reference male, scaled by the subject's (mass × stature)² with the effort "
+                        "objective (default %(default)g; 0 = the plain objective)")
     p.add_argument("--symmetry", choices=SYMMETRY, default="auto",
                    help="mirror-symmetric solve: auto (when the task is symmetric; default), on (required) or off")
     p.add_argument("--technique", choices=TECHNIQUES, default=TECHNIQUES[0],

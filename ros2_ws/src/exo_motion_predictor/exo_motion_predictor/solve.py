@@ -302,7 +302,7 @@ def _initial_guess(solver: Solver, task: LiftTask, prm: np.ndarray, start: str =
     unassisted = prm.copy()
     unassisted[PRM["assist"], :] = 0.0
     par = np.concatenate([unassisted[:, 0], unassisted[:, -1], task.weights(p.model)[p.body],
-                          [task.joint_limit_weight]])
+                          [task.discomfort_weight(p.model)]])
     x = np.zeros(2 * ny)
     for k, (fn, kept) in enumerate(solver._ik):
         res = fn(x0=x, p=par, lbx=lo, ubx=hi, lbg=np.concatenate([lb_s[kept], lb_e[kept]]),
@@ -359,7 +359,7 @@ def task_parameters(problem: LiftProblem, task: LiftTask, model: HumanModel) -> 
     start, end = task.load_positions(model)
     prm = problem.point_parameters(task.load_mass, _assist_parameters(problem, task), start, end, task.grip_width,
                                    task.box_size)
-    return prm, problem.parameters(task.duration, prm, task.weights(model), task.joint_limit_weight)
+    return prm, problem.parameters(task.duration, prm, task.weights(model), task.discomfort_weight(model))
 
 
 def predict_lift(task: LiftTask, problem_options: ProblemOptions = ProblemOptions(),
@@ -579,4 +579,5 @@ def _solve(task: LiftTask, model: HumanModel, problem: LiftProblem, solver: Solv
         objective=task.objective, status=status, success=success, iterations=iterations,
         solve_time=solve_time, build_time=build_time, start="warm" if isinstance(start, Prediction) else start,
         max_violation=max_viol, most_violated=most, n_variables=problem.nz, n_constraints=int(g.size),
-        discomfort_objective=float(task.joint_limit_weight * trapezoid(phi, times)), lam_g=lam_g, lam_x=lam_x)
+        discomfort_objective=float(task.discomfort_weight(model) * trapezoid(phi, times)), lam_g=lam_g,
+        lam_x=lam_x)

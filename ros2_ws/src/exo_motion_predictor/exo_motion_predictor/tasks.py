@@ -141,9 +141,9 @@ class LiftTask:
     ground, 0.25 m in front of the heels, raised 0.15 m). The box does not turn. ``stature``/``mass`` of the
     subject (None: default 50th-percentile male). ``joint_weights``: weights w_i of Eq. (12) by DOF name
     (others 1; the six global DOF carry reactions, not effort, and their weights are not used). ``objective``:
-    "effort" (Σ w τ²) or "normalized" (Σ w (τ/τ_limit)²); ``joint_limit_weight`` c (N²·m²) adds the
-    discomfort c ∫ Σ [φ(q) + γ (q/range)²] dt of joint limits and of the spine's and hips' displacement from
-    neutral (problem.py; 0 gives the chapter's plain objective). ``symmetry``: "auto" solves
+    "effort" (Σ w τ²) or "normalized" (Σ w (τ/τ_limit)²); ``joint_limit_weight`` c (N²·m² for the reference
+    male; ``discomfort_weight``) adds the discomfort c ∫ Σ [φ(q) + γ (q/range)²] dt of joint limits and of the
+    spine's and hips' displacement from neutral (problem.py; 0 gives the chapter's plain objective). ``symmetry``: "auto" solves
     a task that is mirror-symmetric about the sagittal plane (load path at y = 0; stance and assist are) with
     mirrored left and right sides, "on" requires that, "off" solves the full problem. ``human_model``: the joints
     carry the passive moments of stretched muscles and ligaments, with the hamstrings' coupling of the hip's
@@ -294,6 +294,15 @@ class LiftTask:
         for name, v in (self.joint_weights or {}).items():
             w[model.dof_index(name)] = v
         return w
+
+    def discomfort_weight(self, model: HumanModel) -> float:
+        """c of the discomfort term for this subject: ``joint_limit_weight`` (given for the reference male) times
+        the square of the subject's strength scale (HumanModel.strength_scale) with ``objective="effort"``, so
+        that discomfort and effort, whose torques scale with body mass × stature, keep their balance whatever
+        the subject; unscaled with ``objective="normalized"``, whose torques are fractions of the subject's own
+        limits."""
+        scale = model.strength_scale() if self.objective == "effort" else 1.0
+        return self.joint_limit_weight * scale ** 2
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)

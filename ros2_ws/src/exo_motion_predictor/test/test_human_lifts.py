@@ -2,8 +2,8 @@
 issue's figures from the lifting literature; each prediction is also re-checked against Pinocchio
 (test_ground_reaction.recheck: the ground reaction's split and the body torques at every grid point).
 
-Solves: the 15 kg floor lift in both models, the chapter's lift with the load 2 cm to the left and to the right,
-the centred one. The full battery, with figures, is benchmarks/bench_battery.py."""
+Solves: the 15 kg floor lift in both models, the 25 kg one, the large subject's, the chapter's lift with the
+load 2 cm to the left and to the right, the centred one. The full battery, with figures, is benchmarks/bench_battery.py."""
 
 from __future__ import annotations
 
@@ -51,6 +51,18 @@ def test_the_floor_lift_passes_every_gate(floor):
     assert {r.name for r in results} == {"trunk_max", "spine_flexion_max", "joints_at_limit", "floor_knee_flexion",
                                          "floor_not_stoop", "upright_end"}
     assert all(r.passed for r in results), [r.describe() for r in results if not r.passed]
+    _recheck_every_point(pred, task)
+
+
+@pytest.mark.parametrize("name", ["floor_to_knuckle_25kg", "floor_to_knuckle_large"])
+def test_a_heavy_load_and_a_large_subject_lift_from_the_floor_within_the_gates(name):
+    """The 25 kg box (the spine's extension strength then matters: data/dofs.csv) and the 1.90 m, 100 kg subject
+    (the discomfort weighed in the subject's own torque scale: LiftTask.discomfort_weight) pass every gate, with
+    the knees bent and the trunk no further than horizontal."""
+    task = battery_task(name)
+    pred = _solve(task)
+    results = check_gates(LiftMeasures.from_prediction(pred), task)
+    assert len(results) == 6 and all(r.passed for r in results), [r.describe() for r in results if not r.passed]
     _recheck_every_point(pred, task)
 
 

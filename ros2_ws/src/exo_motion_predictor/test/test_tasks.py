@@ -4,7 +4,7 @@ import pickle
 import pytest
 
 from exo_motion_predictor.body_model import subject_error, subject_model
-from exo_motion_predictor.tasks import Assist, LiftTask, TaskError
+from exo_motion_predictor.tasks import Assist, LiftTask, TaskError, task_with
 
 
 @pytest.mark.parametrize("kwargs, field", [
@@ -62,6 +62,18 @@ def test_task_error_survives_pickling():  # Dask sends a worker's exceptions bac
 def test_a_subject_model_is_built_once_and_shared():  # the solver's problem cache is keyed by the model
     assert LiftTask().model() is LiftTask().model()
     assert LiftTask(stature=1.8, mass=80.0).model() is subject_model(1.8, 80.0)
+
+
+def test_the_discomfort_is_weighed_in_the_subjects_torque_scale():
+    """c scales with the square of the strength scale (body mass × stature) for the effort objective, whose
+    torques scale so; not for the normalized one; the reference male's c is joint_limit_weight itself."""
+    reference, large = LiftTask(), LiftTask(stature=1.90, mass=100.0)
+    assert reference.discomfort_weight(reference.model()) == reference.joint_limit_weight
+    scale = (100.0 * 1.90) / (78.0 * 1.755)
+    assert large.model().strength_scale() == pytest.approx(scale)
+    assert large.discomfort_weight(large.model()) == pytest.approx(large.joint_limit_weight * scale ** 2)
+    normalized = task_with(large, objective="normalized")
+    assert normalized.discomfort_weight(normalized.model()) == normalized.joint_limit_weight
 
 
 def test_subject_limits_are_the_models():

@@ -53,7 +53,7 @@ float64 subject_stature 0.0         # standing height of the subject; 0 = the pl
 float64 subject_mass 0.0            # body mass of the subject; 0 = the planner's default subject [kg]
 
 uint8 objective 0                   # one of EFFORT, NORMALIZED [enum]
-float64 joint_limit_weight 2500.0   # weight c of the discomfort term c·∫ Σ [φ(q) + γ·(q/range)²] dt (joint limits; spine and hip displacement from neutral) added to the objective, ≥ 0; 0 = the plain objective (effort or normalized) [N²·m²]
+float64 joint_limit_weight 2500.0   # weight c of the discomfort term c·∫ Σ [φ(q) + γ·(q/range)²] dt (joint limits; spine and hip displacement from neutral) added to the objective, ≥ 0, for the reference male (78 kg, 1.755 m; with objective EFFORT scaled by the subject's (mass × stature)²); 0 = the plain objective (effort or normalized) [N²·m²]
 # Optional joint weights w of the objective (others 1). With joint_weight_names empty,
 # joint_weights is empty (defaults) or has one weight per DOF in the order of
 # Prediction.trajectory.joint_names; otherwise both arrays have the same length.

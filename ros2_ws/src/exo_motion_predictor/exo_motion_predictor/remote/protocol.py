@@ -106,7 +106,9 @@ TASK_FIELDS: dict[str, tuple[str, Any, str]] = {
     "objective": ("enum", 0, "EFFORT (0) or NORMALIZED (1)"),
     "joint_limit_weight": ("number", 2500.0, "weight c of the discomfort term c.int sum [phi(q) + gamma (q/range)^2] dt "
                                              "(joint limits; spine and hip displacement from neutral) added to the "
-                                             "objective, >= 0; 0 = the plain objective [N^2.m^2]"),
+                                             "objective, >= 0, for the reference male (78 kg, 1.755 m; with the "
+                                             "effort objective scaled by the subject's (mass x stature)^2); 0 = the "
+                                             "plain objective [N^2.m^2]"),
     "joint_weight_names": ("strings", (), "DOF names of the joint weights, e.g. lumbar_flexion"),
     "joint_weights": ("numbers", (), "objective weights >= 0, one per joint_weight_names entry (or one per DOF "
                                      "when joint_weight_names is empty) [1]"),
