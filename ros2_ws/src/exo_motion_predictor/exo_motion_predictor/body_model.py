@@ -77,8 +77,33 @@ class Segment:
 
 
 @dataclass(frozen=True)
+class Capsule:
+    """A tapered capsule of the body surface (data/surface.csv): its axis from `start` to `end` in the DH frame of
+    DOF `dof` (m), its radius going linearly from `r_start` to `r_end` (m)."""
+
+    name: str  # e.g. "left_thigh"
+    dof: int
+    start: np.ndarray
+    end: np.ndarray
+    r_start: float
+    r_end: float
+    max_gap: float  # m: the deepest the box may reach into the capsule between two of its spheres
+
+    def spheres(self) -> list["Sphere"]:
+        """Spheres centred on the axis, evenly spaced, as few as keep the surface between two neighbours within
+        ``max_gap`` of the capsule's: neighbours d apart of radius ≥ r leave a dip of r − √(r² − d²/4) midway,
+        so d ≤ 2√(2 r g − g²) with r the smaller end radius and g = max_gap."""
+        length = float(np.linalg.norm(self.end - self.start))
+        r, g = min(self.r_start, self.r_end), self.max_gap
+        spacing = 2.0 * math.sqrt(2.0 * r * g - g * g)
+        n = max(2, math.ceil(length / spacing) + 1)
+        return [Sphere(f"{self.name}_{j}", self.dof, self.start * (1 - f) + self.end * f,
+                       self.r_start * (1 - f) + self.r_end * f) for j, f in enumerate(np.linspace(0.0, 1.0, n))]
+
+
+@dataclass(frozen=True)
 class Sphere:
-    """A sphere of the body surface (data/surface.csv): centre in the DH frame of DOF `dof` (m), radius (m)."""
+    """A sphere of the body surface (Capsule.spheres): centre in the DH frame of DOF `dof` (m), radius (m)."""
 
     name: str  # e.g. "left_thigh_3": segment and sample index
     dof: int
@@ -526,22 +551,23 @@ class HumanModel:
                 raise ValueError(f"{d.name}: its axis has no mirror image among the DOF axes")
         return partner, sign
 
-    def surface(self) -> list[Sphere]:
-        """The spheres that approximate the body surface for the box clearance (data/surface.csv), scaled by
-        stature: per capsule, ``samples`` spheres from its first to its last landmark."""
+    def capsules(self) -> list[Capsule]:
+        """The body surface for the box clearance (data/surface.csv), radii scaled by stature: one tapered capsule
+        per row and side, from its first to its last landmark."""
         scale = self.stature / self._reference["stature"]
         out = []
         for r in _read_csv("surface.csv"):
             for side, prefix in ((("right_", ""), ("left_", "L_")) if r["side"] == "B" else (("", ""),)):
                 seg = side + r["segment"]
-                dof = self.segment_dof(seg)
                 a, b = (self.local_point(seg, prefix + r[k] if prefix + r[k] in self.landmarks else r[k])
                         for k in ("from", "to"))
-                n = int(r["samples"])
-                for j, f in enumerate(np.linspace(0.0, 1.0, n) if n > 1 else [0.5]):
-                    radius = (float(r["r_from"]) * (1 - f) + float(r["r_to"]) * f) * scale
-                    out.append(Sphere(f"{seg}_{j}", dof, a * (1 - f) + b * f, radius))
+                out.append(Capsule(seg, self.segment_dof(seg), a, b, float(r["r_from"]) * scale,
+                                   float(r["r_to"]) * scale, float(r["max_gap"])))
         return out
+
+    def surface(self) -> list[Sphere]:
+        """The spheres the box clearance keeps outside the box: those of every capsule (Capsule.spheres)."""
+        return [sphere for capsule in self.capsules() for sphere in capsule.spheres()]
 
     def segment_dof(self, segment: str) -> int:
         rows = {s.name: s.dof for s in self.segments}

@@ -61,6 +61,37 @@ def test_urdf_visuals_follow_the_body_in_pinocchio(model: HumanModel, ref: PinRe
         assert any(np.allclose(ends[1], c, atol=1e-9) for c in children), g.name
 
 
+def _capsule_surface(capsule, n_axis: int = 81, n_around: int = 24) -> np.ndarray:
+    """Points on a tapered capsule's side (its cone between the two end circles), in its DOF frame."""
+    axis = capsule.end - capsule.start
+    u = axis / np.linalg.norm(axis)
+    e1 = np.cross(u, [1.0, 0.0, 0.0] if abs(u[0]) < 0.9 else [0.0, 1.0, 0.0])
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(u, e1)
+    f = np.linspace(0.0, 1.0, n_axis)[:, None, None]
+    a = np.linspace(0.0, 2 * math.pi, n_around, endpoint=False)[None, :, None]
+    radius = capsule.r_start * (1 - f) + capsule.r_end * f
+    return (capsule.start + f * axis + radius * (np.cos(a) * e1 + np.sin(a) * e2)).reshape(-1, 3)
+
+
+@pytest.mark.parametrize("stature,mass", [(1.755, 78.0), (1.60, 55.0), (1.90, 100.0)])
+def test_the_spheres_cover_the_capsules_to_2_mm(stature: float, mass: float) -> None:
+    """Every point of every capsule's surface lies within its max_gap (2 mm) of the capsule's spheres, which lie
+    within the capsule but where it tapers: a box outside the spheres enters the capsule by at most 2 mm (with 7 spheres on a
+    thigh it entered by 1 cm)."""
+    from exo_motion_predictor.body_model import subject_model
+
+    for capsule in subject_model(stature, mass).capsules():
+        spheres = capsule.spheres()
+        centres = np.array([s.centre for s in spheres])
+        radii = np.array([s.radius for s in spheres])
+        points = _capsule_surface(capsule)
+        depth = (np.linalg.norm(points[:, None, :] - centres[None], axis=2) - radii[None]).min(axis=1)
+        assert capsule.max_gap == 0.002 and depth.max() <= capsule.max_gap, (capsule.name, depth.max())
+        # the spheres' envelope lies outside the cone by r·(1 − cos α) where the radius tapers at angle α: < 0.5 mm
+        assert depth.min() >= -0.5e-3, (capsule.name, depth.min())
+
+
 def test_total_mass_from_segment_data(model: HumanModel) -> None:
     rows = read_data("segments.csv")
     bilateral = {"clavicle", "upper_arm", "forearm", "hand", "thigh", "shank", "hindfoot", "toes"}

@@ -156,14 +156,15 @@ def test_an_instructed_stoop_keeps_the_legs_straight(instructed):
 
 
 def test_the_free_floor_lift_costs_no_more_than_either_instructed_one(instructed):
-    """The free lift lies between the instructed ones: its effort and the objective it minimised are no higher
-    than the squat's or the stoop's (each instructed lift's solution is feasible for the free one: a higher free
-    optimum is a start's local optimum, which the two start postures avoid here), and its knees and its trunk lie
-    between theirs."""
+    """The free lift lies between the instructed ones: the objective it minimised is no higher than the squat's
+    or the stoop's (each instructed lift's solution is feasible for the free one: a higher free optimum is a
+    start's local optimum, which the two start postures avoid here) and its effort no higher than the squat's (the
+    stoop's effort may be lower: it pays for it in discomfort, its spine flexed 57° against 29°); its knees and
+    its trunk lie between theirs."""
     free, lifts = instructed
     m = {k: LiftMeasures.from_prediction(p) for k, p in (("free", free), *lifts.items())}
     for technique, pred in lifts.items():
-        assert free.effort_objective <= pred.effort_objective, technique
         assert free.optimised_objective <= pred.optimised_objective, technique
+    assert free.effort_objective <= lifts["squat"].effort_objective
     assert m["stoop"].knee_flexion_start < m["free"].knee_flexion_start < m["squat"].knee_flexion_start
     assert m["squat"].trunk_angle_max < m["free"].trunk_angle_max < m["stoop"].trunk_angle_max

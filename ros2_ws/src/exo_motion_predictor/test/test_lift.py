@@ -76,18 +76,22 @@ def _frames_function(model):
 
 
 def _box_clearance(model, traj, box_size) -> np.ndarray:
-    """(n_times, n_spheres) signed distance (m) of every body-surface sphere to the box held between the grips,
-    computed here without the problem's code: exact point-to-box distance of the sphere centre less its radius."""
+    """(n_times, n_capsules) signed distance (m) of every body-surface capsule to the box held between the grips,
+    computed here without the problem's spheres: the least, over 401 points of the capsule's axis, of the exact
+    point-to-box distance less the capsule's radius there."""
     frames = _frames_function(model)
-    spheres = model.surface()
+    capsules = model.capsules()
     half = np.asarray(box_size) / 2
-    out = np.zeros((len(traj.time), len(spheres)))
+    f = np.linspace(0.0, 1.0, 401)[:, None]
+    out = np.zeros((len(traj.time), len(capsules)))
     for k in range(len(traj.time)):
         A = [np.asarray(a) for a in frames(traj.q[k])]
         centre = (traj.right_grip[k] + traj.left_grip[k]) / 2
-        for j, s in enumerate(spheres):
-            d = np.abs(A[s.dof][:3, :3] @ s.centre + A[s.dof][:3, 3] - centre) - half
-            out[k, j] = np.linalg.norm(np.maximum(d, 0)) + min(d.max(), 0) - s.radius
+        for j, c in enumerate(capsules):
+            axis = (c.start * (1 - f) + c.end * f) @ A[c.dof][:3, :3].T + A[c.dof][:3, 3]
+            d = np.abs(axis - centre) - half
+            signed = np.linalg.norm(np.maximum(d, 0), axis=1) + np.minimum(d.max(axis=1), 0)
+            out[k, j] = (signed - (c.r_start * (1 - f[:, 0]) + c.r_end * f[:, 0])).min()
     return out
 
 
@@ -98,8 +102,8 @@ def _rotation_angle(r: np.ndarray) -> float:
 @pytest.mark.parametrize("case", ["15", "30", "15_assist", "30_assist"])
 def test_solution_rechecked_on_a_finer_grid(solved, case):
     """The credible lift's checks on a 4× finer grid: feet planted (≤ 0.5 mm and 0.2° at the grid points, ≤ 2 mm between),
-    grips on the box handles (start and end, separation constant to 2 mm, the box on its vertical path), the body
-    clear of the box (≥ −5 mm between grid points), limits held, the ground pushes and balances the body."""
+    grips on the box handles (start and end, separation constant to 2 mm, the box on its vertical path), the body's
+    capsules clear of the box (to the spheres' 2 mm at the grid points, ≥ −5 mm between them), limits held, the ground pushes and balances the body."""
     pred = solved[case]
     _converged(pred)
     task, times, traj = _fine(pred)
@@ -128,7 +132,7 @@ def test_solution_rechecked_on_a_finer_grid(solved, case):
         assert pos.max() < 2e-3
     # the body does not pass through the box
     clearance = _box_clearance(model, traj, task.box_size)
-    assert clearance[on_grid].min() > -1e-4 and clearance.min() > -5e-3
+    assert clearance[on_grid].min() > -2e-3 - 1e-4 and clearance.min() > -5e-3  # the spheres' 2 mm (surface.csv)
     # the ground pushes
     assert np.all(traj.grf_right[:, 2] > 0) and np.all(traj.grf_left[:, 2] > 0)
     # joint limits at every instant (convex hull of the control points)
