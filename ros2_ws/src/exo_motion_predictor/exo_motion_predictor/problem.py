@@ -36,8 +36,10 @@ Constraints on the time grid t_k:
   chapter's load does, along the straight path from its start to its end (vertically by default), without
   turning: the grips' midpoint on the path and the separation exact at t = 0 and t = T and within
   ``grip_tolerance`` in between, the progress along the path 0 at t = 0, 1 at t = T and within [0, 1] in between.
-* Box clearance: every sphere of the body surface (``HumanModel.surface``: thighs, shanks, forearms, trunk)
-  outside the box (signed distance ≥ radius).
+* Box clearance: every capsule of the body surface (``HumanModel.capsules``: thighs, shanks, forearms, trunk)
+  outside the box, one row per capsule: the soft minimum (``soft_minimum``) over its spheres
+  (``Capsule.spheres``) of their signed distance to the box less their radius, ≥ 0. The soft minimum lies below
+  the least sphere clearance (so every sphere stays outside) by at most ln(n)/CLEARANCE_SHARPNESS.
 * Hamstrings (human model): each hip's flexion within the range its knee's flexion leaves
   (``passive.hamstring_range`` ≥ 0).
 * Instructed technique (``LiftTask.technique`` "squat" or "stoop"; none for "free"), at lift-off only: a squat
@@ -91,6 +93,9 @@ HAND_ROWS = ("grips_across_path_1", "grips_across_path_2", "grip_separation_x", 
              "grip_separation_z", "load_progress")
 FOOT_ROWS = ("x", "y", "z", "roll", "pitch", "yaw")
 _SMOOTH = 1e-4  # m: smoothing of the box distance's norm, sqrt(d² + ε²) − ε
+CLEARANCE_SHARPNESS = 2000.0
+"""1/m: k of the capsules' soft minimum; it stays within ln(n)/k of the least sphere clearance (0.35 mm with two
+spheres equally near the box, 1.5 mm with a shank's 19 all equally near)."""
 SQUAT_KNEE = np.pi / 2
 """rad: an instructed squat starts with the knees bent at least this much (assumed: a squat lift is deep knee
 flexion with the trunk kept upright, van Dieën et al. 1999; 90° is this model's threshold of "deep"). The
@@ -188,6 +193,14 @@ def box_distance(p: ca.SX, centre: ca.SX, half: ca.SX) -> ca.SX:
     return outside + ca.fmin(ca.fmax(d[0], ca.fmax(d[1], d[2])), 0)
 
 
+def soft_minimum(values: list[ca.SX], sharpness: float) -> ca.SX:
+    """m − ln Σ exp(−k (v_i − m)) / k with m = min v_i: a smooth lower bound of min v_i, within ln(n)/k of it (m
+    cancels; it keeps the exponentials in range)."""
+    v = ca.vertcat(*values)
+    low = ca.mmin(v)
+    return low - ca.log(ca.sum1(ca.exp(-sharpness * (v - low)))) / sharpness
+
+
 def reverse_jacobian(ex: ca.SX, x: ca.SX, p: ca.SX) -> ca.SX:
     """∂ex/∂x of ex(x, p) by reverse-mode AD: for F_lite's rows, fewer instructions than the forward mode
     CasADi's heuristic picks."""
@@ -248,7 +261,7 @@ class LiftProblem:
         self.body = np.array(model.body_dofs)
         self.idx = {name: model.dof_index(name) for name in model.dof_names}
         self.mode = "thread" if options.threads > 1 else "serial"
-        self.spheres = model.surface()
+        self.capsules = model.capsules()
         self.foot_targets = [model.frame_zero(model.segment_dof(s + "_hindfoot")) for s in ("right", "left")]
         self._point_functions = _POINT_FUNCTIONS.setdefault(
             (model, symmetric, options.hessian, options.dynamics, human, technique), {})
@@ -263,7 +276,7 @@ class LiftProblem:
         names = [f"torque:{m.dofs[i].name}" for i in self.body]
         names += ["vertical_ground_reaction", "zmp_x", "zmp_y", "friction_cone", *HAND_ROWS]
         names += [f"{side}_foot_{c}" for side in ("right", "left") for c in FOOT_ROWS]
-        names += [f"clearance:{s.name}" for s in self.spheres]
+        names += [f"clearance:{c.name}" for c in self.capsules]
         names += [f"hamstring_range:{side}" for side in ("right", "left")] if self.human else []
         names += [f"technique:{self.technique}"] if self.technique != TECHNIQUES[0] else []
         dropped = ("grips_across_path_2", "grip_separation_x", "grip_separation_z", "left_foot_", "clearance:left_",
@@ -455,7 +468,8 @@ class LiftProblem:
         feet = [ca.vertcat(f[:3, 3] - t[:3, 3], _orientation_error(f[:3, :3], t[:3, :3]))
                 for f, t in zip(foot_frames(m, fr), self.foot_targets)]
         half = prm[PRM["box_half"]]
-        clearance = [box_distance(point(fr.A[s.dof], s.centre), centre, half) - s.radius for s in self.spheres]
+        clearance = [soft_minimum([box_distance(point(fr.A[s.dof], s.centre), centre, half) - s.radius
+                                   for s in c.spheres()], CLEARANCE_SHARPNESS) for c in self.capsules]
         hamstrings = [hamstring_range(m, q)] if self.human else []
         technique = [self._technique_row(fr, q)] if self.technique != TECHNIQUES[0] else []
         out = ca.vertcat(tau[self.body], self._ground_rows(contact), hands, *feet, *clearance, *hamstrings,
@@ -670,7 +684,7 @@ class LiftProblem:
         progress = (0.0, 0.0) if k == 0 else (1.0, 1.0) if k == self.nt - 1 else (0.0, 1.0)
         grip = 0.0 if end else grip  # exactly on the box's start and end positions
         foot = np.array([pos, pos, pos, ang, ang, ang] * 2)
-        ns = len(self.spheres)
+        ns = len(self.capsules)
         lb = np.concatenate([tl[self.body], [DEFAULTS["min_vertical_grf"], x_lo, y_r, 0.0], np.full(5, -grip),
                              [progress[0]], -foot, np.zeros(ns), np.zeros(2 * self.human),
                              np.full(int(self.technique != TECHNIQUES[0]), 0.0 if k == 0 else -np.inf)])

@@ -103,7 +103,7 @@ class SolverOptions:
     coarse_tol: float = 1e-3
     barrier: str = "monotone"
     starts: tuple[str, ...] = START_POSTURES
-    start_max_iter: int = 300
+    start_max_iter: int = 500
 
     def validate(self) -> None:
         if self.solver not in SOLVERS:
@@ -219,8 +219,9 @@ class Solver:
     def fallback(self, rows: str) -> ca.Function:
         """The cold NLP of `rows` with IPOPT's adaptive barrier (built on first use): a cold solve with the
         monotone barrier that fails starts again with it from the same guess. On the coarsest grids the
-        monotone one can fail where the adaptive one does not (4 control points, 3 grid points, 30 kg: local
-        infeasibility after 502 iterations, against 305 iterations to an optimum)."""
+        monotone one could fail where the adaptive one did not (4 control points, 3 grid points, 30 kg, the
+        chapter's model with a body surface of 48 spheres: local infeasibility after 502 iterations, against 305
+        iterations to an optimum)."""
         if rows not in self._fallbacks:
             self._fallbacks[rows] = self._build(rows, False, "adaptive")
         return self._fallbacks[rows]

@@ -6,6 +6,8 @@ the problems of every grid."""
 
 from __future__ import annotations
 
+import math
+
 import casadi as ca
 import numpy as np
 import pytest
@@ -91,7 +93,7 @@ def test_symmetry_mode_leaves_out_the_rows_it_satisfies_identically():
         assert abs(abs(row[f"left_foot_{c}"]) - abs(row[f"right_foot_{c}"])) < 1e-12
     assert abs(row["grip_separation_x"]) < 1e-12 and abs(row["grip_separation_z"]) < 1e-12
     assert abs(row["grips_across_path_2"]) < 1e-12
-    assert abs(row["clearance:left_thigh_3"] - row["clearance:right_thigh_3"]) < 1e-12
+    assert abs(row["clearance:left_thigh"] - row["clearance:right_thigh"]) < 1e-12
 
 
 def test_the_full_problem_of_symmetric_control_points_is_the_symmetric_nlp():
@@ -224,3 +226,22 @@ def test_parameter_rows_name_every_entry_of_the_parameter_vector(problem):
     # grid point k's parameters are its PRM rows, point after point
     points = par[rows["points"]].reshape(problem.nt, N_PRM)
     assert np.array_equal(points[-1, PRM["box_half"]], prm[PRM["box_half"], -1])
+
+
+def test_the_soft_minimum_bounds_the_least_clearance_from_below():
+    """problem.soft_minimum: never above the least value, within ln(n)/k of it, and its gradient the softmax
+    weights (summing to 1, all on the least value when the others are far)."""
+    from exo_motion_predictor.problem import soft_minimum
+
+    k = 2000.0
+    v = ca.SX.sym("v", 4)
+    f = ca.Function("f", [v], [soft_minimum([v[i] for i in range(4)], k)])
+    g = ca.Function("g", [v], [ca.gradient(f(v), v)])
+    rng = np.random.default_rng(3)
+    for values in ([0.01, 0.01, 0.01, 0.01], [0.0, 0.5, 0.6, 0.7], *rng.uniform(-0.01, 0.01, (20, 4))):
+        soft, least = float(f(values)), min(values)
+        assert least - math.log(4) / k - 1e-12 <= soft <= least + 1e-12
+        w = np.asarray(g(values)).ravel()
+        assert np.all(w >= 0) and w.sum() == pytest.approx(1.0, abs=1e-12)
+    assert float(f([0.0, 0.5, 0.6, 0.7])) == pytest.approx(0.0, abs=1e-12)
+    assert np.asarray(g([0.0, 0.5, 0.6, 0.7])).ravel() == pytest.approx([1.0, 0.0, 0.0, 0.0], abs=1e-12)

@@ -184,7 +184,8 @@ def test_recording_needs_a_new_directory(bag, prediction):
 
 def test_prediction_message_is_the_one_the_planner_publishes(prediction):
     """The bag's Prediction (built with the rosbags typestore) decodes, with rclpy, to exactly the message
-    that ros.conversions.prediction_to_msg builds for the planner's topic."""
+    that ros.conversions.prediction_to_msg builds for the planner's topic (field by field; the float arrays with
+    NaN equal to NaN: a start without a posture has a NaN objective)."""
     from builtin_interfaces.msg import Time
     from rclpy.serialization import deserialize_message
 
@@ -193,7 +194,11 @@ def test_prediction_message_is_the_one_the_planner_publishes(prediction):
 
     views = recording.PredictionViews(prediction)
     ours = deserialize_message(recording.serialize(views.prediction_message(START_NS)), PredictionMsg)
-    assert ours == prediction_to_msg(prediction, stamp=Time(sec=START_NS // 10**9, nanosec=START_NS % 10**9))
+    theirs = prediction_to_msg(prediction, stamp=Time(sec=START_NS // 10**9, nanosec=START_NS % 10**9))
+    for field in ours.get_fields_and_field_types():
+        a, b = getattr(ours, field), getattr(theirs, field)
+        if a != b:  # only NaN may tell them apart
+            np.testing.assert_array_equal(np.asarray(a, float), np.asarray(b, float), err_msg=field)
 
 
 def _urdf_joint_names(urdf):

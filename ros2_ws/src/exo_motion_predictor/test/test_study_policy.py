@@ -17,13 +17,13 @@ from exo_motion_predictor.tasks import LiftTask
 @pytest.mark.slow
 @pytest.mark.timeout(400)
 def test_neighbour_pass_leaves_a_local_optimum(tmp_path):
-    """On the default discretisation the chapter's model's 30 kg lift solved cold from the standing start alone
-    ends in a round-back stoop (spine flexed, hips little) that costs more than the hip hinge the 15 kg lift
-    finds; the neighbour pass's start from the 15 kg motion reaches the cheaper optimum. Afterwards no
+    """On the default discretisation the 30 kg lift solved cold from the standing start alone ends in a local
+    optimum that costs 1.6 % more than the one the 15 kg lift's motion leads to; the neighbour pass's start from
+    the 15 kg motion reaches the cheaper optimum. Afterwards no
     neighbour's motion costs less under a case's own load and assist than the case's optimum (beyond
     NEIGHBOUR_GAIN) without that start having been tried. The default starts (standing and bent knees) reach
-    the hip hinge cold."""
-    grid, base = StudyGrid((15.0, 30.0), (20.0,), (0.0,), baseline=True), LiftTask(human_model=False)
+    the cheaper optimum cold."""
+    grid, base = StudyGrid((15.0, 30.0), (20.0,), (0.0,), baseline=True), LiftTask()
     result = run_sweep(grid, tmp_path / 's', base_task=base, solver_options=SolverOptions(starts=("standing",)),
                        scheduler='synchronous', progress=False)
     t = result.table.set_index('case_id')
@@ -32,8 +32,8 @@ def test_neighbour_pass_leaves_a_local_optimum(tmp_path):
     log = {a.split(': ')[0]: float(a.split(' ')[-3]) for a in root['attempts'].split('; ')}
     assert 'cold' in log and 'neighbour:load15_waist0_knee0' in log
     assert root['minimised'] == pytest.approx(min(log.values()), rel=1e-5)
-    assert root['minimised'] < log['cold'] * 0.98 and root['spread'] > 2.0  # the cold optimum was 2 % worse
-    both = predict_lift(LiftTask(load_mass=30.0, human_model=False))
+    assert root['minimised'] < log['cold'] * 0.99 and root['spread'] > 1.0  # the cold optimum was 1.6 % worse
+    both = predict_lift(LiftTask(load_mass=30.0))
     assert both.start == "bent_knees" and both.optimised_objective <= root['minimised'] * 1.005
     store = StudyStore(tmp_path / 's')
     for c in grid.cases():
@@ -42,7 +42,7 @@ def test_neighbour_pass_leaves_a_local_optimum(tmp_path):
         for n in grid.neighbours(c):
             bound = neighbour_bound(store.prediction(n.id), c.task(base))
             assert bound >= row['minimised'] * (1 - NEIGHBOUR_GAIN) or f'neighbour:{n.id}: ' in tried, (c, n)
-    # the strategy columns: the hip hinge at 15 kg is a stoop-like mixed lift (SSI 60-95), knee work 0 without
+    # the strategy columns: the 15 kg lift is a stoop-like mixed lift (SSI 60-95), knee work 0 without
     # knee assist
     assert 60 < t.loc['load15_waist0_knee0', 'stoop_squat_index'] < 95
     assert (t['knee_assist_work'] == 0).all() and (t.loc['load15_waist20_knee0', 'hip_assist_work'] > 0)
