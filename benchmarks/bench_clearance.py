@@ -77,8 +77,8 @@ def main() -> None:
         preds = {n: predict_lift(tasks[n].task) for n in names}
     rows = {name: measure(p) for name, p in preds.items() if p is not None}
     for name, r in rows.items():
-        print(f"{name}: box clearance of the capsules {r['grid_mm']:+.1f} mm at the grid points, {r['fine_mm']:+.1f} mm "
-              f"on the {FINE}x finer grid ({r['where']}); box centre off its path by {r['path_mm']:.1f} mm at most")
+        print(f"{name}: box clearance of the capsules {r['grid_mm']:+.1f} mm at the grid points, "
+              f"{r['fine_mm']:+.1f} mm on the {FINE}x finer grid ({r['where']}); box centre off its path by {r['path_mm']:.1f} mm at most")
     grid, fine, path = ([r[k] for r in rows.values()] for k in ("grid_mm", "fine_mm", "path_mm"))
     print(f"{len(rows)} lifts: capsule clearance at least {min(grid):+.1f} mm at the grid points, {min(fine):+.1f} mm "
           f"between them; box off its path by at most {max(path):.1f} mm")

@@ -143,15 +143,15 @@ class LiftTask:
     (others 1; the six global DOF carry reactions, not effort, and their weights are not used). ``objective``:
     "effort" (Σ w τ²) or "normalized" (Σ w (τ/τ_limit)²); ``joint_limit_weight`` c (N²·m² for the reference
     male; ``discomfort_weight``) adds the discomfort c ∫ Σ [φ(q) + γ (q/range)²] dt of joint limits and of the
-    spine's and hips' displacement from neutral (problem.py; 0 gives the chapter's plain objective). ``symmetry``: "auto" solves
-    a task that is mirror-symmetric about the sagittal plane (load path at y = 0; stance and assist are) with
-    mirrored left and right sides, "on" requires that, "off" solves the full problem. ``human_model``: the joints
-    carry the passive moments of stretched muscles and ligaments, with the hamstrings' coupling of the hip's
-    flexion range to the knee's (passive.py; the effort and the torque limits then apply to the active
-    torques), and the discomfort adds the spine's and hips' displacement from neutral (problem.py); False gives
-    the chapter's model (rigid joints, the joint-limit discomfort only). ``technique``: "free" (the model's
-    choice), or the lift an exoskeleton study instructs at lift-off: "squat" (knees bent at least 90°) or "stoop"
-    (a Stoop–Squat Index above 90: legs nearly straight, bent at the hips and back); problem.py."""
+    spine's and hips' displacement from neutral (problem.py; 0 gives the chapter's plain objective).
+    ``symmetry``: "auto" solves a task that is mirror-symmetric about the sagittal plane (load path at y = 0;
+    stance and assist are) with mirrored left and right sides, "on" requires that, "off" solves the full problem.
+    ``human_model``: the joints carry the passive moments of stretched muscles and ligaments, with the hamstrings'
+    coupling of the hip's flexion range to the knee's (passive.py; the effort and the torque limits then apply to
+    the active torques), and the discomfort adds the spine's and hips' displacement from neutral (problem.py); False
+    gives the chapter's model (rigid joints, the joint-limit discomfort only). ``technique``: "free" (the model's
+    choice), or the lift an exoskeleton study instructs at lift-off: "squat" (knees bent at least 90°) or "stoop" (a
+    Stoop–Squat Index above 90: legs nearly straight, bent at the hips and back); problem.py."""
 
     load_mass: float = DEFAULTS["load_mass"]
     load_start: tuple[float, float, float] | None = None

@@ -77,8 +77,8 @@ def _capsule_surface(capsule, n_axis: int = 81, n_around: int = 24) -> np.ndarra
 @pytest.mark.parametrize("stature,mass", [(1.755, 78.0), (1.60, 55.0), (1.90, 100.0)])
 def test_the_spheres_cover_the_capsules_to_2_mm(stature: float, mass: float) -> None:
     """Every point of every capsule's surface lies within its max_gap (2 mm) of the capsule's spheres, which lie
-    within the capsule but where it tapers: a box outside the spheres enters the capsule by at most 2 mm (with 7 spheres on a
-    thigh it entered by 1 cm)."""
+    within the capsule but where it tapers: a box outside the spheres enters the capsule by at most 2 mm (with 7
+    spheres on a thigh it entered by 1 cm)."""
     from exo_motion_predictor.body_model import subject_model
 
     for capsule in subject_model(stature, mass).capsules():
