@@ -20,7 +20,7 @@ import casadi as ca
 import numpy as np
 
 from exo_motion_predictor.battery import battery
-from exo_motion_predictor.body_model import HumanModel, subject_model
+from exo_motion_predictor.body_model import Capsule, subject_model
 from exo_motion_predictor.kinematics import recursion
 from exo_motion_predictor.results import Prediction, evaluate
 from exo_motion_predictor.solve import predict_lift
@@ -30,13 +30,13 @@ from exo_motion_predictor.tasks import LiftTask, assist_function
 FINE = 4  # finer grid: this many intervals per grid interval
 
 
-def clearance(model: HumanModel, frames: ca.Function, q: np.ndarray, centre: np.ndarray,
+def clearance(capsules: list[Capsule], frames: ca.Function, q: np.ndarray, centre: np.ndarray,
               box_size: np.ndarray) -> tuple[float, str]:
     """Least signed distance (m) of the capsules to the box about ``centre`` at posture ``q``, and its capsule."""
     A = [np.asarray(a) for a in frames(q)]
     half, f = np.asarray(box_size) / 2, np.linspace(0.0, 1.0, 401)[:, None]
     best = (np.inf, "")
-    for c in model.capsules():
+    for c in capsules:
         axis = (c.start * (1 - f) + c.end * f) @ A[c.dof][:3, :3].T + A[c.dof][:3, 3]
         d = np.abs(axis - centre) - half
         signed = np.linalg.norm(np.maximum(d, 0), axis=1) + np.minimum(d.max(axis=1), 0)
@@ -53,13 +53,14 @@ def measure(pred: Prediction) -> dict[str, float | str]:
     traj = evaluate(model, pred.control_points, pred.duration, times, task.load_mass,
                     assist_function(model, task, times), task.human_model)
     centres = (traj.right_grip + traj.left_grip) / 2
-    depth = [clearance(model, frames, traj.q[k], centres[k], task.box_size) for k in range(len(times))]
+    capsules = model.capsules()  # read from data/surface.csv once, not at every instant
+    depth = [clearance(capsules, frames, traj.q[k], centres[k], task.box_size) for k in range(len(times))]
     start, end = task.load_positions(model)
     u = (end - start) / np.linalg.norm(end - start)
     rel = centres - start
     off_path = np.linalg.norm(rel - np.outer(rel @ u, u), axis=1)
-    on_grid = min(depth[::FINE])
-    return {"grid_mm": 1e3 * on_grid[0], "fine_mm": 1e3 * min(depth)[0], "where": min(depth)[1],
+    on_grid, fine = min(depth[::FINE]), min(depth)
+    return {"grid_mm": 1e3 * on_grid[0], "fine_mm": 1e3 * fine[0], "where": fine[1],
             "path_mm": 1e3 * float(off_path.max())}
 
 
