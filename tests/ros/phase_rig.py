@@ -5,6 +5,7 @@ and the figures of one lift (``lift_figures``).
 
 Times are the writers' source timestamps (``Rig``): a recording process may take each topic's messages late
 by a delay of its own, and receipt times would make the true phase lag."""
+import contextlib
 import threading
 import time
 import uuid
@@ -20,10 +21,12 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
 from exo_msgs.msg import AssistControllerState
+from exo_msgs.msg import LiftTask as LiftTaskMsg
+from exo_msgs.srv import PredictLift
 from exo_motion_predictor.assist_phase import PhaseLimits
-from exo_motion_predictor.ros.conversions import assist_profile_msg
+from exo_motion_predictor.ros.conversions import assist_profile_msg, duration_seconds
 from exo_motion_predictor.ros.node_common import LATCHED
-from exo_motion_predictor.simulated_wearer import minimum_jerk_lift
+from exo_motion_predictor.simulated_wearer import WearerScript, minimum_jerk_lift
 from exo_motion_predictor.solve import predict_lift
 from exo_motion_predictor.tasks import Assist, LiftTask
 from processes import NodeProcess
@@ -183,7 +186,7 @@ class Rig:
         """Set the wearer's script and the controller's mode, start both, record for LEAD_IN + duration s.
         Returns (commands, phases, states) as lists of (time, ...) from the wearer's start on."""
         params = dict(speed=1.0, pause_at=-1.0, pause_duration=0.0, deviate_at=-1.0, deviation_rate=0.0,
-                      stop_at=-1.0, nan_at=-1.0)
+                      speed_change_at=-1.0, speed_after=1.0, knee_bend_at=-1.0, knee_bend=0.0, stop_at=-1.0, nan_at=-1.0)
         params.update(script)
         self.c.set_parameters(self.wearer_name, params)
         self.c.set_parameters(self.ctrl_name, {'mode': mode})
@@ -279,3 +282,116 @@ def lift_figures(r: Rig, prof: Profile, speed: float) -> LiftFigures:
                    if t >= t_rest - 0.2 * (t_rest - t_move))
     return LiftFigures(rms, shortfall, short_at, end_drop, ends[0], ends[1], t_fin - t_rest, t_zero - t_fin,
                        len(tc))
+
+
+REPLAN_BLEND = 0.15   # replan_blend_time (ReplanLimits' default) [s]
+RATE_LIMIT = 500.0    # torque_rate_limit of config/exo_controller.yaml [N·m/s]
+
+
+def trajectory_profile(name: str, msg: JointTrajectory) -> Profile:
+    """The Profile of an assist-profile JointTrajectory (efforts, positions)."""
+    return Profile(name, [duration_seconds(p.time_from_start) for p in msg.points], [list(p.effort) for p in msg.points],
+                   [list(p.positions) for p in msg.points])
+
+
+@contextlib.contextmanager
+def replan_rig(ns: str, env: dict, logs: Path):
+    """A lift_planner, an exo_controller with ``replan`` on and a simulated wearer in ``ns``: the planner predicts
+    the chapter's lift with spring assist (hip 30, knee 20 N·m/rad) and publishes it; the controller and the
+    wearer play it. The lift lasts 1.5 s, so that a re-plan after a departure halfway has time to act. Yields (Rig, the planned Profile, the list the controller's ~/replanned_profile messages go to,
+    the processes (planner, controller, wearer))."""
+    planner = NodeProcess('exo_motion_predictor.ros.lift_planner_node',
+                          ['-r', '__node:=lift_planner', '-r', f'__ns:={ns}',
+                           '--params-file', str(CONFIG / 'lift_planner.yaml')], env, logs / 'lift_planner.log')
+    topics = {**new_topics('replan'), 'plan': f'{ns}/lift_planner/assist_torque_profile'}
+    ctrl, wearer = pair(ns, topics, env, logs, ('-p', 'replan:=true',
+                                                 '-p', f'replan_service:={ns}/lift_planner/replan_lift'))
+    r = Rig(topics, ns)
+    profiles: list = []
+    r.c.node.create_subscription(JointTrajectory, f'{ns}/exo_controller/replanned_profile',
+                                 lambda m: profiles.append(m), LATCHED)
+    try:
+        predict = r.c.node.create_client(PredictLift, f'{ns}/lift_planner/predict_lift')
+        assert wait_until_served(predict, timeout=60.0), planner.log()
+        assert r.ctrl_start.wait_for_service(timeout_sec=20.0), ctrl.log()
+        assert wait_until_served(r.wearer_start, timeout=20.0), wearer.log()
+        t0 = time.monotonic()
+        task = LiftTaskMsg(assist_mode=LiftTaskMsg.SPRING, waist_assist=30.0, knee_assist=20.0, lift_duration=1.5)
+        reply = r.c.wait(predict.call_async(PredictLift.Request(task=task)), 120.0)
+        assert reply.error_code == PredictLift.Response.SUCCESS, reply.error_string
+        prof = trajectory_profile('predicted', reply.prediction.assist_profile)
+        assert wait_until(lambda: any(s.plan_available and abs(s.plan_duration - prof.duration) < 1e-9
+                                      for _, s in r.since(r.states, t0)), 10.0), ctrl.log()
+        assert wait_until(lambda: len(r.phases) > 10, 10.0), wearer.log()
+        yield r, prof, profiles, (planner, ctrl, wearer)
+    finally:
+        r.close()
+        for p in (ctrl, wearer, planner):
+            p.stop()
+
+
+class ReplanFigures(NamedTuple):
+    """One lift with re-plans: per used re-plan, its ``plan_times`` [s] and ``rates`` [1], the ``rms`` of command −
+    the new profile at the wearer's true phase on it after the blend until the next switch or the wearer's rest +
+    dwell, whichever comes first (from then on the lift may end and the command ramp out) [N·m], and the ``span`` of
+    that profile there
+    (its largest moment less its least, over the joints: what the RMS is to be read against) [N·m], the ``latency`` from its measurement
+    to the switch [s] and from the wearer's departure to the switch (``from_departure``, s; NaN without one);
+    the largest command ``step`` beyond the rate limit's allowance [N·m] (0 when none); the controller's last
+    state."""
+
+    plan_times: list
+    rates: list
+    rms: list
+    span: list
+    latency: list
+    from_departure: list
+    step: float
+    last: AssistControllerState
+
+
+def phase_by_posture(plan: Profile, postures: np.ndarray) -> np.ndarray:
+    """The phase [s] on ``plan``'s path of each of the postures (rows, in time order): the nearest point of the
+    path, never behind the previous posture's."""
+    grid = np.linspace(0.0, plan.duration, 3001)
+    path = np.array([np.interp(grid, plan.times, plan.angles[:, j]) for j in range(plan.angles.shape[1])]).T
+    out, k0 = np.empty(len(postures)), 0
+    for i, q in enumerate(postures):
+        k0 += int(np.argmin(np.linalg.norm(path[k0:] - q, axis=1)))
+        out[i] = grid[k0]
+    return out
+
+
+def replan_figures(profiles: list, prof: Profile, commands: list, phases: list, states: list, script: dict,
+                   departure: float | None = None) -> ReplanFigures:
+    """The figures of one lift of ``Rig.run`` with the wearer's ``script`` (``Rig.run``'s keywords; ``departure``:
+    the true phase at which the wearer departs). The wearer follows the old plan's path (with the script's
+    departure) at its own pace, not the re-plan's timing, so its true phase on the re-plan is where its true,
+    noise-free posture lies on the re-plan's path (``phase_by_posture``), as phase-based control defines the
+    phase (a function of the posture)."""
+    faults = [s.reason for _, s in states if s.state == S.FAULT]
+    assert not faults, faults
+    tc = np.array([t for t, _ in commands])
+    v = np.array([c for _, c in commands])
+    excess = np.abs(np.diff(v, axis=0)).max(axis=1) - RATE_LIMIT * (np.diff(tc) + 0.002)  # 2 ms timer jitter
+    switches = [(t, s) for (t, s), (_, prev) in zip(states[1:], states[:-1]) if s.replans_used > prev.replans_used]
+    plans = [trajectory_profile('replan', m) for m in profiles[len(profiles) - len(switches):]] if switches else []
+    tcm, values, true_phase, (tp, p) = motion(commands, phases, prof.duration)
+    t_departure = float(np.interp(departure, p[p > 0], tp[p > 0])) if departure is not None else np.nan
+    ends = [t for t, _ in switches[1:]] + [np.inf]
+    rms, span = [], []
+    wearer = WearerScript(**{k: v for k, v in script.items() if k in WearerScript.__dataclass_fields__})
+    # the wearer's true joint-space speed; from rest + dwell on (at most rest_speed for dwell_time) the lift may end
+    t_dense = np.linspace(tp[0], tp[-1], 4000)
+    q_dense = np.array([wearer.posture(prof.times, prof.angles, ph) for ph in np.interp(t_dense, tp, p)])
+    moving = np.linalg.norm(np.gradient(q_dense, t_dense, axis=0), axis=1) > LIMITS.rest_speed
+    rest_dwell = t_dense[np.flatnonzero(moving)[-1] + 1] + LIMITS.dwell_time if moving.any() else tp[0]
+    for (t_switch, s), plan, end in zip(switches, plans, ends):
+        keep = (tcm >= t_switch + REPLAN_BLEND) & (tcm < min(end, rest_dwell))
+        postures = np.array([wearer.posture(prof.times, prof.angles, p) for p in true_phase[keep]])
+        ref = plan(phase_by_posture(plan, postures)) if keep.any() else np.zeros((0, 4))
+        rms.append(float(np.sqrt(np.mean(np.square(values[keep] - ref)))) if keep.sum() > 20 else np.nan)
+        span.append(float((ref.max(axis=0) - ref.min(axis=0)).max()) if keep.any() else np.nan)
+    return ReplanFigures([s.replan_plan_time for _, s in switches], [s.replan_phase_rate for _, s in switches], rms,
+                         span, [s.replan_latency for _, s in switches], [t - t_departure for t, _ in switches],
+                         float(max(excess.max(initial=0.0), 0.0)), states[-1][1])

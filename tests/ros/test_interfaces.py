@@ -14,7 +14,7 @@ pytestmark = pytest.mark.ros
 REPO = Path(__file__).resolve().parents[2]
 EXO_MSGS_SRC = REPO / 'ros2_ws' / 'src' / 'exo_msgs'
 INTERFACE_FILES = ['msg/AssistControllerState.msg', 'msg/LiftTask.msg', 'msg/Prediction.msg',
-                   'srv/PredictLift.srv', 'action/PlanLift.action']
+                   'srv/PredictLift.srv', 'srv/ReplanLift.srv', 'action/PlanLift.action']
 
 LIFT_TASK_FIELDS = {
     'load_mass': 'double',
@@ -83,7 +83,9 @@ CONTROLLER_STATE_FIELDS = {
     'plan_age': 'double', 'plan_duration': 'double', 'playback_time': 'double',
     'joint_names': 'sequence<string>', 'desired': 'sequence<double>', 'command': 'sequence<double>',
     'saturated': 'boolean', 'rate_limited': 'boolean', 'commands_sent': 'uint64',
-    'mode': 'string', 'path_distance': 'double',
+    'mode': 'string', 'path_distance': 'double', 'replans_requested': 'uint32', 'replans_used': 'uint32',
+    'replans_late': 'uint32', 'replans_failed': 'uint32', 'replan_plan_time': 'double', 'replan_phase_rate': 'double',
+    'replan_latency': 'double',
 }
 RESULT_FIELDS = {'prediction': 'exo_msgs/Prediction', 'error_code': 'int8', 'error_string': 'string',
                  'error_field': 'string'}
@@ -116,7 +118,7 @@ def test_workspace_install_registers_the_interfaces():
 def test_types_import_with_agreed_fields_and_constants():
     from exo_msgs.action import PlanLift
     from exo_msgs.msg import AssistControllerState, LiftTask, Prediction
-    from exo_msgs.srv import PredictLift
+    from exo_msgs.srv import PredictLift, ReplanLift
     assert LiftTask.get_fields_and_field_types() == LIFT_TASK_FIELDS
     assert Prediction.get_fields_and_field_types() == PREDICTION_FIELDS
     assert AssistControllerState.get_fields_and_field_types() == CONTROLLER_STATE_FIELDS
@@ -128,6 +130,10 @@ def test_types_import_with_agreed_fields_and_constants():
     assert (s.IDLE, s.PLAYING, s.FINISHED, s.FAULT) == (0, 1, 2, 3)
     assert PredictLift.Request.get_fields_and_field_types() == {'task': 'exo_msgs/LiftTask'}
     assert PredictLift.Response.get_fields_and_field_types() == RESULT_FIELDS
+    assert ReplanLift.Request.get_fields_and_field_types() == {
+        'plan_stamp': 'builtin_interfaces/Time', 'plan_time': 'double', 'phase_rate': 'double',
+        'joint_names': 'sequence<string>', 'positions': 'sequence<double>', 'velocities': 'sequence<double>'}
+    assert ReplanLift.Response.get_fields_and_field_types() == RESULT_FIELDS
     assert PlanLift.Goal.get_fields_and_field_types() == {'task': 'exo_msgs/LiftTask'}
     assert PlanLift.Result.get_fields_and_field_types() == RESULT_FIELDS
     assert PlanLift.Feedback.get_fields_and_field_types() == {
@@ -135,7 +141,7 @@ def test_types_import_with_agreed_fields_and_constants():
         'elapsed': 'double'}
     fb = PlanLift.Feedback
     assert (fb.QUEUED, fb.BUILDING, fb.SOLVING) == (0, 1, 2)
-    for cls in (PredictLift.Response, PlanLift.Result):
+    for cls in (PredictLift.Response, ReplanLift.Response, PlanLift.Result):
         assert {k: getattr(cls, k) for k in ERROR_CODES} == ERROR_CODES
     # The one enum of result codes (planner, bridge, remote client) has the messages' values.
     from exo_motion_predictor.result_codes import ResultCode

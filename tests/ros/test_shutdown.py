@@ -115,8 +115,8 @@ def test_controller_last_zero_is_acknowledged_in_30_sigint_runs(tmp_path, ros_do
                     except subprocess.TimeoutExpired:
                         code = 'still running 20 s after SIGINT'
                     log = c.proc.log_path.read_text(errors='replace')
-                    if code != 0:
-                        bad_exit.append((code, log[-2000:]))
+                    if code != 0:  # the whole log: a teardown watchdog's dump holds every thread's stack
+                        bad_exit.append((code, log))
                     if 'acknowledged by every subscriber' not in log or 'NOT acknowledged' in log:
                         unacked.append(log[-2000:])
                     # the acknowledgement came from this subscriber: the zero is in its queue already

@@ -13,6 +13,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/LiftTask.msg"
   "msg/Prediction.msg"
   "srv/PredictLift.srv"
+  "srv/ReplanLift.srv"
   "srv/ReplayPrediction.srv"
   "action/PlanLift.action"
   DEPENDENCIES builtin_interfaces geometry_msgs std_msgs trajectory_msgs

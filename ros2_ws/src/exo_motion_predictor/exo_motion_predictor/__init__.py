@@ -4,7 +4,8 @@
 Module map, lowest layer first; a module imports only modules above it in this list (test_import_graph.py):
 
     splines, compiled, simulated_wearer   B-spline basis (Eq. 11); C code cache; a wearer script for tests, demo
-    assist_phase, assist_playback         the controller's logic: phase estimation; playback, limits, watchdog
+    assist_phase, assist_replan           the controller's logic: phase estimation; when and how to re-plan
+    assist_playback                       playback, limits, watchdog, the switch to a re-plan
     body_model                            the 55-DOF model: segments, DH frames, limits, strength, URDF
     kinematics, dynamics                  forward kinematics (Eq. 3-4); Newton–Euler and Lagrangian dynamics (Eq. 5-10)
     passive                               passive joint moments (Riener & Edrich 1999), the hamstrings' hip range
@@ -13,6 +14,7 @@ Module map, lowest layer first; a module imports only modules above it in this l
     checked_task                          a task checked once (fields, path, reach) for predict_checked
     results, result_codes, battery        Prediction, evaluation; what became of a plan request; the task battery
     problem, oracle, solve                the NLP (Eq. 11-16); its derivatives; predict_lift
+    continuation                          the rest of a lift in progress from a measured state (re-plans)
     study_grid, study_store               a study's grid (warm-start tree, neighbours); its folder of results
     study_policy, study_cluster           the starts each case takes; where cases run (Dask, or this process)
     studies, assist_optimization          the sweep over load x assist (run_sweep); the optimal assist

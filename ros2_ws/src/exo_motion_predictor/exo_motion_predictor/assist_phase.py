@@ -43,7 +43,10 @@ End of the lift (``PhaseEstimate.finished``, latched until the next ``reset``): 
 path's end and either the wearer has been at rest (joint-space speed at most ``rest_speed``) for
 ``dwell_time`` without a break, or the estimated phase rate has been at most ``rest_rate`` for
 ``dwell_time`` (the motion along the path is over even though the joints still move a little, e.g. the
-speed of differenced noisy angles). At rest means the measured joint velocity (from the joint state, else
+speed of differenced noisy angles). In the path's end region, short of its end, both for ``dwell_time``: the
+wearer at rest and the phase rate at most ``rest_rate`` (a phase that entered the end region at about no pace,
+e.g. on a re-plan whose path reaches its end posture earlier than the wearer does, would not run on to the
+end; a wearer still moving slowly along the path's end keeps the rate up and the phase running on). At rest means the measured joint velocity (from the joint state, else
 low-pass filtered differences of the angles).
 
 Safety (distances are Euclidean norms over the tracked joints, rad; times s):
@@ -361,12 +364,15 @@ class PhaseTracker:
             self._slow_since = None
         elif self._slow_since is None:
             self._slow_since = now
-        if self.finished or self.state.phase < self.duration:
+        if self.finished:
             return
         dwell = self.limits.dwell_time
         rested = self._rest_since is not None and now - self._rest_since >= dwell
         slowed = self._slow_since is not None and now - self._slow_since >= dwell
-        self.finished = rested or slowed
+        if self.state.phase >= self.duration:
+            self.finished = rested or slowed
+        else:
+            self.finished = rested and slowed and self._in_end_region(self.state.phase)
 
     def _in_end_region(self, s: float) -> bool:
         """Whether the path from phase s (< T) on stays within the end region's tolerance of its end."""

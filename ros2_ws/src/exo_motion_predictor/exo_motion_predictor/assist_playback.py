@@ -31,10 +31,14 @@ when the plan has angles and fresh joint states have arrived, else ``time``. In 
 * Stale, missing or non-finite joint states and leaving the tolerance tube trip a FAULT whose
   command ramps linearly from its last value to zero in ``fault_ramp_time`` (the bound; 0: at once).
 * A new plan is a new lift: its phase estimate starts afresh (engaged at the new plan's start region, at
-  phase 0, in its own time), whether the controller is playing or has finished; the observer's state
-  (phase, rate) is carried over only to a plan that ``set_plan`` is told is a ``continuation`` of the lift
-  being played. Carried over to a new lift, the old phase would be looked up on the new path, e.g. the
-  finished lift's end on the next lift's path while the wearer stands at its start (far outside the tube).
+  phase 0, in its own time), whether the controller is playing or has finished. Carried over to a new lift,
+  the old phase would be looked up on the new path, e.g. the finished lift's end on the next lift's path
+  while the wearer stands at its start (far outside the tube).
+* Re-plans (assist_replan.py; ``ReplanLimits.enabled``): ``replan_request`` says when the wearer has departed
+  from the plan and what to ask the planner; ``continue_with`` switches to the rest of the lift it answers,
+  the observer's state mapped onto it and the command blended over ``blend_time``; ``replan_failed`` records
+  an answer that came without a plan. A request unanswered after ``timeout`` is late: the old profile goes on.
+  A re-plan is the rest of one lift: the next ``start`` plays the last plan ``set_plan`` took.
 
 Device mapping (``EncoderMap``, ``CommandMap``; the node builds them from its parameters at start-up and
 applies them to each joint state and each command; the simulated_wearer node uses ``EncoderMap.readings``
@@ -63,6 +67,7 @@ from typing import Sequence
 import numpy as np
 
 from .assist_phase import PhaseLimits, PhaseTracker
+from .assist_replan import DepartureMonitor, ReplanLimits, ReplanRequest, mapped_state
 
 # Order of the assist actuators in results.Prediction.trajectory.assist (dynamics.ASSIST_JOINTS;
 # repeated here so that the controller does not import the optimiser).
@@ -190,12 +195,19 @@ class AssistPlayback:
     """The controller's playback state machine. All times ``now`` are one monotonic clock (s)."""
 
     def __init__(self, joints: Sequence[str], limits: PlaybackLimits, mode: str = "time",
-                 phase_limits: PhaseLimits = PhaseLimits()) -> None:
+                 phase_limits: PhaseLimits = PhaseLimits(), replan_limits: ReplanLimits = ReplanLimits(enabled=False)
+                 ) -> None:
         self.joints = tuple(joints)
         self.set_limits(limits)
         self.set_mode(mode)
         phase_limits.validate()
         self.phase_limits = phase_limits
+        self.set_replan_limits(replan_limits)
+        self.replans = {"requested": 0, "used": 0, "late": 0, "failed": 0}  # since the node started
+        self._pending: ReplanRequest | None = None  # the re-plan asked for and not answered
+        self._replans_in_lift = 0
+        self._blend: tuple[AssistPlan, PhaseTracker, float] | None = None  # (old plan, its tracker, switch time)
+        self.last_replan: tuple[ReplanRequest, float] | None = None  # the last used re-plan's request, switch time
         self.tracker: PhaseTracker | None = None
         self.active_mode = "time"           # the mode of the current (or last) playback
         self._measurement: tuple[np.ndarray, float, object] | None = None  # (angles, time, velocities)
@@ -203,6 +215,7 @@ class AssistPlayback:
         self._finish: tuple[np.ndarray, float] | None = None  # (command at the end of a phase-mode lift, its time)
         self.plan: AssistPlan | None = None
         self._plan_origin = 0.0   # monotonic time at which the plan's age was 0
+        self._lift_plan: tuple[AssistPlan | None, float] = (None, 0.0)  # the last set_plan's plan and origin
         self.state = IDLE
         self.reason = "no plan"
         self._t_start = 0.0
@@ -226,12 +239,20 @@ class AssistPlayback:
         limits.validate()
         self.phase_limits = limits
 
+    def set_replan_limits(self, limits: ReplanLimits) -> None:
+        """New re-plan limits; apply at once."""
+        limits.validate()
+        self.replan_limits = limits
+        self._monitor = DepartureMonitor(limits)
+
     def measure(self, angles, now: float, velocities=None) -> None:
         """A measured joint state: the angles (rad) of ``joints``, in that order, optionally their velocities
         (rad/s), received at ``now``."""
         self._measurement = (np.asarray(angles, dtype=float).ravel(), now, velocities)
         if self.tracker is not None:
             self.tracker.update(*self._measurement)
+        if self._blend is not None:
+            self._blend[1].update(*self._measurement)
 
     def _new_tracker(self) -> PhaseTracker | None:
         if self.plan is None or self.plan.angles is None:
@@ -242,30 +263,105 @@ class AssistPlayback:
             tracker.update(*self._measurement)
         return tracker
 
-    def set_plan(self, plan: AssistPlan | None, now: float, reason: str = "", continuation: bool = False) -> None:
-        """Take a new plan (None: the plan became invalid; ``reason`` says why). In phase mode its phase estimate
-        starts afresh, unless ``continuation``: the rest of the lift being played, whose phase goes on from the
-        current estimate (module docstring)."""
+    def set_plan(self, plan: AssistPlan | None, now: float, reason: str = "") -> None:
+        """Take a new plan, a new lift (None: the plan became invalid; ``reason`` says why). In phase mode its
+        phase estimate starts afresh (module docstring); a re-plan asked for the old one is not used."""
         if plan is not None:
             missing = [j for j in self.joints if j not in plan.joint_names]
             if missing:
                 plan, reason = None, f"plan lacks the joints {missing}"
         self.plan = plan
         self._plan_origin = now - (plan.age_at_receipt if plan is not None else 0.0)
+        self._lift_plan = (plan, self._plan_origin)  # what the next start plays, whatever re-plans come between
+        self._drop_replan()
         if plan is not None and self.tracker is not None and self.state in (PLAYING, FINISHED):
-            state = self.tracker.state
             self.tracker = self._new_tracker()
             if self.tracker is None and self.state == PLAYING:
                 self._fault("plan invalid: phase mode needs the plan's joint angles")
                 return
-            if continuation and self.state == PLAYING:
-                self.tracker.resume(state)
         if plan is None:
             self.reason = reason or "no plan"
             if self.state in (PLAYING, FINISHED):
                 self._fault(f"plan invalid: {self.reason}")
         elif self.state == IDLE:
             self.reason = "plan received"
+
+    # ------------------------------------------------------------------ re-plans
+    def replan_request(self, now: float) -> ReplanRequest | None:
+        """The re-plan to ask for now, if the wearer has departed from the plan (assist_replan.py), else None;
+        it is then pending until ``continue_with``, ``replan_failed`` or its timeout."""
+        lim, tracker = self.replan_limits, self.tracker
+        if self._pending is not None and now - self._pending.time > lim.timeout:
+            self._pending = None
+            self.replans["late"] += 1
+        if (not lim.enabled or self.state != PLAYING or tracker is None or tracker.state is None
+                or self._pending is not None or self._blend is not None or self._replans_in_lift >= lim.max_replans
+                or self._measurement is None):
+            return None
+        reason = self._monitor.departure(tracker, now)
+        st = tracker.state
+        if not reason or st.rate <= 0 or (tracker.duration - st.phase) / st.rate < lim.min_remaining:
+            return None
+        angles, _, velocities = self._measurement
+        rates = np.asarray(velocities, float) if velocities is not None else tracker.velocity.copy()
+        self._pending = ReplanRequest(float(tracker.phase), float(st.rate), angles.copy(), rates, st.time, reason)
+        self._replans_in_lift += 1
+        self.replans["requested"] += 1
+        self._monitor.reset()
+        return self._pending
+
+    def continue_with(self, plan: AssistPlan, request: ReplanRequest, now: float) -> str:
+        """Switch to `plan`, the rest of the lift that `request` asked for (its time 0 at the request): "" when
+        it is used, else why not (late: after ``timeout`` or after the lift it continues ended or changed; or
+        invalid)."""
+        late = "late: the lift it continues is no longer played as it was when it was asked for"
+        if request is not self._pending:  # counted late already (timed out, or the plan changed)
+            return late
+        self._pending = None
+        if self.state != PLAYING or now - request.time > self.replan_limits.timeout:
+            self.replans["late"] += 1
+            return late
+        missing = [j for j in self.joints if j not in plan.joint_names]
+        if missing or plan.angles is None or self.tracker is None:
+            self.replans["failed"] += 1
+            return f"re-plan without the joints' angles {missing}"
+        old_plan, old_tracker = self.plan, self.tracker
+        cols = [plan.joint_names.index(j) for j in self.joints]
+        tracker = PhaseTracker(plan.times, plan.angles[:, cols], self.phase_limits)
+        if self._measurement is not None:  # the last joint state, for its age and velocity
+            tracker.update(*self._measurement)
+        tracker.resume(mapped_state(old_tracker.state, request))  # at the last measurement, as the old one
+        self.plan, self.tracker = plan, tracker
+        self._plan_origin = now - plan.age_at_receipt
+        self._blend = (old_plan, old_tracker, now) if self.replan_limits.blend_time > 0 else None
+        self._monitor.reset()
+        self.replans["used"] += 1
+        self.last_replan = (request, now)
+        return ""
+
+    def _drop_replan(self) -> None:
+        """A new lift: a pending re-plan's answer will be late, a blend ends."""
+        if self._pending is not None:
+            self.replans["late"] += 1
+        self._pending = self._blend = None
+        self._monitor.reset()
+
+    def replan_failed(self, request: ReplanRequest, reason: str) -> None:
+        """The planner answered `request` without a plan (or could not be asked): the old profile goes on."""
+        if request is self._pending:
+            self._pending = None
+            self.replans["failed"] += 1
+            self.reason = f"playing; re-plan failed: {reason}"
+
+    def _blended(self, desired: np.ndarray, now: float) -> np.ndarray:
+        """During a re-plan's blend: from the old profile at its own phase to `desired` (module docstring)."""
+        old_plan, old_tracker, t0 = self._blend
+        alpha = (now - t0) / self.replan_limits.blend_time
+        est = old_tracker.check(now)
+        if alpha >= 1.0 or est.fault or est.phase is None:
+            self._blend = None
+            return desired
+        return (1.0 - alpha) * old_plan.sample(est.phase, self.joints) + alpha * desired
 
     def plan_age(self, now: float) -> float:
         return math.inf if self.plan is None else now - self._plan_origin
@@ -276,12 +372,15 @@ class AssistPlayback:
     def start(self, now: float) -> tuple[bool, str]:
         """Play the current plan from its beginning; (False, why) when there is no fresh plan (phase mode:
         no plan angles or no fresh joint states)."""
-        if self.plan is None:
+        plan, origin = self._lift_plan  # a re-plan was the rest of the last lift only
+        if plan is None:
             return False, f"no plan to play ({self.reason})"
-        if self.stale(now):
-            return False, (f"plan is stale: {self.plan_age(now):.1f} s old, max_plan_age "
-                           f"{self.limits.max_plan_age:g} s")
+        if now - origin > self.limits.max_plan_age:
+            return False, (f"plan is stale: {now - origin:.1f} s old, max_plan_age {self.limits.max_plan_age:g} s")
+        self.plan, self._plan_origin = plan, origin
         tracker = self._new_tracker() if self.mode != "time" else None
+        self._drop_replan()
+        self._replans_in_lift = 0
         fresh = self._measurement is not None and now - self._measurement[1] <= self.phase_limits.max_age
         mode = self.mode if self.mode != "auto" else ("phase" if tracker is not None and fresh else "time")
         if mode == "phase":
@@ -369,6 +468,8 @@ class AssistPlayback:
             desired = np.zeros(len(self.joints))
         else:
             desired = self.plan.sample(t, self.joints)
+            if self._blend is not None:
+                desired = self._blended(desired, now)
         clipped = np.clip(desired, -self._limit, self._limit)
         saturated = bool(np.any(clipped != desired))
         if math.isinf(self.limits.rate_limit):

@@ -90,7 +90,7 @@ class Oracle:
         ns, nt, no, nb = p.ns, p.nt, p.n_out, p.nb
         T, prm, c_limit, quad, w_pos, w_neg = self._task(par)
         X = self._states(x, T)
-        Z = np.asarray(x, float).reshape(ns, p.nc - 2, order="F")
+        Z = np.asarray(x, float).reshape(ns, p.n_points_free, order="F")
         Y = np.vstack([Z @ m.T * f for m, f in zip(p.basis_z, (1.0, 1.0 / T, 1.0 / T ** 2))])
         scale = np.repeat([1.0, 1.0 / T, 1.0 / T ** 2], ns)
         if full:
@@ -299,7 +299,7 @@ def _mapped(p: LiftProblem, names: Sequence[str]) -> tuple[list[ca.Function], li
 class _SplineChain:
     """The chain rule through the spline basis (Eq. 11) in Kronecker form. At grid point k the point coordinates
     are y_k⁽ʲ⁾ = Z B_j[k]ᵀ (j = 0, 1, 2: the values and the first and second derivatives in normalised time,
-    ``LiftProblem.basis_z``; z = vec(Z), Z: ns × m, m = n_control − 2), so ∂y_k⁽ʲ⁾/∂z = B_j[k] ⊗ I_ns
+    ``LiftProblem.basis_z``; z = vec(Z), Z: ns × m, m = ``LiftProblem.n_points_free``), so ∂y_k⁽ʲ⁾/∂z = B_j[k] ⊗ I_ns
     (``LiftProblem.My``), and ∂q_k/∂z = B_0[k] ⊗ S: a Jacobian block chains as Σ_j B_j[k] ⊗ J_k⁽ʲ⁾ and a
     Hessian as Σ_k Σ_jl (B_j[k]ᵀ B_l[k]) ⊗ H_k⁽ʲˡ⁾ (q-space terms through S first), without products of
     nz-wide dense matrices."""

@@ -3,7 +3,9 @@
 Control points P (n_dof × n_control) of the clamped cubic B-splines of Eq. (11), on a normalised time
 s = t/T, so one NLP serves every lift duration T. Every DOF moves: the legs and the pelvis's six global DOF
 included. The NLP's variables are the free values z of P = E z (``LiftProblem._reduction``): static start
-and end (q̇ = 0: p_0 = p_1, p_{m-1} = p_m), toes flat with the foot (toe flexion 0) and, in the symmetry
+and end (q̇ = 0: p_0 = p_1, p_{m-1} = p_m; with ``moving_start``, a lift continued from a state in motion,
+z holds p_0 and the start's slope p_1 − p_0, which ``start_bounds`` fixes to the measured DOF's angle and rate
+and keeps near the plan's for the others), toes flat with the foot (toe flexion 0) and, in the symmetry
 mode, the mirror relations of ``HumanModel.mirror``: every left DOF equals its right partner and the
 lateral DOF (pelvis sideways translation, yaw and roll, spine and neck lateral bending and rotation) are
 zero, which halves the variables (96 against 212 by default).
@@ -103,6 +105,17 @@ Stoop–Squat Index's squat range, below 30 (Schmid 2022), cannot be reached wit
 where the trunk must lean to reach it."""
 STOOP_INDEX = 90.0
 """An instructed stoop starts with a Stoop–Squat Index above this (Schmid 2022: above 90 in instructed stoops)."""
+
+
+@dataclass(frozen=True)
+class Bounds:
+    """The bounds of one task's NLP: on the variables z and on the rows (``LiftProblem.bounds``,
+    ``LiftProblem.start_bounds``)."""
+
+    lbx: np.ndarray
+    ubx: np.ndarray
+    lbg: np.ndarray
+    ubg: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -243,15 +256,17 @@ class LiftProblem:
     """The NLP for one body model, discretisation, symmetry mode, model kind (``human``: the module docstring's
     human model, else the chapter's) and instructed technique; task data (load, box, path, assist,
     duration, weights) are parameters, so the problem is built once and re-solved for any task of the same
-    subject (and, with ``symmetric``, any symmetric task)."""
+    subject (and, with ``symmetric``, any symmetric task). ``moving_start``: the lift starts in motion
+    (``LiftTask.continuation``), so its first two control points are free (module docstring)."""
 
     def __init__(self, model: HumanModel, options: ProblemOptions = ProblemOptions(), objective: str = "effort",
-                 symmetric: bool = False, human: bool = True, technique: str = TECHNIQUES[0]):
+                 symmetric: bool = False, human: bool = True, technique: str = TECHNIQUES[0],
+                 moving_start: bool = False):
         options.validate()
         if technique not in TECHNIQUES:
             raise ValueError(f"technique must be one of {TECHNIQUES}, got {technique!r}")
         self.model, self.options, self.objective, self.symmetric = model, options, objective, symmetric
-        self.human, self.technique = human, technique
+        self.human, self.technique, self.moving_start = human, technique, moving_start
         n, nc, nt = model.ndof, options.n_control, options.n_times
         self.n, self.nc, self.nt = n, nc, nt
         self.s = np.linspace(0.0, 1.0, nt)
@@ -527,14 +542,22 @@ class LiftProblem:
 
     def _reduction(self) -> None:
         """P = E z with E = C ⊗ S: C (n_control × (n_control − 2)) repeats the first and the last free value
-        (static ends), S is ``posture_basis``; z takes the joint limits of its DOF as bounds."""
+        (static ends; with ``moving_start`` only the last, and the second column is the start's slope p_1 − p_0:
+        n_control × (n_control − 1)), S is ``posture_basis``; z takes the joint limits of its DOF as bounds (the
+        slope: ``start_bounds``)."""
         nc = self.nc
         S = self.posture_basis()
-        C = np.zeros((nc, nc - 2))
+        first = 0 if self.moving_start else 1  # the first control point that has its own column
+        C = np.zeros((nc, nc - 1 - first))
         C[0, 0] = 1.0
-        C[1:nc - 1, :] = np.eye(nc - 2)
-        C[nc - 1, nc - 3] = 1.0
-        self.S, self.E, self.ns = S, np.kron(C, S), S.shape[1]
+        C[first:nc - 1, :] = np.eye(nc - 1 - first)
+        C[nc - 1, -1] = 1.0
+        if self.moving_start:  # p_1 = p_0 + Δ: the second column is Δ, the start's slope
+            C[1, 0] = 1.0
+        self.S, self.E, self.ns, self.n_points_free = S, np.kron(C, S), S.shape[1], C.shape[1]
+        # z of control points in the least-squares sense (free_variables): E's pseudo-inverse, which for columns of
+        # disjoint runs of ones (all but the slope's) is Eᵀ divided by the column sums
+        self._E_pinv = np.linalg.pinv(self.E) if self.moving_start else self.E.T / self.E.sum(axis=0)[:, None]
         self.nz = self.E.shape[1]
         b = self.basis
         # ∂y_k/∂z for the point coordinates y_k = (Z Cᵀ N_kᵀ, Z Cᵀ Ṅ_kᵀ, Z Cᵀ N̈_kᵀ), z = vec(Z): (nt, 3 ns, nz)
@@ -543,15 +566,59 @@ class LiftProblem:
         self.My = np.stack([np.vstack([np.kron(m[k][None, :], eye) for m in self.basis_z]) for k in range(self.nt)])
         lo, hi = self.model.limits()
         owner = np.argmax(S, axis=0)  # a DOF of each column (partners share their limits)
-        self.lbx, self.ubx = np.tile(lo[owner], nc - 2), np.tile(hi[owner], nc - 2)
+        self.lbx, self.ubx = np.tile(lo[owner], C.shape[1]), np.tile(hi[owner], C.shape[1])
+        if self.moving_start:  # Δ: bounded by start_bounds
+            ns = S.shape[1]
+            self.lbx[ns:2 * ns], self.ubx[ns:2 * ns] = -np.inf, np.inf
         moves = self.E.any(axis=1)
         self.lbp, self.ubp = np.where(moves, np.tile(lo, nc), 0.0), np.where(moves, np.tile(hi, nc), 0.0)
+
+    def bounds(self) -> Bounds:
+        """The bounds of a lift that starts at rest: the joint limits on z, ``point_bounds`` on the rows."""
+        return Bounds(self.lbx, self.ubx, self.lbg, self.ubg)
+
+    def start_bounds(self, posture: np.ndarray, velocity: np.ndarray, measured: list[int], progress: float,
+                     duration: float, tolerance: float, rate_tolerance: float,
+                     end_posture: np.ndarray | None = None) -> Bounds:
+        """The bounds of a lift that starts in motion (``moving_start``; ``LiftTask.continuation``): z's first
+        column is p_0 = q(0), its second Δ = p_1 − p_0 = q̇(0)·T/Ṅ_1(0) (the clamped spline's start slope,
+        T = `duration`). The DOF of `measured` (indices) start at `posture` (rad) and `velocity` (rad/s),
+        exactly; the other body DOF within `tolerance` (rad) and `rate_tolerance` (rad/s) of them; the global
+        DOF anywhere in their range, at any rate. p_0 and p_1 stay within the joint limits (the convex hull
+        keeps q(t) there); a start outside them is moved onto the limit, and its rate cut to what the limit
+        leaves. The box has covered the fraction `progress` of its path (the load_progress row at t = 0). With
+        `end_posture`, the measured DOF end at its angles (the last column). In the symmetry mode a column of a
+        left/right pair takes the mean of the two."""
+        if not self.moving_start:
+            raise ValueError("start_bounds needs a problem with moving_start")
+        ns, S = self.ns, self.S
+        lbx, ubx = self.lbx.copy(), self.ubx.copy()
+        lo, hi = lbx[:ns].copy(), ubx[:ns].copy()
+        mean = S / S.sum(axis=0)
+        q0 = np.clip(mean.T @ np.asarray(posture, float), lo, hi)
+        slope = duration / self.basis.dN[0, 1]  # Δ per rad/s
+        d = np.clip(mean.T @ np.asarray(velocity, float) * slope, lo - q0, hi - q0)
+        meas = S[list(measured)].any(axis=0)
+        near = S[self.body].any(axis=0) & ~meas
+        tol = np.where(meas, 0.0, np.where(near, tolerance, np.inf))
+        dtol = np.where(meas, 0.0, np.where(near, rate_tolerance * slope, np.inf))
+        lbd, ubd = d - dtol, d + dtol
+        # p_0 within its tolerance and the limits, and p_1 = p_0 + Δ within the limits for some Δ of its range
+        lbx[:ns] = np.maximum.reduce([lo, q0 - tol, lo - ubd])
+        ubx[:ns] = np.minimum.reduce([hi, q0 + tol, hi - lbd])
+        lbx[:ns], ubx[:ns] = np.where(meas, q0, lbx[:ns]), np.where(meas, q0, ubx[:ns])
+        lbx[ns:2 * ns], ubx[ns:2 * ns] = np.where(meas, d, lbd), np.where(meas, d, ubd)
+        if end_posture is not None:
+            q_end = np.clip(mean.T @ np.asarray(end_posture, float), lo, hi)
+            lbx[-ns:], ubx[-ns:] = np.where(meas, q_end, lbx[-ns:]), np.where(meas, q_end, ubx[-ns:])
+        lbg, ubg = self.lbg.copy(), self.ubg.copy()
+        lbg[self.point_names.index("load_progress")] = ubg[self.point_names.index("load_progress")] = progress
+        return Bounds(lbx, ubx, lbg, ubg)
 
     def free_variables(self, control_points: np.ndarray) -> np.ndarray:
         """z nearest to control points (n_dof × n_control) in the least-squares sense: exact for control points
         of this mode, the symmetrised ones otherwise."""
-        p = np.asarray(control_points, float).ravel(order="F")
-        return (self.E.T @ p) / self.E.sum(axis=0)
+        return self._E_pinv @ np.asarray(control_points, float).ravel(order="F")
 
     def control_points(self, z: np.ndarray) -> np.ndarray:
         """Control points (n_dof × n_control) of the NLP variables z."""
@@ -618,7 +685,7 @@ class LiftProblem:
         # exact constraint Jacobian: one mapped Jacobian per time point in the point coordinates y, chained through
         # ∂y_k/∂z (the spline basis)
         ns = self.ns
-        Z = ca.reshape(z, ns, nc - 2)
+        Z = ca.reshape(z, ns, self.n_points_free)
         Nq, Nd, Ndd = (ca.DM(m.T) for m in self.basis_z)
         Y = ca.vertcat(ca.mtimes(Z, Nq), ca.mtimes(Z, Nd) / T, ca.mtimes(Z, Ndd) / T ** 2)
         OUT_J, J = self.FJ.map(nt, self.mode, self.options.threads)(Y, PRMS)
@@ -757,7 +824,7 @@ class LiftProblem:
 
 @lru_cache(maxsize=8)
 def cached_problem(model: HumanModel, options: ProblemOptions, objective: str, symmetric: bool,
-                   human: bool = True, technique: str = TECHNIQUES[0]) -> LiftProblem:
-    """Problems are built once per (model, options, objective, symmetry mode, model kind, technique) and re-used
-    for every task."""
-    return LiftProblem(model, options, objective, symmetric, human, technique)
+                   human: bool = True, technique: str = TECHNIQUES[0], moving_start: bool = False) -> LiftProblem:
+    """Problems are built once per (model, options, objective, symmetry mode, model kind, technique, start at rest
+    or in motion) and re-used for every task."""
+    return LiftProblem(model, options, objective, symmetric, human, technique, moving_start)

@@ -25,10 +25,10 @@ from threadpoolctl import OpenBLASController, register, threadpool_limits
 from .body_model import HumanModel
 from .checked_task import CheckedTask, check_task
 from .oracle import Oracle, PathOracle, machine_code
-from .problem import N_PRM, OBJECTIVE_SCALE, PRM, LiftProblem, ProblemOptions, cached_problem
+from .problem import N_PRM, OBJECTIVE_SCALE, PRM, Bounds, LiftProblem, ProblemOptions, cached_problem
 from .results import Prediction, StartResult, evaluate, objective_values
 from .splines import refit
-from .tasks import LiftTask, TaskError, assist_function
+from .tasks import DEFAULTS, LiftTask, TaskError, assist_function
 
 SOLVERS = ("ipopt", "sqp")
 # IPOPT options of SolverOptions.mumps_ordering
@@ -355,6 +355,17 @@ def _assist_parameters(problem: LiftProblem, task: LiftTask) -> np.ndarray:
     return rows
 
 
+def task_bounds(problem: LiftProblem, task: LiftTask, model: HumanModel) -> Bounds:
+    """The bounds of `task`'s NLP: ``LiftProblem.bounds``, or for the rest of a lift in progress
+    (``LiftTask.continuation``) ``LiftProblem.start_bounds``."""
+    c = task.continuation
+    if c is None:
+        return problem.bounds()
+    return problem.start_bounds(np.array(c.posture), np.array(c.velocity), [model.dof_index(n) for n in c.measured],
+                                c.load_progress, task.duration, DEFAULTS["start_posture_tolerance"],
+                                DEFAULTS["start_rate_tolerance"], np.array(c.end_posture) if c.end_posture else None)
+
+
 def task_parameters(problem: LiftProblem, task: LiftTask, model: HumanModel) -> tuple[np.ndarray, np.ndarray]:
     """The task as the NLP's parameters: per-point parameters (N_PRM × n_times) and the parameter vector."""
     start, end = task.load_positions(model)
@@ -417,16 +428,25 @@ def predict_checked(checked: CheckedTask, problem_options: ProblemOptions = Prob
         return pred
 
 
+def prepare(checked: CheckedTask, problem_options: ProblemOptions = ProblemOptions(),
+            solver_options: SolverOptions = SolverOptions()) -> float:
+    """Build (and cache) the problem and the solvers that solving `checked` needs, without solving; the time that
+    took (s)."""
+    return _built(checked.task, checked.model, problem_options, solver_options)[2]
+
+
 def _built(task: LiftTask, model: HumanModel, problem_options: ProblemOptions,
            solver_options: SolverOptions) -> tuple[LiftProblem, Solver, float]:
     """The task's problem on `problem_options`' grid and its solvers (cached; built on first use), and the time
     that took (s)."""
     t0 = time.perf_counter()
     problem = cached_problem(model, problem_options, task.objective, task.solve_symmetric(model), task.human_model,
-                             task.technique)
-    # the same solvers whatever the coarse start's settings and the starts (they choose starts, not solvers)
+                             task.technique, task.continuation is not None)
+    # the same solvers whatever the coarse start's settings, the starts and the time limit (they choose starts and
+    # stop solves, not solvers)
     solver = cached_solver(problem, replace(solver_options, coarse_grid=None, coarse_tol=SolverOptions.coarse_tol,
-                                            starts=SolverOptions.starts, start_max_iter=SolverOptions.start_max_iter))
+                                            starts=SolverOptions.starts, start_max_iter=SolverOptions.start_max_iter,
+                                            max_time=SolverOptions.max_time))
     return problem, solver, time.perf_counter() - t0
 
 
@@ -455,16 +475,16 @@ class _Clock:
 
 
 class _Hook:
-    """The iteration hook of one solve of `problem`: reports progress through `clock` (with the violation of the
-    constraint rows ``rows`` being solved) and stops the solve when the clock stops (canceled, timed out) or after
-    `cap` iterations (``capped``)."""
+    """The iteration hook of one solve: reports progress through `clock` (with the violation of the constraint
+    rows ``rows`` being solved, within `bounds`) and stops the solve when the clock stops (canceled, timed out) or
+    after `cap` iterations (``capped``)."""
 
-    def __init__(self, clock: _Clock, problem: LiftProblem, rows: np.ndarray, cap: int | None) -> None:
-        self.clock, self.problem, self.rows, self.cap = clock, problem, rows, cap
+    def __init__(self, clock: _Clock, bounds: Bounds, rows: np.ndarray, cap: int | None) -> None:
+        self.clock, self.bounds, self.rows, self.cap = clock, bounds, rows, cap
         self.calls, self.capped = 0, False
 
     def __call__(self, x: np.ndarray, f: float, g: np.ndarray) -> bool:
-        clock, problem = self.clock, self.problem
+        clock, bounds = self.clock, self.bounds
         clock.reported += 1
         self.calls += 1
         self.capped = self.cap is not None and self.calls > self.cap
@@ -472,20 +492,22 @@ class _Hook:
         clock.timed_out = elapsed > clock.max_time
         if clock.progress is not None:
             r = self.rows
-            viol = float(max(np.max(problem.lbg[r] - g, initial=0.0), np.max(g - problem.ubg[r], initial=0.0)))
+            viol = float(max(np.max(bounds.lbg[r] - g, initial=0.0), np.max(g - bounds.ubg[r], initial=0.0)))
             clock.canceled = clock.canceled or bool(clock.progress(Progress(clock.reported, f * OBJECTIVE_SCALE,
                                                                             viol, elapsed)))
         return clock.stopped or self.capped
 
 
 def _run(solver: Solver, fn: ca.Function, stage: str, hook: Callable[[np.ndarray, float, np.ndarray], bool],
-         x: np.ndarray, par: np.ndarray, args: dict[str, np.ndarray]) -> tuple[dict[str, ca.DM], dict]:
-    """One solve of the NLP `fn` (rows `stage`) from `x` with `hook` on its iterations: its result and stats."""
+         x: np.ndarray, par: np.ndarray, bounds: Bounds,
+         args: dict[str, np.ndarray]) -> tuple[dict[str, ca.DM], dict]:
+    """One solve of the NLP `fn` (rows `stage`) from `x` within the variable bounds `bounds` with `hook` on its
+    iterations: its result and stats."""
     problem, rows = solver.problem, solver.rows[stage]
     solver.hooks[stage].fn = hook
     solver.oracle.reset()
     try:
-        res = fn(x0=x, p=par, lbx=problem.lbx, ubx=problem.ubx, lbg=problem.lbg[rows], ubg=problem.ubg[rows], **args)
+        res = fn(x0=x, p=par, lbx=bounds.lbx, ubx=bounds.ubx, lbg=bounds.lbg[rows], ubg=bounds.ubg[rows], **args)
     finally:
         solver.hooks[stage].fn = None
     try:
@@ -508,15 +530,16 @@ def _solve(task: LiftTask, model: HumanModel, problem: LiftProblem, solver: Solv
     by it has the status "Start_Iteration_Cap"."""
     options = solver.options
     prm, par = task_parameters(problem, task, model)
+    bounds = task_bounds(problem, task, model)
+    lbx, ubx = bounds.lbx, bounds.ubx
     weights = task.weights(model)
-    hook = _Hook(clock, problem, solver.rows["screened"], cap)
+    hook = _Hook(clock, bounds, solver.rows["screened"], cap)
     lam_g = np.zeros(problem.lbg.size)
     if isinstance(start, Prediction):
         # the same problem: primal and dual start; else the start's motion (another number of control points'
         # refit to this problem's splines, the other symmetry mode's projected)
         ctrl = start.control_points
-        x = np.clip(problem.free_variables(ctrl if ctrl.shape[1] == problem.nc else refit(ctrl, problem.nc)),
-                    problem.lbx, problem.ubx)
+        x = np.clip(problem.free_variables(ctrl if ctrl.shape[1] == problem.nc else refit(ctrl, problem.nc)), lbx, ubx)
         warm = start.lam_g.size == problem.lbg.size and start.lam_x.size == problem.nz
         lam_x = start.lam_x if warm else np.zeros(problem.nz)
         if warm:
@@ -526,7 +549,7 @@ def _solve(task: LiftTask, model: HumanModel, problem: LiftProblem, solver: Solv
         guess = _initial_guess(solver, task, prm, start)
         if guess is None:
             return None
-        x, lam_x = guess, np.zeros(problem.nz)
+        x, lam_x = np.clip(guess, lbx, ubx), np.zeros(problem.nz)
         stages, warm = ["screened", "full"], False
     if clock.stopped:  # while solving an earlier start
         stages = []
@@ -534,12 +557,12 @@ def _solve(task: LiftTask, model: HumanModel, problem: LiftProblem, solver: Solv
     for stage in stages:
         rows = hook.rows = solver.rows[stage]
         args = {"lam_g0": lam_g[rows], "lam_x0": lam_x} if warm else {}
-        res, stats = _run(solver, solver.fns[stage, warm], stage, hook, x, par, args)
+        res, stats = _run(solver, solver.fns[stage, warm], stage, hook, x, par, bounds, args)
         if (not stats.get("success", False) and not warm and options.solver == "ipopt"
                 and options.barrier == "monotone" and stats.get("return_status") not in CAPS
                 and not (clock.stopped or hook.capped)):
             iterations += int(stats.get("iter_count", 0))
-            res, stats = _run(solver, solver.fallback(stage), stage, hook, x, par, args)
+            res, stats = _run(solver, solver.fallback(stage), stage, hook, x, par, bounds, args)
         x, lam_x = np.asarray(res["x"]).ravel(), np.asarray(res["lam_x"]).ravel()
         lam_g = np.zeros(problem.lbg.size)
         lam_g[rows] = np.asarray(res["lam_g"]).ravel()
@@ -563,9 +586,9 @@ def _solve(task: LiftTask, model: HumanModel, problem: LiftProblem, solver: Solv
     # convex-hull property keeps q(t) within them at every instant
     ctrl = np.clip(problem.control_points(x), problem.lbp.reshape(problem.n, problem.nc, order="F"),
                    problem.ubp.reshape(problem.n, problem.nc, order="F"))
-    g = np.asarray(problem.g_eval(np.clip(x, problem.lbx, problem.ubx), par)).ravel()
-    viol_g = np.maximum(problem.lbg - g, g - problem.ubg).clip(min=0.0)
-    viol_x = np.maximum(problem.lbx - x, x - problem.ubx).clip(min=0.0)
+    g = np.asarray(problem.g_eval(np.clip(x, lbx, ubx), par)).ravel()
+    viol_g = np.maximum(bounds.lbg - g, g - bounds.ubg).clip(min=0.0)
+    viol_x = np.maximum(lbx - x, x - ubx).clip(min=0.0)
     order = np.argsort(viol_g)[::-1][:5]
     most = [(problem.g_names[i], float(viol_g[i])) for i in order if viol_g[i] > options.constraint_tol]
     max_viol = float(max(viol_g.max(initial=0.0), viol_x.max(initial=0.0)))

@@ -134,6 +134,54 @@ def assist_function(model: HumanModel, task: "LiftTask", times: np.ndarray) -> C
 
 
 @dataclass(frozen=True)
+class Continuation:
+    """The rest of a lift in progress, from the state a wearer is measured in (a re-plan, continuation.py): the
+    lift starts in motion. ``posture`` (rad, m for the pelvis's translations) and ``velocity`` (rad/s, m/s) hold
+    one value per DOF of the subject's model, in its order. The DOF named in ``measured`` (those the device
+    measures) start at exactly that angle and rate; every other body DOF within ``start_posture_tolerance`` and
+    ``start_rate_tolerance`` (data/task_defaults.csv) of them, and the pelvis's six global DOF where the planted
+    feet put them. The box has covered ``load_progress`` (0 to 1) of its path from ``LiftTask.load_start`` to
+    ``load_end``. ``end_posture`` (one value per DOF, or empty): the measured DOF end at these angles (the plan's
+    end posture: the rest of the same lift ends as the plan did, where the device expects it)."""
+
+    posture: tuple[float, ...]
+    velocity: tuple[float, ...]
+    measured: tuple[str, ...]
+    load_progress: float = 0.0
+    end_posture: tuple[float, ...] = ()
+
+    def check(self, model: HumanModel) -> None:
+        """Raise TaskError naming the first invalid field (``continuation.<field>``)."""
+        n = model.ndof
+        _vector("continuation.posture", self.posture, n)
+        velocity = _vector("continuation.velocity", self.velocity, n)
+        known = set(model.dof_names)
+        for name in self.measured:
+            if name not in known:
+                raise TaskError("continuation.measured", f"continuation.measured: unknown DOF {name!r}")
+        if len(set(self.measured)) != len(self.measured) or not self.measured:
+            raise TaskError("continuation.measured",
+                            f"continuation.measured must name at least one DOF, each once, got {list(self.measured)}")
+        if self.end_posture:
+            _vector("continuation.end_posture", self.end_posture, n)
+        lo, hi = model.limits()
+        tol = DEFAULTS["start_limit_tolerance"]
+        for field_name in ("posture", "end_posture"):
+            values = getattr(self, field_name)
+            for name in self.measured if values else ():
+                i = model.dof_index(name)
+                if not lo[i] - tol <= values[i] <= hi[i] + tol:
+                    raise TaskError(f"continuation.{field_name}", f"continuation.{field_name}: {name} = {values[i]:.3f} "
+                                    f"rad lies outside its range [{lo[i]:.3f}, {hi[i]:.3f}] rad")
+        if not 0.0 <= _finite("continuation.load_progress", self.load_progress) <= 1.0:
+            raise TaskError("continuation.load_progress",
+                            f"continuation.load_progress must be within [0, 1], got {self.load_progress}")
+        top = DEFAULTS["max_start_velocity"]
+        if any(abs(v) > top for v in velocity):
+            raise TaskError("continuation.velocity", f"continuation.velocity must be within ±{top:g} rad/s")
+
+
+@dataclass(frozen=True)
 class LiftTask:
     """A lift to predict. The load is a rigid box of ``box_size`` (depth x, width y, height z; m), carried by
     handles at the middle of its two side faces: the grip points are ``grip_width`` apart along y, centred on
@@ -151,7 +199,9 @@ class LiftTask:
     the active torques), and the discomfort adds the spine's and hips' displacement from neutral (problem.py); False
     gives the chapter's model (rigid joints, the joint-limit discomfort only). ``technique``: "free" (the model's
     choice), or the lift an exoskeleton study instructs at lift-off: "squat" (knees bent at least 90°) or "stoop" (a
-    Stoop–Squat Index above 90: legs nearly straight, bent at the hips and back); problem.py."""
+    Stoop–Squat Index above 90: legs nearly straight, bent at the hips and back); problem.py. ``continuation``: None
+    (the lift starts at rest, in the posture the solver finds) or the rest of a lift in progress (``Continuation``;
+    continuation.py builds such tasks)."""
 
     load_mass: float = DEFAULTS["load_mass"]
     load_start: tuple[float, float, float] | None = None
@@ -168,6 +218,7 @@ class LiftTask:
     symmetry: str = "auto"
     human_model: bool = True
     technique: str = "free"
+    continuation: Continuation | None = None
 
     def validate(self) -> None:
         """Raise TaskError naming the first invalid field."""
@@ -210,6 +261,11 @@ class LiftTask:
             raise TaskError("symmetry", f"symmetry must be one of {SYMMETRY}, got {self.symmetry!r}")
         if not isinstance(self.assist, Assist):
             raise TaskError("assist", "assist must be an Assist")
+        if self.continuation is not None and not isinstance(self.continuation, Continuation):
+            raise TaskError("continuation", "continuation must be a Continuation or None")
+        if self.continuation is not None and self.technique != TECHNIQUES[0]:
+            raise TaskError("technique", "technique: an instructed technique applies at lift-off, which the rest "
+                            "of a lift in progress (continuation) has passed; use 'free'")
         self.assist.validate(duration)
         for name in ("stature", "mass"):
             if getattr(self, name) is not None:
@@ -246,6 +302,8 @@ class LiftTask:
             if p[2] - half_height < 0:
                 raise TaskError(name, f"{name}: the box's bottom would be {p[2] - half_height:.3f} m, below the floor "
                                  f"(box centre {p[2]:.3f} m high, box_size height {self.box_size[2]:g} m)")
+        if self.continuation is not None:
+            self.continuation.check(model)
         if self.symmetry == "on" and not self.is_symmetric(model):
             raise TaskError("symmetry",
                             "symmetry: 'on' needs a task symmetric about the sagittal plane (load_start and "
@@ -324,6 +382,13 @@ class LiftTask:
         for key in ("load_start", "load_end", "box_size"):
             if kwargs.get(key) is not None:
                 kwargs[key] = _vector(key, kwargs[key])
+        if isinstance(kwargs.get("continuation"), dict):
+            st = kwargs["continuation"]
+            bad = set(st) ^ set(Continuation.__dataclass_fields__)
+            if bad:
+                raise TaskError(f"continuation.{sorted(bad)[0]}", f"continuation needs exactly the fields "
+                                f"{sorted(Continuation.__dataclass_fields__)}, got {sorted(st)}")
+            kwargs["continuation"] = Continuation(**{k: v if k == "load_progress" else tuple(v) for k, v in st.items()})
         task = cls(**kwargs)
         task.validate()
         return task
@@ -339,5 +404,5 @@ def task_with(task: LiftTask, **changes: Any) -> LiftTask:
     return replace(task, **changes)
 
 
-__all__: Sequence[str] = ("Assist", "LiftTask", "TaskError", "TECHNIQUES", "assist_function", "assist_law", "task_with",
+__all__: Sequence[str] = ("Assist", "Continuation", "LiftTask", "TaskError", "TECHNIQUES", "assist_function", "assist_law", "task_with",
                           "DEFAULTS")

@@ -301,13 +301,10 @@ def _played_for(duration: float, times, angles):
     return pb
 
 
-def test_a_continuation_while_playing_keeps_the_phase_and_a_plan_without_angles_faults():
+def test_a_new_plan_without_angles_while_playing_faults():
     times, torques, angles = lift()
     pb = _played_for(0.8, times, angles)
-    phase = pb.tracker.phase
-    assert phase == pytest.approx(0.8, abs=0.05)
-    pb.set_plan(AssistPlan.create(times, 2 * torques, J, 0.0, angles), 0.8, continuation=True)
-    assert pb.tracker.phase == phase and pb.step(0.8).state == PLAYING
+    assert pb.tracker.phase == pytest.approx(0.8, abs=0.05)
     pb.set_plan(AssistPlan.create(times, torques, J, 0.0), 0.81)
     assert pb.state == FAULT and "joint angles" in pb.reason
 

@@ -170,3 +170,63 @@ exo_controller:
       torque_rate_limit [s]"
     validation:
       bounds<>: [0.0, 5.0]
+  replan:
+    type: bool
+    default_value: false
+    description: "phase mode: when the wearer departs from the plan, ask the planner (replan_service) for the
+      rest of the lift from the measured state and switch to it (assist_replan.py)"
+  replan_service:
+    type: string
+    default_value: lift_planner/replan_lift
+    description: the planner's exo_msgs/srv/ReplanLift service, relative to the node's namespace
+    read_only: true
+  replan_rate_departure:
+    type: double
+    default_value: {from: ReplanLimits.rate_departure}
+    description: "re-plan when the phase rate estimate stays more than this from 1 (and its standard deviation
+      under half this) for replan_window [1]"
+    validation:
+      bounds<>: [0.01, 10.0]
+  replan_posture_departure:
+    type: double
+    default_value: {from: ReplanLimits.posture_departure}
+    description: re-plan when the posture stays farther than this from the path for replan_window (Euclidean over the joints) [rad]
+    validation:
+      bounds<>: [0.001, 1.0]
+  replan_window:
+    type: double
+    default_value: {from: ReplanLimits.window}
+    description: how long a departure must last before a re-plan is asked for [s]
+    validation:
+      bounds<>: [0.001, 5.0]
+  replan_timeout:
+    type: double
+    default_value: {from: ReplanLimits.timeout}
+    description: a re-plan answered later than this after its measurement is not used (the old profile goes on) [s]
+    validation:
+      bounds<>: [0.01, 10.0]
+  replan_blend_time:
+    type: double
+    default_value: {from: ReplanLimits.blend_time}
+    description: the command blends linearly from the old profile to the re-plan's over this time [s]
+    validation:
+      bounds<>: [0.001, 5.0]
+  replan_max_per_lift:
+    type: int
+    default_value: {from: ReplanLimits.max_replans}
+    description: at most this many re-plans per lift
+    validation:
+      bounds<>: [0, 100]
+  replan_min_rate:
+    type: double
+    default_value: {from: ReplanLimits.min_rate}
+    description: "no re-plan while the phase rate is below this (the wearer waits at the start or pauses; the
+      observer holds the phase) [1]"
+    validation:
+      bounds<>: [0.01, 10.0]
+  replan_min_remaining:
+    type: double
+    default_value: {from: ReplanLimits.min_remaining}
+    description: no re-plan when the rest of the lift at the wearer's pace is shorter than this [s]
+    validation:
+      bounds<>: [0.3, 10.0]

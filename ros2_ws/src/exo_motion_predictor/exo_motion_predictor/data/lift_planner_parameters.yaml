@@ -97,6 +97,13 @@ lift_planner:
     description: maximum wall-clock time of the solver iterations of one solve [s]
     validation:
       bounds<>: [0.1, 86400.0]
+  replan_max_solve_time:
+    type: double
+    default_value: 1.0
+    description: "maximum wall-clock time of a re-plan's solver iterations (~/replan_lift): a re-plan later than
+      the controller's replan_timeout is not used [s]"
+    validation:
+      bounds<>: [0.1, 86400.0]
   max_queued_goals:
     type: int
     default_value: 2

@@ -78,6 +78,30 @@ simulated_wearer:
     description: "drift: the hips flex, the knees extend [rad/s]"
     validation:
       bounds<>: [0.0, 100.0]
+  speed_change_at:
+    type: double
+    default_value: {from: WearerScript.speed_change_at}
+    description: phase from which the wearer moves at speed_after; < 0 = never [s]
+    validation:
+      bounds<>: [-1.0, 1000.0]
+  speed_after:
+    type: double
+    default_value: {from: WearerScript.speed_after}
+    description: phase seconds per second after speed_change_at [1]
+    validation:
+      bounds<>: [0.05, 20.0]
+  knee_bend_at:
+    type: double
+    default_value: {from: WearerScript.knee_bend_at}
+    description: phase from which the knees flex knee_bend more than predicted (fading out by the path's end); < 0 = never [s]
+    validation:
+      bounds<>: [-1.0, 1000.0]
+  knee_bend:
+    type: double
+    default_value: {from: WearerScript.knee_bend}
+    description: extra knee flexion from knee_bend_at [rad]
+    validation:
+      bounds<>: [-1.0, 1.0]
   stop_at:
     type: double
     default_value: -1.0

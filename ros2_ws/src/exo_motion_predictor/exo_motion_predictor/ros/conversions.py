@@ -25,6 +25,7 @@ from exo_msgs.msg import Prediction as PredictionMsg
 from ..assist_playback import ASSIST_JOINTS, AssistPlan
 from ..body_model import ASSIST_DOF
 from ..checked_task import CheckedTask, check_task
+from ..continuation import continuation_task
 from ..result_codes import ResultCode
 from ..tasks import ASSIST_MODES, OBJECTIVES, SYMMETRY, TECHNIQUES, Assist, LiftTask, TaskError
 
@@ -94,6 +95,36 @@ def checked_task_from_msg(msg: LiftTaskMsg, *, dof_names: Sequence[str] | None =
         return check_task(task)
     except TaskError as exc:
         raise msg_task_error(exc) from None
+
+
+def replan_request_error(exc: TaskError) -> str:
+    """The error string of a ReplanLift request: ``ReplanLift.<field>: <reason>``."""
+    return f"ReplanLift.{exc.field}: {exc.reason}" if exc.field else f"ReplanLift: {exc.reason}"
+
+
+def continuation_from_request(plan, request) -> CheckedTask:
+    """The checked task of the rest of `plan` (a core Prediction) that a ReplanLift request asks for
+    (continuation.continuation_task); else TaskError naming the request's field (a start state the task rejects
+    is the measured ``positions`` or ``velocities``)."""
+    names, positions, velocities = list(request.joint_names), list(request.positions), list(request.velocities)
+    if len(positions) != len(names):
+        raise TaskError("positions", f"positions must have one value per joint_names ({len(names)}), got {len(positions)}")
+    if velocities and len(velocities) != len(names):
+        raise TaskError("velocities", f"velocities must be empty or have one value per joint_names ({len(names)}), "
+                        f"got {len(velocities)}")
+    if len(set(names)) != len(names):
+        raise TaskError("joint_names", f"joint_names must name each DOF once, got {names}")
+    unknown = [n for n in names if n not in plan.dof_names]
+    if unknown:
+        raise TaskError("joint_names", f"joint_names: {unknown} are not DOF of the plan")
+    task = continuation_task(plan, request.plan_time, request.phase_rate, dict(zip(names, positions)),
+                             dict(zip(names, velocities)) if velocities else None)
+    try:
+        return check_task(task)
+    except TaskError as exc:
+        start = (exc.field or "").startswith("continuation.")
+        field = ("velocities" if exc.field == "continuation.velocity" else "positions") if start else exc.field
+        raise TaskError(field, exc.reason) from None
 
 
 def _unchecked_task(msg: LiftTaskMsg, dof_names: Sequence[str] | None, default_stature: float | None,

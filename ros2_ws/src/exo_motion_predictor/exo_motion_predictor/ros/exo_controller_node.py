@@ -43,8 +43,15 @@ at rest (``rest_speed``) for ``dwell_time``, or the phase rate at most ``rest_ra
 command then ramps to zero in ``finish_ramp_time``. ``~/state`` reports moments in the order of
 ``joint_names`` with the controller's sign (positive extends the joint), not the device's.
 
+* with ``replan`` (phase mode): calls ``replan_service`` (exo_msgs/srv/ReplanLift, the planner's
+  ``~/replan_lift``) when the wearer departs from the plan (assist_replan.py: a pace or posture departure
+  lasting ``replan_window``) and switches to the rest of the lift it answers, blended over
+  ``replan_blend_time``; an answer later than ``replan_timeout``, a failed one or no planner: the old profile
+  goes on. Counted on ``~/state`` and ``/diagnostics`` (requested, used, late, failed); the profile switched to
+  is published on ``~/replanned_profile`` (trajectory_msgs/JointTrajectory, latched; its time 0 is the state's
+  ``replan_plan_time`` of the plan it continues, at ``replan_phase_rate``).
 * publishes its health on ``/diagnostics`` (diagnostic_msgs/DiagnosticArray, 1 Hz): state, reason, plan
-  available and age, saturation, rate limiting, commands sent; WARN while the watchdog holds zero.
+  available and age, saturation, rate limiting, commands sent, re-plans; WARN while the watchdog holds zero.
 
 Parameters: SCHEMA, data/exo_controller_parameters.yaml (types, defaults, ranges, descriptions; the
 phase-mode defaults are assist_phase.PhaseLimits').
@@ -68,10 +75,12 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
 from exo_msgs.msg import AssistControllerState
+from exo_msgs.srv import ReplanLift
 
 from ..assist_phase import PhaseLimits
 from ..assist_playback import (ASSIST_JOINTS, FAULT, IDLE, MODES, PLAYING, AssistPlayback, CommandMap, EncoderMap,
                                MappingError, limits_for)
+from ..assist_replan import ReplanLimits, ReplanRequest
 from ..body_model import ASSIST_DOF
 from . import conversions as conv
 from .config import config_dir
@@ -82,13 +91,17 @@ ZERO_ACK_TIMEOUT = 1.0  # s: longest wait at shutdown for the subscribers' ackno
 
 SCHEMA = ParameterSchema.load("exo_controller", refs={
     "ASSIST_JOINTS": ASSIST_JOINTS, "JOINT_STATE_NAMES": [ASSIST_DOF[j] for j in ASSIST_JOINTS], "MODES": MODES,
-    "PhaseLimits": PhaseLimits()})
+    "PhaseLimits": PhaseLimits(), "ReplanLimits": ReplanLimits()})
 _LIMITS = ("hip_torque_limit", "knee_torque_limit", "torque_rate_limit", "max_plan_age", "fault_ramp_time",
            "finish_ramp_time")
 _PHASE = {"start_tolerance": "start_tolerance", "tube_tolerance": "tube_tolerance",
           "max_joint_state_age": "max_age", "phase_window": "window", "rest_speed": "rest_speed",
           "dwell_time": "dwell_time", "rest_rate": "rest_rate", "phase_angle_noise": "angle_noise",
           "phase_velocity_noise": "velocity_noise", "phase_rate_noise": "rate_noise"}
+_REPLAN = {"replan": "enabled", "replan_rate_departure": "rate_departure",
+           "replan_posture_departure": "posture_departure", "replan_window": "window", "replan_timeout": "timeout",
+           "replan_blend_time": "blend_time", "replan_max_per_lift": "max_replans",
+           "replan_min_remaining": "min_remaining", "replan_min_rate": "min_rate"}
 
 
 class ExoControllerNode(Node):
@@ -97,7 +110,7 @@ class ExoControllerNode(Node):
         SCHEMA.declare(self, self._on_parameters)
         self.joints = tuple(self.get_parameter("joint_names").value)
         self.playback = AssistPlayback(self.joints, self._limits(), self.get_parameter("mode").value,
-                                       self._phase_limits())
+                                       self._phase_limits(), self._replan_limits())
         p = SCHEMA.values(self)
         try:
             self._encoders = EncoderMap.create(self.joints, p["joint_state_names"], list(p["joint_state_signs"]),
@@ -107,11 +120,16 @@ class ExoControllerNode(Node):
             raise InvalidParameterValueException(exc.parameter, p[exc.parameter], str(exc)) from None
         self._pub_command = self.create_publisher(Float64MultiArray, "~/assist_command", 10)
         self._pub_state = self.create_publisher(AssistControllerState, "~/state", 10)
+        self._pub_replanned = self.create_publisher(JointTrajectory, "~/replanned_profile", LATCHED)
         self.create_subscription(JointTrajectory, "lift_planner/assist_torque_profile", self._on_plan, LATCHED)
         self.create_service(Trigger, "~/start", self._on_start)
         self.create_service(Trigger, "~/stop", self._on_stop)
         self.create_subscription(JointState, self.get_parameter("joint_states_topic").value, self._on_joint_state,
                                  qos_profile_sensor_data)
+        self._replan_client = self.create_client(ReplanLift, p["replan_service"])
+        self._plan_stamp = None  # header stamp of the profile being played: the plan a re-plan continues
+        self._lift_stamp = None  # that of the last profile from the planner's topic, which each start plays
+        self._profile_dofs = {j: ASSIST_DOF[j] for j in ASSIST_JOINTS}  # the prediction's DOF of each joint
         self._js_warned = False
         self._commands_sent = 0
         self._prev_nonzero = False
@@ -137,20 +155,30 @@ class ExoControllerNode(Node):
         p.update(overrides or {})
         return PhaseLimits(**{field: float(p[n]) for n, field in _PHASE.items()})
 
+    def _replan_limits(self, overrides: dict | None = None) -> ReplanLimits:
+        p = {n: self.get_parameter(n).value for n in _REPLAN}
+        p.update(overrides or {})
+        return ReplanLimits(**{field: type(getattr(ReplanLimits, field))(p[n]) for n, field in _REPLAN.items()})
+
     def _on_parameters(self, params) -> SetParametersResult:
         for p in params:
             if p.name == "publish_when_idle":
                 self._publish_when_idle = bool(p.value)
         changes = {p.name: p.value for p in params if p.name in _LIMITS}
         phase_changes = {p.name: p.value for p in params if p.name in _PHASE}
+        replan_changes = {p.name: p.value for p in params if p.name in _REPLAN}
         mode = next((p.value for p in params if p.name == "mode"), None)
         try:
             limits = self._limits(changes)
             limits.validate(len(self.joints))
             phase_limits = self._phase_limits(phase_changes)
             phase_limits.validate()
+            replan_limits = self._replan_limits(replan_changes)
+            replan_limits.validate()
         except ValueError as exc:
             return SetParametersResult(successful=False, reason=str(exc))
+        if replan_changes:
+            self.playback.set_replan_limits(replan_limits)
         if changes:
             self.playback.set_limits(limits)
         if phase_changes:
@@ -172,6 +200,7 @@ class ExoControllerNode(Node):
             self.playback.set_plan(None, self._now(), f"invalid plan: {exc}")
         else:
             self.playback.set_plan(plan, self._now())
+            self._plan_stamp = self._lift_stamp = msg.header.stamp
             self.get_logger().info(f"assist profile received: {len(plan.times)} points, {plan.duration:.3f} s, "
                                    f"age {plan.age_at_receipt:.2f} s")
         self._publish_state()
@@ -193,6 +222,7 @@ class ExoControllerNode(Node):
 
     def _on_start(self, request, response):
         response.success, response.message = self.playback.start(self._now())
+        self._plan_stamp = self._lift_stamp
         self.get_logger().info(f"start: {response.message}")
         # the first command of the plan now, and the state with its time and values (not the last tick's)
         self._tick(force_state=True)
@@ -206,6 +236,9 @@ class ExoControllerNode(Node):
         return response
 
     def _tick(self, force_state: bool = False) -> None:
+        request = self.playback.replan_request(self._now())
+        if request is not None:
+            self._request_replan(request)
         cmd = self.playback.step(self._now())
         self._last_cmd = cmd
         nonzero = bool(cmd.values.any())
@@ -218,6 +251,52 @@ class ExoControllerNode(Node):
             if cmd.state == FAULT and cmd.state != self._last_state:
                 self.get_logger().warn(f"watchdog: {cmd.reason}; commanding zero")
             self._publish_state()
+
+    # ------------------------------------------------------------------ re-plans
+    def _request_replan(self, request: ReplanRequest) -> None:
+        """Ask the planner for the rest of the lift (answered in ``_on_replan``, on this node's executor)."""
+        if self._plan_stamp is None or not self._replan_client.service_is_ready():
+            self.playback.replan_failed(request, f"no planner on {self._replan_client.srv_name}")
+            return
+        if any(j not in self._profile_dofs for j in self.joints):
+            self.playback.replan_failed(request, f"joints {list(self.joints)} are not all the prediction's actuators")
+            return
+        self.get_logger().info(f"re-plan requested ({request.reason}) at plan time {request.plan_time:.3f} s, "
+                               f"phase rate {request.phase_rate:.2f}")
+        msg = ReplanLift.Request(plan_stamp=self._plan_stamp, plan_time=request.plan_time,
+                                 phase_rate=request.phase_rate,
+                                 joint_names=[self._profile_dofs[j] for j in self.joints],
+                                 positions=[float(v) for v in request.angles],
+                                 velocities=[float(v) for v in request.rates])
+        self._replan_client.call_async(msg).add_done_callback(lambda future: self._on_replan(future, request))
+
+    def _on_replan(self, future, request: ReplanRequest) -> None:
+        now = self._now()
+        try:
+            response = future.result()
+        except Exception as exc:  # noqa: BLE001 - a failed call is a failed re-plan, never a crash
+            self.playback.replan_failed(request, f"{type(exc).__name__}: {exc}")
+            return
+        if response is None or response.error_code != ReplanLift.Response.SUCCESS:
+            why = "no response" if response is None else response.error_string
+            self.playback.replan_failed(request, why)
+            self.get_logger().warn(f"re-plan failed: {why}")
+            return
+        try:
+            plan = conv.plan_from_trajectory(response.prediction.assist_profile,
+                                             self.get_clock().now().nanoseconds * 1e-9)
+        except ValueError as exc:
+            self.playback.replan_failed(request, f"invalid profile: {exc}")
+            return
+        why = self.playback.continue_with(plan, request, now)
+        if why:
+            self.get_logger().warn(f"re-plan not used: {why}")
+        else:
+            self._plan_stamp = response.prediction.assist_profile.header.stamp
+            self._pub_replanned.publish(response.prediction.assist_profile)
+            self.get_logger().info(f"re-plan used, {now - request.time:.3f} s after its measurement: "
+                                   f"{plan.duration:.3f} s to go")
+        self._publish_state()
 
     def _publish_state(self) -> None:
         now = self._now()
@@ -241,6 +320,12 @@ class ExoControllerNode(Node):
         msg.commands_sent = self._commands_sent
         msg.mode = pb.active_mode
         msg.path_distance = float(pb.tracker.distance) if pb.tracker is not None else math.nan
+        msg.replans_requested, msg.replans_used, msg.replans_late, msg.replans_failed = (
+            pb.replans[k] for k in ("requested", "used", "late", "failed"))
+        request, switched = pb.last_replan if pb.last_replan is not None else (None, math.nan)
+        msg.replan_plan_time = request.plan_time if request is not None else math.nan
+        msg.replan_phase_rate = request.phase_rate if request is not None else math.nan
+        msg.replan_latency = switched - request.time if request is not None else math.nan
         self._last_state = pb.state
         self._pub_state.publish(msg)
 
@@ -250,7 +335,8 @@ class ExoControllerNode(Node):
         values = {"state": state, "reason": pb.reason, "plan_available": pb.plan is not None,
                   "plan_age": float(pb.plan_age(self._now())), "max_plan_age": pb.limits.max_plan_age,
                   "saturated": bool(cmd is not None and cmd.saturated),
-                  "rate_limited": bool(cmd is not None and cmd.rate_limited), "commands_sent": self._commands_sent}
+                  "rate_limited": bool(cmd is not None and cmd.rate_limited), "commands_sent": self._commands_sent,
+                  **{f"replans_{k}": v for k, v in pb.replans.items()}}
         if pb.state == FAULT:
             return DiagnosticStatus.WARN, f"FAULT: {pb.reason}; assist to zero", values
         return DiagnosticStatus.OK, f"{state}: {pb.reason}" if pb.reason else state, values

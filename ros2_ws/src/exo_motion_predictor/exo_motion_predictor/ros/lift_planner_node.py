@@ -16,6 +16,12 @@ Interfaces (names relative to the node, default node name ``lift_planner``):
 * service ``~/predict_lift`` (exo_msgs/srv/PredictLift): the same, blocking. Not queued: while a
   solve runs or goals wait it answers BUSY at once. Invalid tasks are answered INVALID_TASK
   even then.
+* service ``~/replan_lift`` (exo_msgs/srv/ReplanLift): the rest of a lift in progress from the wearer's measured
+  state (continuation.py), for the exo controller when the wearer departs from the plan. The plan is found by
+  the stamp of its assist profile among the PLANS_KEPT plans this node made or was asked to continue last; the
+  rest is solved warm from the plan, within ``replan_max_solve_time``. Not queued (BUSY as ``~/predict_lift``);
+  the answer is not published on the topics (a controller would take it for a new lift): it is the response's
+  prediction.
 * latched topics (RELIABLE, TRANSIENT_LOCAL, KEEP_LAST 1), so late subscribers get the last one:
   ``~/prediction`` (exo_msgs/msg/Prediction) every finished prediction, converged or not;
   ``~/predicted_trajectory`` (trajectory_msgs/JointTrajectory, all DOF) and
@@ -44,6 +50,8 @@ import os
 import sys
 import threading
 import time
+from collections import OrderedDict
+from dataclasses import replace
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from rcl_interfaces.msg import SetParametersResult
@@ -55,15 +63,16 @@ from trajectory_msgs.msg import JointTrajectory
 
 from exo_msgs.action import PlanLift
 from exo_msgs.msg import Prediction as PredictionMsg
-from exo_msgs.srv import PredictLift
+from exo_msgs.srv import PredictLift, ReplanLift
 
 from ..body_model import subject_model
 from ..checked_task import CheckedTask, check_task
 from ..compiled import COMPILED, stop_compilers
+from ..continuation import rest_of
 from ..problem import HESSIANS, ProblemOptions
 from ..result_codes import ResultCode
-from ..solve import SOLVERS, START_POSTURES, SolverOptions, predict_checked
-from ..tasks import LiftTask, TaskError
+from ..solve import SOLVERS, START_POSTURES, SolverOptions, predict_checked, prepare
+from ..tasks import Continuation, LiftTask, TaskError
 from . import conversions as conv
 from .node_common import LATCHED, publish_diagnostics, spin_node
 from .parameters import ParameterSchema
@@ -76,6 +85,7 @@ SOLVE_STOP_WAIT = 0.3  # s: at shutdown, how long a canceled solve is given to s
 # s: how long the action server keeps a finished goal's result for clients to fetch (rclpy's default 900 s would
 # hold every Prediction of the last 15 minutes in memory); clients ask for the result as soon as the goal is accepted
 RESULT_TIMEOUT = 30.0
+PLANS_KEPT = 8  # predictions kept by their assist profile's stamp for ~/replan_lift, the least recently used dropped
 
 SCHEMA = ParameterSchema.load("lift_planner", refs={
     "ProblemOptions": ProblemOptions(), "SolverOptions": SolverOptions(), "HESSIANS": HESSIANS, "SOLVERS": SOLVERS,
@@ -95,11 +105,13 @@ class LiftPlannerNode(Node):
         # started jobs whose thread has not ended: an answered goal or call leaves _jobs while its canceled solve
         # may still build its problem or make its initial guess (no iteration callback stops those)
         self._live: set[SolveJob] = set()
+        self._preparing = False  # the prebuild builds the re-plans' problem (no job: nothing to cancel)
         self._jobs_lock = threading.Lock()
         self._closing = threading.Event()  # shutting down: every open goal and call is answered CANCELED
         self._open = 0  # execute and service callbacks that have not returned yet (under _jobs_lock)
         self._last_solve: dict | None = None  # what /diagnostics reports of the last finished solve
         self._warm: dict[tuple, object] = {}
+        self._plans: OrderedDict[tuple[int, int], object] = OrderedDict()  # by assist profile stamp, PLANS_KEPT
         self._dof_names = list(subject_model().dof_names)
         self._player = PredictionPlayer(self, self._p("subject.stature") or None, self._p("subject.mass") or None)
         self._action = ActionServer(
@@ -107,6 +119,8 @@ class LiftPlannerNode(Node):
             cancel_callback=self._on_cancel, callback_group=self._group, result_timeout=RESULT_TIMEOUT)
         self._service = self.create_service(PredictLift, "~/predict_lift", self._on_predict,
                                             callback_group=self._group)
+        self._replan_service = self.create_service(ReplanLift, "~/replan_lift", self._on_replan,
+                                                   callback_group=self._group)
         publish_diagnostics(self, self._diagnostics)
         if self._p("prebuild"):
             threading.Thread(target=self._prebuild, name="prebuild", daemon=True).start()
@@ -149,17 +163,22 @@ class LiftPlannerNode(Node):
                                           default_mass=self._p("subject.mass") or None)
 
     # ------------------------------------------------------------------ solving
-    def _job(self, checked: CheckedTask, ticket: int) -> SolveJob:
+    def _job(self, checked: CheckedTask, ticket: int, rest_of_plan=None) -> SolveJob:
+        """The solve of a checked task: warm from the last converged prediction of its problem (``warm_start``),
+        or for a re-plan (``rest_of_plan``) from the plan's rest, whose result is no start for whole lifts."""
         problem, solver, max_time = self._options()
+        if rest_of_plan is not None:
+            max_time = min(max_time, float(self._p("replan_max_solve_time")))
+            solver = replace(solver, max_time=max_time)
         task = checked.task
         key = (problem, task.stature, task.mass, task.objective)
-        warm = self._warm.get(key) if self._p("warm_start") else None
+        warm = rest_of_plan if rest_of_plan is not None else self._warm.get(key) if self._p("warm_start") else None
 
         def finished(job: SolveJob) -> None:
             self._slot.release(ticket)
             with self._jobs_lock:
                 self._live.discard(job)
-            if job.result is not None and job.result.success:
+            if job.result is not None and job.result.success and rest_of_plan is None:
                 self._warm[key] = job.result
 
         # The solver's own wall-time limit (IPOPT max_wall_time) normally ends the solve; the job's limit,
@@ -203,12 +222,27 @@ class LiftPlannerNode(Node):
                 self._jobs.pop(b"prebuild", None)
         if job.error is not None:
             self.get_logger().error(f"prebuild failed: {job.error!r}")
-        else:
-            self.get_logger().info(f"prebuild: problem built in {time.monotonic() - t0:.1f} s")
+            return
+        # the problem of a re-plan (a lift that starts in motion), so that the first re-plan does not build it; in
+        # the solve slot (CasADi's functions are not re-entrant), unless a goal or call came first
+        ticket = None if self._closing.is_set() else self._slot.try_acquire(background=True)
+        if ticket is not None:
+            with self._jobs_lock:
+                self._preparing = True
+            try:
+                model = checked.model
+                state = Continuation((0.0,) * model.ndof, (0.0,) * model.ndof, (model.dof_names[model.body_dofs[0]],))
+                problem, solver, _ = self._options()
+                prepare(check_task(replace(checked.task, continuation=state)), problem, solver)
+            finally:
+                with self._jobs_lock:
+                    self._preparing = False
+                self._slot.release(ticket)
+        self.get_logger().info(f"prebuild: problem built in {time.monotonic() - t0:.1f} s (with the one of re-plans)")
 
-    def _finish(self, job: SolveJob, task_msg, result) -> tuple[ResultCode, bool]:
-        """Fill ``result`` (PlanLift.Result or PredictLift.Response) from a finished job; returns
-        (result code, whether the prediction was canceled)."""
+    def _finish(self, job: SolveJob, task_msg, result, publish: bool = True) -> tuple[ResultCode, bool]:
+        """Fill ``result`` (PlanLift.Result, PredictLift.Response or ReplanLift.Response) from a finished job and
+        publish it (not a re-plan: ``publish`` False); returns (result code, whether the prediction was canceled)."""
         if job.error is not None:
             if isinstance(job.error, ValueError):  # the solve's own task checks (e.g. no feasible start)
                 error = job.error if isinstance(job.error, TaskError) else TaskError(None, str(job.error))
@@ -226,16 +260,22 @@ class LiftPlannerNode(Node):
                                      frame_id=self._p("frame_id"))
         if job.timed_out:
             msg.status = "max_solve_time_exceeded"
-        self._player.show(pred, msg)
         result.prediction = msg
         code = _answer(result, *conv.result_code(pred, job.timed_out))
         self._last_solve = {"code": code, "status": pred.status,
                             "iterations": int(pred.iterations), "solve_time": float(pred.solve_time),
                             "finished": time.monotonic()}
-        self._pub_prediction.publish(msg)
-        if pred.success or self._p("publish_unconverged"):
-            self._pub_trajectory.publish(msg.trajectory)
-            self._pub_assist.publish(msg.assist_profile)
+        stamp = msg.assist_profile.header.stamp
+        with self._jobs_lock:
+            self._plans[(stamp.sec, stamp.nanosec)] = pred
+            while len(self._plans) > PLANS_KEPT:
+                self._plans.popitem(last=False)
+        if publish:
+            self._player.show(pred, msg)
+            self._pub_prediction.publish(msg)
+            if pred.success or self._p("publish_unconverged"):
+                self._pub_trajectory.publish(msg.trajectory)
+                self._pub_assist.publish(msg.assist_profile)
         self.get_logger().info(
             f"{code}: {pred.status}, {pred.iterations} iterations, "
             f"solve {pred.solve_time:.2f} s, effort {pred.effort_objective:.1f} N²·m²·s")
@@ -381,6 +421,41 @@ class LiftPlannerNode(Node):
         except TaskError as exc:
             _invalid(response, exc)
             return response
+        return self._call(checked, request.task, response)
+
+    def _on_replan(self, request, response):
+        with self._jobs_lock:
+            self._open += 1
+        try:
+            return self._replan(request, response)
+        finally:
+            with self._jobs_lock:
+                self._open -= 1
+
+    def _replan(self, request, response):
+        if self._closing.is_set():
+            _answer(response, ResultCode.CANCELED, "the planner is shutting down")
+            return response
+        stamp = (request.plan_stamp.sec, request.plan_stamp.nanosec)
+        with self._jobs_lock:
+            plan = self._plans.get(stamp)
+            if plan is not None:  # kept as recently used: a lift's plan outlives the re-plans of its lifts
+                self._plans.move_to_end(stamp)
+        try:
+            if plan is None:
+                raise TaskError("plan_stamp", f"plan_stamp: no plan of this planner has the stamp {stamp[0]}.{stamp[1]:09d} "
+                                f"(it keeps the {PLANS_KEPT} last made or used)")
+            checked = conv.continuation_from_request(plan, request)
+        except TaskError as exc:
+            _answer(response, ResultCode.INVALID_TASK, conv.replan_request_error(exc))
+            response.error_field = exc.field or ""
+            self.get_logger().warn(f"re-plan rejected: {response.error_string}")
+            return response
+        return self._call(checked, None, response, rest_of(plan, request.plan_time, checked.task))
+
+    def _call(self, checked: CheckedTask, task_msg, response, rest_of_plan=None):
+        """Solve a service call's checked task, unless a solve runs or goals wait (BUSY); a re-plan
+        (``rest_of_plan``) from the plan's rest, and not published."""
         ticket = self._slot.try_acquire()
         if ticket is None:
             _answer(response, ResultCode.BUSY, f"the planner is solving ({self._slot.waiting} goals waiting) and "
@@ -388,7 +463,7 @@ class LiftPlannerNode(Node):
                                                f"to queue")
             return response
         try:
-            job = self._job(checked, ticket)
+            job = self._job(checked, ticket, rest_of_plan)
         except Exception as exc:  # noqa: BLE001
             self._slot.release(ticket)
             _answer(response, ResultCode.INTERNAL, f"{type(exc).__name__}: {exc}")
@@ -410,7 +485,7 @@ class LiftPlannerNode(Node):
         finally:
             with self._jobs_lock:
                 self._jobs.pop(key, None)
-        self._finish(job, request.task, response)
+        self._finish(job, task_msg, response, publish=rest_of_plan is None)
         return response
 
     def _diagnostics(self) -> tuple[bytes, str, dict]:
@@ -453,7 +528,7 @@ class LiftPlannerNode(Node):
     def solving(self) -> bool:
         """A solve (or the prebuild) still runs in its thread, its goal or call answered or not."""
         with self._jobs_lock:
-            return bool(self._live)
+            return bool(self._live) or self._preparing
 
     def destroy_node(self) -> None:
         self.begin_shutdown()

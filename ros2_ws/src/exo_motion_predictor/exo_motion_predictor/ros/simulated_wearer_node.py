@@ -83,8 +83,7 @@ class SimulatedWearerNode(Node):
             response.success, response.message = False, "no profile with angles yet"
             return response
         p = SCHEMA.values(self)
-        self._script = WearerScript(p["speed"], p["pause_at"], p["pause_duration"], p["noise"], p["deviate_at"],
-                                    p["deviation_rate"])
+        self._script = WearerScript(**{k: p[k] for k in WearerScript.__dataclass_fields__})
         self._stop_at, self._nan_at = p["stop_at"], p["nan_at"]
         self._rng = np.random.default_rng(p["seed"])
         self._t0 = time.monotonic() + p["lead_in"]
