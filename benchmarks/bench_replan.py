@@ -8,7 +8,7 @@
 2. Over DDS (``--lifts`` N > 0; tests/ros/phase_rig.replan_rig: planner, controller with ``replan`` on, wearer
    processes): N lifts slowing to 0.6x halfway and N bending the knees 0.2 rad more from 0.3 s. The latency of
    each used re-plan from its measurement to the switch and from the wearer's departure to the switch (median,
-   p95), and RMS(command − new profile(true phase)) after the switch.
+   p95), and RMS(command − new profile(true phase)) from the switch to FINISHED (phase_rig.replan_figures).
 
 Usage (in the ROS environment)::
 

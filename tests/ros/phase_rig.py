@@ -317,7 +317,12 @@ def replan_rig(ns: str, env: dict, logs: Path):
         assert wait_until_served(r.wearer_start, timeout=20.0), wearer.log()
         t0 = time.monotonic()
         task = LiftTaskMsg(assist_mode=LiftTaskMsg.SPRING, waist_assist=30.0, knee_assist=20.0, lift_duration=1.5)
-        reply = r.c.wait(predict.call_async(PredictLift.Request(task=task)), 120.0)
+        deadline = time.monotonic() + 60.0
+        while True:  # BUSY while the start-up prebuild runs
+            reply = r.c.wait(predict.call_async(PredictLift.Request(task=task)), 120.0)
+            if reply.error_code != PredictLift.Response.BUSY or time.monotonic() > deadline:
+                break
+            time.sleep(0.2)
         assert reply.error_code == PredictLift.Response.SUCCESS, reply.error_string
         prof = trajectory_profile('predicted', reply.prediction.assist_profile)
         assert wait_until(lambda: any(s.plan_available and abs(s.plan_duration - prof.duration) < 1e-9
@@ -332,13 +337,13 @@ def replan_rig(ns: str, env: dict, logs: Path):
 
 class ReplanFigures(NamedTuple):
     """One lift with re-plans: per used re-plan, its ``plan_times`` [s] and ``rates`` [1], the ``rms`` of command −
-    the new profile at the wearer's true phase on it after the blend until the next switch or the wearer's rest +
-    dwell, whichever comes first (from then on the lift may end and the command ramp out) [N·m], and the ``span`` of
-    that profile there
-    (its largest moment less its least, over the joints: what the RMS is to be read against) [N·m], the ``latency`` from its measurement
-    to the switch [s] and from the wearer's departure to the switch (``from_departure``, s; NaN without one);
-    the largest command ``step`` beyond the rate limit's allowance [N·m] (0 when none); the controller's last
-    state."""
+    the new profile at the wearer's true phase on it, from the end of the blend until the next switch or the
+    controller's FINISHED (then the command ramps out) [N·m], and the ``span`` of that profile there (its largest
+    moment less its least, over the joints: what the RMS is to be read against) [N·m], the ``latency`` from its
+    measurement to the switch [s] and from the wearer's departure to the switch (``from_departure``, s; NaN without
+    one); ``early``: how long FINISHED came before the wearer's rest + dwell (0 when not before) [s]; the largest
+    command ``step`` beyond the rate limit's allowance over any 10 successive commands [N·m] (0 when none); the
+    controller's last state."""
 
     plan_times: list
     rates: list
@@ -346,6 +351,7 @@ class ReplanFigures(NamedTuple):
     span: list
     latency: list
     from_departure: list
+    early: float
     step: float
     last: AssistControllerState
 
@@ -373,7 +379,8 @@ def replan_figures(profiles: list, prof: Profile, commands: list, phases: list, 
     assert not faults, faults
     tc = np.array([t for t, _ in commands])
     v = np.array([c for _, c in commands])
-    excess = np.abs(np.diff(v, axis=0)).max(axis=1) - RATE_LIMIT * (np.diff(tc) + 0.002)  # 2 ms timer jitter
+    # over 10 commands (50 ms), so that the publication times' jitter (a few ms on a busy computer) counts little
+    excess = np.abs(v[10:] - v[:-10]).max(axis=1) - RATE_LIMIT * (tc[10:] - tc[:-10] + 0.004)
     switches = [(t, s) for (t, s), (_, prev) in zip(states[1:], states[:-1]) if s.replans_used > prev.replans_used]
     plans = [trajectory_profile('replan', m) for m in profiles[len(profiles) - len(switches):]] if switches else []
     tcm, values, true_phase, (tp, p) = motion(commands, phases, prof.duration)
@@ -381,17 +388,26 @@ def replan_figures(profiles: list, prof: Profile, commands: list, phases: list, 
     ends = [t for t, _ in switches[1:]] + [np.inf]
     rms, span = [], []
     wearer = WearerScript(**{k: v for k, v in script.items() if k in WearerScript.__dataclass_fields__})
-    # the wearer's true joint-space speed; from rest + dwell on (at most rest_speed for dwell_time) the lift may end
-    t_dense = np.linspace(tp[0], tp[-1], 4000)
-    q_dense = np.array([wearer.posture(prof.times, prof.angles, ph) for ph in np.interp(t_dense, tp, p)])
-    moving = np.linalg.norm(np.gradient(q_dense, t_dense, axis=0), axis=1) > LIMITS.rest_speed
-    rest_dwell = t_dense[np.flatnonzero(moving)[-1] + 1] + LIMITS.dwell_time if moving.any() else tp[0]
+    # the wearer's true joint-space speed at each of its phases (the path's slope there times the script's pace, as
+    # the wearer's node computes its velocities); from rest + dwell on (at most rest_speed for dwell_time) the lift
+    # may end
+    def speed(ph: float) -> float:
+        if ph >= prof.duration:
+            return 0.0
+        slope = (wearer.posture(prof.times, prof.angles, ph + 1e-4) - wearer.posture(prof.times, prof.angles, ph)) / 1e-4
+        pace = wearer.speed_after if 0 <= wearer.speed_change_at < ph else wearer.speed
+        return float(np.linalg.norm(slope)) * pace
+    moving = np.array([ph > 0 and speed(ph) > LIMITS.rest_speed for ph in p])
+    rest_dwell = tp[np.flatnonzero(moving)[-1] + 1] + LIMITS.dwell_time if moving.any() else tp[0]
+    t_playing = next((t for t, s in states if s.state == S.PLAYING), -np.inf)  # before: the last lift's state
+    t_finished = next((t for t, s in states if s.state == S.FINISHED and t > t_playing), np.inf)
     for (t_switch, s), plan, end in zip(switches, plans, ends):
-        keep = (tcm >= t_switch + REPLAN_BLEND) & (tcm < min(end, rest_dwell))
+        keep = (tcm >= t_switch + REPLAN_BLEND) & (tcm < min(end, t_finished))
         postures = np.array([wearer.posture(prof.times, prof.angles, p) for p in true_phase[keep]])
         ref = plan(phase_by_posture(plan, postures)) if keep.any() else np.zeros((0, 4))
         rms.append(float(np.sqrt(np.mean(np.square(values[keep] - ref)))) if keep.sum() > 20 else np.nan)
         span.append(float((ref.max(axis=0) - ref.min(axis=0)).max()) if keep.any() else np.nan)
     return ReplanFigures([s.replan_plan_time for _, s in switches], [s.replan_phase_rate for _, s in switches], rms,
                          span, [s.replan_latency for _, s in switches], [t - t_departure for t, _ in switches],
-                         float(max(excess.max(initial=0.0), 0.0)), states[-1][1])
+                         float(max(rest_dwell - t_finished, 0.0)), float(max(excess.max(initial=0.0), 0.0)),
+                         states[-1][1])

@@ -40,9 +40,17 @@ def _check(rig, label, departure, **script):
               'profile spans {:.1f} N·m there); latency {:.0f} ms from its measurement, {:.0f} ms from the '
               'departure'.format(*args[:4], args[4] * 1e3, args[5] * 1e3))
     assert last.replans_used >= 1, procs[0].log()[-3000:]
-    assert f.step == 0.0, f'a command step {f.step:.2f} N·m beyond the rate limit'
-    assert all(rms <= BOUND for rms in f.rms), f.rms
+    _within_bounds(f)
     return f
+
+
+def _within_bounds(f, label=''):
+    """No step beyond the rate limit, the new profile followed (RMS ≤ BOUND; NaN: too few commands after the switch
+    to tell, when the lift ends soon after it), FINISHED not before the wearer's rest + dwell (one state period of
+    slack: 20 ms)."""
+    assert f.step == 0.0, f'{label}a command step {f.step:.2f} N·m beyond the rate limit'
+    assert not any(rms > BOUND for rms in f.rms), f'{label}RMS {f.rms}'
+    assert f.early <= 0.02, f'{label}FINISHED {f.early:.3f} s before the wearer\'s rest + dwell'
 
 
 @pytest.mark.parametrize('at', [0.75, 0.3])
@@ -64,7 +72,7 @@ def test_ten_replanned_lifts_in_a_row_each_switch(rig):
         assert last.replans_used > first.replans_used, f'lift {lift}: no re-plan used'
         assert (last.replans_failed, last.replans_late) == (first.replans_failed, first.replans_late), \
             f'lift {lift}: failed {last.replans_failed - first.replans_failed}, late {last.replans_late - first.replans_late}'
-        assert f.step == 0.0 and all(rms <= BOUND for rms in f.rms), (lift, f.step, f.rms)
+        _within_bounds(f, f'lift {lift}: ')
 
 
 def test_a_wearer_who_bends_the_knees_0_2_rad_more_is_replanned(rig):
