@@ -300,7 +300,7 @@ class AssistPlayback:
             return None
         reason = self._monitor.departure(tracker, now)
         st = tracker.state
-        if not reason or st.rate <= 0 or (tracker.duration - st.phase) / st.rate < lim.min_remaining:
+        if not reason or (tracker.duration - st.phase) / st.rate < lim.min_remaining:  # a departure: rate ≥ min_rate
             return None
         angles, _, velocities = self._measurement
         rates = np.asarray(velocities, float) if velocities is not None else tracker.velocity.copy()

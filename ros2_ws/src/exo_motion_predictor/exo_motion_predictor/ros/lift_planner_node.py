@@ -308,10 +308,14 @@ class LiftPlannerNode(Node):
         goal_handle.publish_feedback(fb)
 
     def _execute(self, goal_handle):
+        return self._counted(self._execute_goal, goal_handle)
+
+    def _counted(self, callback, *args):
+        """Run a goal's or call's callback counted as open until it returns (``shutdown_pending``)."""
         with self._jobs_lock:
             self._open += 1
         try:
-            return self._execute_goal(goal_handle)
+            return callback(*args)
         finally:
             with self._jobs_lock:
                 self._open -= 1
@@ -404,13 +408,7 @@ class LiftPlannerNode(Node):
 
     # ------------------------------------------------------------------ service
     def _on_predict(self, request, response):
-        with self._jobs_lock:
-            self._open += 1
-        try:
-            return self._predict(request, response)
-        finally:
-            with self._jobs_lock:
-                self._open -= 1
+        return self._counted(self._predict, request, response)
 
     def _predict(self, request, response):
         if self._closing.is_set():
@@ -424,13 +422,7 @@ class LiftPlannerNode(Node):
         return self._call(checked, request.task, response)
 
     def _on_replan(self, request, response):
-        with self._jobs_lock:
-            self._open += 1
-        try:
-            return self._replan(request, response)
-        finally:
-            with self._jobs_lock:
-                self._open -= 1
+        return self._counted(self._replan, request, response)
 
     def _replan(self, request, response):
         if self._closing.is_set():
@@ -443,8 +435,8 @@ class LiftPlannerNode(Node):
                 self._plans.move_to_end(stamp)
         try:
             if plan is None:
-                raise TaskError("plan_stamp", f"plan_stamp: no plan of this planner has the stamp {stamp[0]}.{stamp[1]:09d} "
-                                f"(it keeps the {PLANS_KEPT} last made or used)")
+                raise TaskError("plan_stamp", f"plan_stamp: no plan of this planner has the stamp "
+                                f"{stamp[0]}.{stamp[1]:09d} (it keeps the {PLANS_KEPT} last made or used)")
             checked = conv.continuation_from_request(plan, request)
         except TaskError as exc:
             _answer(response, ResultCode.INVALID_TASK, conv.replan_request_error(exc))
