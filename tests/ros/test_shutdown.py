@@ -5,7 +5,8 @@
   about one run of eight);
 * the planner answers every goal in flight or queued CANCELED (and an open service call too), also while
   the start-up prebuild or a call's own problem build runs, and exits with 0 within 2 s;
-* a node whose clean-up hangs exits with 1 and every thread's stack in its log, at the teardown bound.
+* a node whose clean-up hangs exits with 1 and every thread's stack in its log, at the teardown bound; a
+  controller whose node rclpy does not destroy exits 0 after its last zero, within its own bound.
 """
 import signal
 import subprocess
@@ -97,7 +98,7 @@ class _Controller:
 @pytest.mark.timeout(400)
 def test_controller_last_zero_is_acknowledged_in_30_sigint_runs(tmp_path, ros_domain_id):
     env = node_environment(ros_domain_id)
-    lost, unacked, bad_exit = [], [], []
+    lost, unacked, bad_exit, abandoned = [], [], [], []
     for round_ in range(SIGINT_RUNS // CONCURRENT):
         client = Client('shutdown_controller_test')
         try:
@@ -117,6 +118,8 @@ def test_controller_last_zero_is_acknowledged_in_30_sigint_runs(tmp_path, ros_do
                     log = c.proc.log_path.read_text(errors='replace')
                     if code != 0:  # the whole log: a teardown watchdog's dump holds every thread's stack
                         bad_exit.append((code, log))
+                    if 'exiting without it' in log:  # rclpy's node destruction did not end (the process exits 0)
+                        abandoned.append(log[-2000:])
                     if 'acknowledged by every subscriber' not in log or 'NOT acknowledged' in log:
                         unacked.append(log[-2000:])
                     # the acknowledgement came from this subscriber: the zero is in its queue already
@@ -129,7 +132,8 @@ def test_controller_last_zero_is_acknowledged_in_30_sigint_runs(tmp_path, ros_do
                     c.close()
         finally:
             client.close()
-    print(f'\ncontroller SIGINT runs: {SIGINT_RUNS}, last zero lost {len(lost)}, not acknowledged {len(unacked)}')
+    print(f'\ncontroller SIGINT runs: {SIGINT_RUNS}, last zero lost {len(lost)}, not acknowledged {len(unacked)}, '
+          f'node destruction abandoned {len(abandoned)}')
     assert not bad_exit, bad_exit[0]
     assert not lost, f'{len(lost)}/{SIGINT_RUNS} runs ended holding {lost[0]}'
     assert not unacked, unacked[0]
@@ -165,6 +169,33 @@ def test_a_node_whose_teardown_hangs_exits_1_with_its_stack_within_the_bound(tmp
     print(f'\nstuck teardown: exit {code} {seconds:.2f} s after SIGINT')
     assert code == 1 and seconds < 1.0 + EXIT_BOUND, (code, seconds, log)
     assert 'Timeout (0:00:01)!' in log and 'in destroy_node' in log, log
+
+
+# a controller whose node rclpy never finishes destroying (the hang seen in about one SIGINT run in 30-90)
+STUCK_CONTROLLER = """
+import time
+from rclpy.node import Node
+from exo_motion_predictor.ros import exo_controller_node
+
+Node.destroy_node = lambda self: time.sleep(3600)
+exo_controller_node.main()
+"""
+
+
+def test_a_controller_whose_node_destruction_hangs_exits_0_after_its_last_zero(tmp_path, ros_domain_id):
+    """The controller commands its zero, then gives rclpy MIDDLEWARE_TEARDOWN_TIMEOUT to destroy the node and
+    exits 0 without it (its last duty is done), well before the 10 s teardown watchdog."""
+    from exo_motion_predictor.ros.exo_controller_node import MIDDLEWARE_TEARDOWN_TIMEOUT, ZERO_ACK_TIMEOUT
+    proc = Proc([sys.executable, '-c', STUCK_CONTROLLER], node_environment(ros_domain_id), tmp_path / 'ctrl.log')
+    try:
+        assert wait_until(lambda: 'ready:' in proc.log(), 30.0), proc.log()
+        code, seconds = _sigint_and_time(proc)
+    finally:
+        proc.stop()
+    log = proc.log_path.read_text(errors='replace')
+    print(f'\nstuck node destruction: exit {code} {seconds:.2f} s after SIGINT')
+    assert code == 0 and seconds < ZERO_ACK_TIMEOUT + MIDDLEWARE_TEARDOWN_TIMEOUT + EXIT_BOUND, (code, seconds, log)
+    assert 'shutting down: commanded zero' in log and 'exiting without it' in log, log
 
 
 def test_controller_state_right_after_start_is_the_started_plan(tmp_path, ros_domain_id):

@@ -18,6 +18,7 @@ Module map, lowest layer first; a module imports only modules above it in this l
     study_grid, study_store               a study's grid (warm-start tree, neighbours); its folder of results
     study_policy, study_cluster           the starts each case takes; where cases run (Dask, or this process)
     studies, assist_optimization          the sweep over load x assist (run_sweep); the optimal assist
+    message_fields                        the exo_msgs messages of a task and a prediction, for rclpy and rosbags
     recording, figures, cli               rosbag2/MCAP files; figures; the exo-predict command
     remote.protocol, remote.zenoh_config, remote.client, remote.cli    Zenoh access without ROS (exo-remote)
     ros.config, ros.cdr, ros.heap, ros.node_common, ros.parameters, ros.solve_worker,

@@ -28,10 +28,10 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from scipy.spatial.transform import Rotation
 
+from . import message_fields as mf
 from .body_model import ASSIST_DOF, ASSIST_JOINTS, HumanModel, subject_model
 from .kinematics import recursion
 from .results import Prediction
-from .tasks import ASSIST_MODES, OBJECTIVES, SYMMETRY, TECHNIQUES, LiftTask
 
 # Topics of the player: robot_description in the node's namespace (as robot_state_publisher serves it), the
 # others relative to the node (``~/...``); a bag names them under the node's full name.
@@ -68,7 +68,7 @@ def typestore():
 def message(typename: str, **fields):
     """A typestore message of ``typename`` (e.g. ``sensor_msgs/msg/JointState``): the given fields, every other
     one zero (0, False, "", empty sequence, nested zeros). Unlike rclpy's constructors this does not apply the
-    default values of a .msg file: give every field that has one (as _task_message does)."""
+    default values of a .msg file: give every field that has one (as message_fields.task_message does)."""
     store = typestore()
     values = {name: fields.pop(name) if name in fields else _default(desc)
               for name, desc in store.fielddefs[typename][1]}
@@ -99,17 +99,17 @@ def serialize(msg) -> bytes:
     return bytes(typestore().serialize_cdr(msg, msg.__msgtype__))
 
 
+def _built(msg: mf.Msg):
+    """The typestore message of a message_fields description (its NumPy arrays as they are)."""
+    return mf.build(msg, lambda typename, fields: message(typename, **fields), lambda a: a.copy())
+
+
 def _time(ns: int):
-    return message("builtin_interfaces/msg/Time", sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
-
-
-def _duration(seconds: float):
-    ns = int(round(float(seconds) * 1e9))
-    return message("builtin_interfaces/msg/Duration", sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+    return _built(mf.time(ns))
 
 
 def _point(p, name: str = "Point"):
-    return message(f"geometry_msgs/msg/{name}", x=float(p[0]), y=float(p[1]), z=float(p[2]))
+    return _built(mf.point(p, name))
 
 
 def _f64(values) -> np.ndarray:
@@ -179,7 +179,7 @@ class PredictionViews:
         return message("tf2_msgs/msg/TFMessage", transforms=out)
 
     def _header(self, stamp_ns: int):
-        return message("std_msgs/msg/Header", stamp=_time(stamp_ns), frame_id=self.frame_id)
+        return _built(self._fields_header(stamp_ns))
 
     def robot_description(self):
         return message("std_msgs/msg/String", data=self.urdf())
@@ -237,59 +237,14 @@ class PredictionViews:
 
     def assist_profile(self, stamp_ns: int):
         """The exo actuators' extension moments [N·m] at each knot, positions their flexion angles [rad]."""
-        p, t = self.prediction, self.prediction.trajectory
-        idx = [p.dof_names.index(ASSIST_DOF[j]) for j in ASSIST_JOINTS]
-        pts = [message("trajectory_msgs/msg/JointTrajectoryPoint", positions=_f64(t.q[k][idx]),
-                       effort=_f64(t.assist[k]), time_from_start=_duration(t.time[k])) for k in range(len(t.time))]
-        return message("trajectory_msgs/msg/JointTrajectory", header=self._header(stamp_ns),
-                       joint_names=list(ASSIST_JOINTS), points=pts)
+        return _built(mf.prediction_assist_profile(self.prediction, self._fields_header(stamp_ns)))
 
     def prediction_message(self, stamp_ns: int):
-        """The exo_msgs/Prediction of the prediction (as ros.conversions.prediction_to_msg builds it)."""
-        p, t = self.prediction, self.prediction.trajectory
-        header = self._header(stamp_ns)
-        pts = [message("trajectory_msgs/msg/JointTrajectoryPoint", positions=_f64(t.q[k]), velocities=_f64(t.qd[k]),
-                       accelerations=_f64(t.qdd[k]), effort=_f64(t.tau[k]), time_from_start=_duration(t.time[k]))
-               for k in range(len(t.time))]
-        return message(
-            "exo_msgs/msg/Prediction", header=header, task=_task_message(LiftTask.from_dict(p.task)),
-            trajectory=message("trajectory_msgs/msg/JointTrajectory", header=header,
-                               joint_names=list(p.dof_names), points=pts),
-            assist_profile=self.assist_profile(stamp_ns),
-            grf_right=[_point(v, "Vector3") for v in t.grf_right], grf_left=[_point(v, "Vector3") for v in t.grf_left],
-            zmp=[_point((z[0], z[1], 0.0)) for z in t.zmp], com=[_point(v) for v in t.com],
-            right_grip=[_point(v) for v in t.right_grip], left_grip=[_point(v) for v in t.left_grip],
-            objective=OBJECTIVES.index(p.objective), effort_objective=float(p.effort_objective),
-            normalized_objective=float(p.normalized_objective), status=str(p.status), success=bool(p.success),
-            iterations=int(p.iterations), solve_time=float(p.solve_time), build_time=float(p.build_time),
-            max_constraint_violation=float(p.max_violation),
-            most_violated_constraints=[str(n) for n, _ in p.most_violated],
-            most_violated_amounts=_f64([v for _, v in p.most_violated]),
-            n_variables=int(p.n_variables), n_constraints=int(p.n_constraints), **p.report_fields())
+        """The exo_msgs/Prediction of the prediction (message_fields, as ros.conversions.prediction_to_msg)."""
+        return _built(mf.prediction_message(self.prediction, self._fields_header(stamp_ns)))
 
-
-def _task_message(task: LiftTask):
-    """The exo_msgs/LiftTask of a core task (as ros.conversions.task_to_msg)."""
-    a = task.assist
-    fields = dict(
-        load_mass=float(task.load_mass), grip_width=float(task.grip_width), lift_duration=float(task.duration),
-        assist_mode=ASSIST_MODES.index(a.mode), waist_assist=float(a.waist),
-        knee_assist=float(a.knee), waist_neutral=float(a.waist_neutral), knee_neutral=float(a.knee_neutral),
-        assist_profile_times=_f64(a.profile_times), waist_assist_profile=_f64(a.waist_profile),
-        knee_assist_profile=_f64(a.knee_profile), subject_stature=float(task.stature or 0.0),
-        subject_mass=float(task.mass or 0.0), objective=OBJECTIVES.index(task.objective),
-        box_depth=float(task.box_size[0]), box_width=float(task.box_size[1]), box_height=float(task.box_size[2]),
-        joint_limit_weight=float(task.joint_limit_weight), symmetry=SYMMETRY.index(task.symmetry),
-        technique=TECHNIQUES.index(task.technique), chapter_model=not task.human_model,
-        use_default_load_start=task.load_start is None, use_default_load_end=task.load_end is None)
-    if task.load_start is not None:
-        fields["load_start"] = _point(task.load_start)
-    if task.load_end is not None:
-        fields["load_end"] = _point(task.load_end)
-    if task.joint_weights:
-        fields["joint_weight_names"] = list(task.joint_weights)
-        fields["joint_weights"] = _f64(list(task.joint_weights.values()))
-    return message("exo_msgs/msg/LiftTask", **fields)
+    def _fields_header(self, stamp_ns: int) -> mf.Msg:
+        return mf.header(mf.time(stamp_ns), self.frame_id)
 
 
 def _qos(latched: bool) -> Qos:

@@ -3,8 +3,8 @@
 ``predict_lift(task)`` checks the task (``checked_task.check_task``; ``predict_checked`` takes a task checked
 so, without checking it again), builds (once per subject and discretisation) or re-uses the
 NLP of problem.py, starts from postures that already reach the hand targets (a small inverse kinematics problem
-for the start and end postures: standing, and with the knees bent; ``SolverOptions.starts``) and keeps the best
-optimum, or from an earlier prediction; on a fine grid the starts are solved on a coarse one
+for the start and end postures: standing, and with the knees bent; ``SolverOptions.starts``; with both sides
+free, on the lift's mid-plane copy first) and keeps the best optimum, or from an earlier prediction; on a fine grid the starts are solved on a coarse one
 (``SolverOptions.coarse_grid``) and the best is refined. Each solve is first without the torque-limit rows, then
 with them if a limit is exceeded (``_solve``); the result is a results.Prediction. A failed solve returns a Prediction whose status says so and that lists the most
 violated constraints; invalid tasks raise tasks.TaskError naming the field before any solving.
@@ -28,7 +28,7 @@ from .oracle import Oracle, PathOracle, machine_code
 from .problem import N_PRM, OBJECTIVE_SCALE, PRM, Bounds, LiftProblem, ProblemOptions, cached_problem
 from .results import Prediction, StartResult, evaluate, objective_values
 from .splines import refit
-from .tasks import DEFAULTS, LiftTask, TaskError, assist_function
+from .tasks import DEFAULTS, LiftTask, TaskError, assist_function, task_with
 
 SOLVERS = ("ipopt", "sqp")
 # IPOPT options of SolverOptions.mumps_ordering
@@ -88,7 +88,8 @@ class SolverOptions:
     the iterations). ``starts``: the start postures of a cold solve (START_POSTURES), each solved (on the coarse
     grid when there is one) and the best refined (``predict_lift``); a start after the first that has not converged
     within ``start_max_iter`` iterations is dropped, which bounds what a poor start costs (the battery's starts
-    that converge take 24-475 iterations)."""
+    that converge take 24-475 iterations). A task solved with both sides free starts each posture on its
+    mid-plane lift (``_starts``)."""
 
     solver: str = "ipopt"
     tol: float = 1e-4
@@ -401,15 +402,13 @@ def predict_checked(checked: CheckedTask, problem_options: ProblemOptions = Prob
     with threadpool_limits(limits=1, user_api="blas"):
         problem, solver, build_time = _built(task, model, problem_options, solver_options)
         coarse_options = solver_options.coarse_problem(problem_options) if warm_start is None else None
-        coarse = None if coarse_options is None else _built(task, model, coarse_options, solver_options.coarse_solver())
+        stage = (problem_options, solver_options) if coarse_options is None else (coarse_options,
+                                                                                  solver_options.coarse_solver())
+        coarse = None if coarse_options is None else _built(task, model, *stage)
         clock = _Clock(progress, solver_options.max_time)
         if warm_start is not None:
             return _solve(task, model, problem, solver, build_time, warm_start, clock)
-        starts = {}
-        for name in solver_options.starts:
-            if not clock.stopped:
-                cap = None if name == solver_options.starts[0] else solver_options.start_max_iter
-                starts[name] = _solve(task, model, *(coarse or (problem, solver, build_time)), name, clock, cap)
+        starts = _starts(task, model, coarse or (problem, solver, build_time), stage, clock)
         best = _best([p for p in starts.values() if p is not None])
         if best is None:
             raise TaskError("load_start", f"load_start: no start posture of {solver_options.starts} reaches the box "
@@ -426,6 +425,48 @@ def predict_checked(checked: CheckedTask, problem_options: ProblemOptions = Prob
             pred.iterations += iterations
         pred.starts = results
         return pred
+
+
+def mid_plane_task(task: LiftTask, model: HumanModel) -> LiftTask:
+    """The same lift with its load's path moved onto the mid-plane (y = 0), solved with mirrored sides."""
+    start, end = task.load_positions(model)
+    return task_with(task, load_start=(float(start[0]), 0.0, float(start[2])),
+                     load_end=(float(end[0]), 0.0, float(end[2])), symmetry="on")
+
+
+def _starts(task: LiftTask, model: HumanModel, built: tuple[LiftProblem, Solver, float],
+            stage: tuple[ProblemOptions, SolverOptions], clock: _Clock) -> dict[str, Prediction | None]:
+    """Each start posture of the solver options' ``starts`` solved on `built`, the problem of the `stage` options
+    (the coarse problem when there is one); a start after the first stops after ``start_max_iter`` iterations.
+    A task solved with both sides free (its load off the mid-plane, or ``symmetry="off"``) solves each start
+    posture for its mid-plane lift (``mid_plane_task``: mirrored sides, so fast) and then itself from that
+    motion: a load a little off the middle starts from the centred lift, a centred task from the symmetric one.
+    Without a standing posture for the mid-plane lift the task's own postures are its starts."""
+    names = stage[1].starts
+    caps = {name: None if name == names[0] else stage[1].start_max_iter for name in names}
+    seeds: dict[str, Prediction | None] = {}
+    if not task.solve_symmetric(model) and task.continuation is None:
+        mid = mid_plane_task(task, model)
+        mid_built = _built(mid, model, *stage)
+        try:
+            seeds = {name: _solve(mid, model, *mid_built, name, clock, caps[name]) for name in names
+                     if not clock.stopped}
+        except TaskError:
+            seeds = {}
+    out: dict[str, Prediction | None] = {}
+    for name in names:
+        if clock.stopped:
+            break
+        if not seeds:
+            out[name] = _solve(task, model, *built, name, clock, caps[name])
+        elif (seed := seeds.get(name)) is not None:
+            pred = _solve(task, model, *built, seed, clock, caps[name], mirrored=task.is_symmetric(model))
+            assert pred is not None  # a solve from a prediction
+            pred.start, pred.iterations = name, pred.iterations + seed.iterations
+            out[name] = pred
+        else:
+            out[name] = None
+    return out
 
 
 def prepare(checked: CheckedTask, problem_options: ProblemOptions = ProblemOptions(),
@@ -517,14 +558,17 @@ def _run(solver: Solver, fn: ca.Function, stage: str, hook: Callable[[np.ndarray
 
 
 def _solve(task: LiftTask, model: HumanModel, problem: LiftProblem, solver: Solver, build_time: float,
-           start: Prediction | str, clock: _Clock, cap: int | None = None) -> Prediction | None:
+           start: Prediction | str, clock: _Clock, cap: int | None = None, mirrored: bool = False) -> Prediction | None:
     """Solve the screened NLP (no torque-limit rows: the limits are rarely reached and their rows are four fifths
     of the constraint Jacobian), then, if its solution exceeds a torque limit on the grid, the full NLP from
     there. A solution of the screened NLP that keeps every limit solves the full NLP too (the limits'
     multipliers are zero). `start`: a start posture of START_POSTURES (the inverse-kinematics guess; None is
     returned when that posture does not exist) or a prediction to start from: one of the same problem gives a
     primal and dual start (and with torque-limit multipliers not all zero, the full NLP first); one on another
-    grid or in the other symmetry mode gives its motion (primal only). A cold solve with the monotone barrier that
+    grid or in the other symmetry mode gives its motion (primal only); `mirrored`: `start` is this symmetric
+    task's optimum with mirrored sides on this grid (``_starts``), a stationary point of this problem too, which
+    the warm solver's small barrier keeps (a cold barrier first pushes the motion off its active constraints: the
+    floor lift then ends 0.4 % higher). A cold solve with the monotone barrier that
     fails other than by a cap starts again with the adaptive one (``Solver.fallback``). ``max_iter`` applies to
     each IPOPT call; `cap` (``SolverOptions.start_max_iter``) to all of this solve's together: a solve stopped
     by it has the status "Start_Iteration_Cap"."""
@@ -540,9 +584,10 @@ def _solve(task: LiftTask, model: HumanModel, problem: LiftProblem, solver: Solv
         # refit to this problem's splines, the other symmetry mode's projected)
         ctrl = start.control_points
         x = np.clip(problem.free_variables(ctrl if ctrl.shape[1] == problem.nc else refit(ctrl, problem.nc)), lbx, ubx)
-        warm = start.lam_g.size == problem.lbg.size and start.lam_x.size == problem.nz
-        lam_x = start.lam_x if warm else np.zeros(problem.nz)
-        if warm:
+        same = start.lam_g.size == problem.lbg.size and start.lam_x.size == problem.nz
+        warm = same or mirrored
+        lam_x = start.lam_x if same else np.zeros(problem.nz)
+        if same:
             lam_g = start.lam_g.copy()
         stages = ["full"] if np.any(lam_g[problem.torque_rows]) else ["screened", "full"]
     else:

@@ -2,8 +2,9 @@
 issue's figures from the lifting literature; each prediction is also re-checked against Pinocchio
 (test_ground_reaction.recheck: the ground reaction's split and the body torques at every grid point).
 
-Solves: the 15 kg floor lift in both models, the 25 kg one, the large subject's, the chapter's lift with the
-load 2 cm to the left and to the right, the centred one. The full battery, with figures, is benchmarks/bench_battery.py."""
+Solves: the 15 kg floor lift in both models, instructed and without the symmetry mode, the 25 kg one, the large
+subject's, the chapter's lift with the load 2 cm to the left and to the right and 5 cm to the left, the centred
+one with and without the symmetry mode. The full battery, with figures, is benchmarks/bench_battery.py."""
 
 from __future__ import annotations
 
@@ -111,6 +112,33 @@ def test_a_load_2_cm_off_the_middle_is_lifted_as_the_centred_one(offcentre):
     assert pred.effort_objective == pytest.approx(centred.effort_objective, rel=0.03)
     assert all(r.passed for r in check_gates(m, task))
     _recheck_every_point(pred, task)
+
+
+def test_a_load_5_cm_off_the_middle_is_lifted_nearly_as_the_centred_one(offcentre):
+    """Pelvis yaw and roll ≤ 5°, left–right hip/knee/ankle differences ≤ 10°, effort within 3 % of the centred
+    lift, every gate passed (its starts begin on the centred lift: ``solve._starts``)."""
+    centred = offcentre[0]
+    task = battery_task("knee_to_waist_offset_5cm")
+    pred = _solve(task)
+    m = LiftMeasures.from_prediction(pred)
+    assert max(m.pelvis_yaw_max, m.pelvis_roll_max) <= math.radians(5.0), m.summary()
+    assert max(m.hip_asymmetry_max, m.knee_asymmetry_max, m.ankle_asymmetry_max) <= math.radians(10.0), m.summary()
+    assert pred.effort_objective == pytest.approx(centred.effort_objective, rel=0.03)
+    assert all(r.passed for r in check_gates(m, task))
+    _recheck_every_point(pred, task)
+
+
+@pytest.mark.parametrize("name", ["floor_to_knuckle", "knee_to_waist"])
+def test_a_symmetric_task_solved_with_both_sides_free_reaches_the_symmetric_optimum(name, floor, offcentre):
+    """``symmetry="off"``: the full problem (both sides free) of a symmetric task ends where the symmetry mode
+    does: pelvis yaw and roll ≤ 1°, left–right hip/knee/ankle differences ≤ 2°, the same effort to 0.5 %."""
+    mirrored = floor[1] if name == "floor_to_knuckle" else offcentre[0]
+    task = task_with(battery_task(name), symmetry="off")
+    pred = _solve(task)
+    m = LiftMeasures.from_prediction(pred)
+    assert max(m.pelvis_yaw_max, m.pelvis_roll_max) <= math.radians(1.0), m.summary()
+    assert max(m.hip_asymmetry_max, m.knee_asymmetry_max, m.ankle_asymmetry_max) <= math.radians(2.0), m.summary()
+    assert pred.effort_objective == pytest.approx(mirrored.effort_objective, rel=5e-3)
 
 
 def test_the_mirrored_task_gives_the_mirrored_motion(offcentre):

@@ -171,6 +171,21 @@ def test_symmetric_task_gives_a_symmetric_motion(solved, case):
     assert np.abs(t.tau[:, r] - t.tau[:, l]).max() <= 2.0
 
 
+def test_the_mid_plane_lift_of_an_off_centre_task():
+    """solve.mid_plane_task: the same lift with the load's path at y = 0 (x and z kept), solved with mirrored
+    sides; the start of every solve with both sides free (solve._starts)."""
+    from exo_motion_predictor.solve import mid_plane_task
+
+    model = subject_model()
+    start, end = LiftTask().load_positions(model)
+    task = LiftTask(load_start=tuple(start + [0.01, 0.05, 0]), load_end=tuple(end + [0, -0.02, 0.05]), load_mass=20.0)
+    mid = mid_plane_task(task, model)
+    s, e = mid.load_positions(model)
+    assert np.allclose(s, start + [0.01, 0, 0]) and np.allclose(e, end + [0, 0, 0.05])
+    assert mid.is_symmetric(model) and mid.solve_symmetric(model) and not task.solve_symmetric(model)
+    assert mid.load_mass == task.load_mass and mid.box_size == task.box_size
+
+
 def test_mirrored_tasks_give_mirrored_motions():
     """A load 5 cm off-centre to the left and to the right (asymmetric: the full problem): the mirror image of the
     one solution is a solution of the other task with the same effort (the formulation is mirror-equivariant), and
@@ -196,7 +211,7 @@ def test_mirrored_tasks_give_mirrored_motions():
                     assist_function(model, tasks[1], times))
     effort, _ = objective_values(model, traj, tasks[1].weights(model))
     assert effort == pytest.approx(preds[0].effort_objective, rel=1e-9)
-    assert np.degrees(np.abs(preds[0].trajectory.q[:, model.dof_index("global_roll")]).max()) > 1.0
+    assert np.degrees(np.abs(traj.q - preds[0].trajectory.q).max()) > 1.0  # an asymmetric motion: not its own mirror
 
 
 @pytest.mark.parametrize("case", ["15", "15_assist"])

@@ -22,8 +22,8 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from exo_msgs.msg import LiftTask as LiftTaskMsg
 from exo_msgs.msg import Prediction as PredictionMsg
 
-from ..assist_playback import ASSIST_JOINTS, AssistPlan
-from ..body_model import ASSIST_DOF
+from .. import message_fields as mf
+from ..assist_playback import AssistPlan
 from ..checked_task import CheckedTask, check_task
 from ..continuation import continuation_task
 from ..result_codes import ResultCode
@@ -191,36 +191,26 @@ def _unchecked_task(msg: LiftTaskMsg, dof_names: Sequence[str] | None, default_s
 
 
 def task_to_msg(task: LiftTask) -> LiftTaskMsg:
-    """The LiftTask message of a core task (weights by name)."""
-    a = task.assist
-    msg = LiftTaskMsg(
-        load_mass=float(task.load_mass), grip_width=float(task.grip_width), lift_duration=float(task.duration),
-        assist_mode=ASSIST_MODES.index(a.mode), waist_assist=float(a.waist), knee_assist=float(a.knee),
-        waist_neutral=float(a.waist_neutral), knee_neutral=float(a.knee_neutral),
-        assist_profile_times=[float(v) for v in a.profile_times],
-        waist_assist_profile=[float(v) for v in a.waist_profile],
-        knee_assist_profile=[float(v) for v in a.knee_profile],
-        subject_stature=float(task.stature or 0.0), subject_mass=float(task.mass or 0.0),
-        objective=OBJECTIVES.index(task.objective), box_depth=float(task.box_size[0]),
-        box_width=float(task.box_size[1]), box_height=float(task.box_size[2]),
-        joint_limit_weight=float(task.joint_limit_weight), symmetry=SYMMETRY.index(task.symmetry),
-        technique=TECHNIQUES.index(task.technique), chapter_model=not task.human_model)
-    msg.use_default_load_start = task.load_start is None
-    if task.load_start is not None:
-        msg.load_start = Point(x=float(task.load_start[0]), y=float(task.load_start[1]), z=float(task.load_start[2]))
-    msg.use_default_load_end = task.load_end is None
-    if task.load_end is not None:
-        msg.load_end = Point(x=float(task.load_end[0]), y=float(task.load_end[1]), z=float(task.load_end[2]))
-    if task.joint_weights:
-        msg.joint_weight_names = list(task.joint_weights)
-        msg.joint_weights = [float(v) for v in task.joint_weights.values()]
-    return msg
+    """The LiftTask message of a core task (weights by name; message_fields.task_message)."""
+    return _built(mf.task_message(task))
+
+
+_TYPES = {"builtin_interfaces/msg/Time": Time, "builtin_interfaces/msg/Duration": Duration,
+          "geometry_msgs/msg/Point": Point, "geometry_msgs/msg/Vector3": Vector3, "std_msgs/msg/Header": Header,
+          "trajectory_msgs/msg/JointTrajectory": JointTrajectory,
+          "trajectory_msgs/msg/JointTrajectoryPoint": JointTrajectoryPoint, "exo_msgs/msg/LiftTask": LiftTaskMsg,
+          "exo_msgs/msg/Prediction": PredictionMsg}
+
+
+def _built(msg: mf.Msg) -> Any:
+    """The rclpy message of a message_fields description (float arrays as array.array("d"), others as lists)."""
+    return mf.build(msg, lambda typename, fields: _TYPES[typename](**fields),
+                    lambda a: array.array("d", a.tolist()) if a.dtype.kind == "f" else a.tolist())
 
 
 # ---------------------------------------------------------------------------- time
 def duration_msg(seconds: float) -> Duration:
-    ns = int(round(float(seconds) * 1e9))
-    return Duration(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+    return _built(mf.duration(seconds))
 
 
 def duration_seconds(d: Duration) -> float:
@@ -231,66 +221,17 @@ def time_seconds(t: Time) -> float:
     return t.sec + t.nanosec * 1e-9
 
 
-def _d(values) -> array.array:
-    return array.array("d", np.asarray(values, dtype=float).ravel().tolist())
-
-
-# ---------------------------------------------------------------------------- prediction
 def assist_profile_msg(times, torques, angles=None, header: Header | None = None) -> JointTrajectory:
     """An assist profile (joints ASSIST_JOINTS): per knot its time [s], assist moments [N·m] and, when given,
     the assist joints' flexion angles [rad] as positions (what the controller's phase mode follows)."""
-    msg = JointTrajectory(joint_names=list(ASSIST_JOINTS))
-    if header is not None:
-        msg.header = header
-    for k, tk in enumerate(times):
-        pt = JointTrajectoryPoint(effort=_d(torques[k]), time_from_start=duration_msg(tk))
-        if angles is not None:
-            pt.positions = _d(angles[k])
-        msg.points.append(pt)
-    return msg
+    return _built(mf.assist_profile(times, torques, angles, header))
 
 
 def prediction_to_msg(pred, *, task_msg: LiftTaskMsg | None = None, stamp: Time | None = None,
                       frame_id: str = "world") -> PredictionMsg:
-    """The Prediction message of a core results.Prediction (``task_msg``: the request it answers;
-    by default the prediction's own task)."""
-    t = pred.trajectory
-    msg = PredictionMsg()
-    msg.header.frame_id = frame_id
-    if stamp is not None:
-        msg.header.stamp = stamp
-    msg.task = task_msg if task_msg is not None else task_to_msg(LiftTask.from_dict(pred.task))
-    traj = JointTrajectory(header=msg.header, joint_names=list(pred.dof_names))
-    for k in range(len(t.time)):
-        traj.points.append(JointTrajectoryPoint(
-            positions=_d(t.q[k]), velocities=_d(t.qd[k]), accelerations=_d(t.qdd[k]), effort=_d(t.tau[k]),
-            time_from_start=duration_msg(t.time[k])))
-    msg.trajectory = traj
-    angle_index = [pred.dof_names.index(ASSIST_DOF[j]) if ASSIST_DOF[j] in pred.dof_names else None
-                   for j in ASSIST_JOINTS]
-    angles = None if None in angle_index else [q[angle_index] for q in t.q]
-    msg.assist_profile = assist_profile_msg(t.time, t.assist, angles, msg.header)
-    msg.grf_right = [Vector3(x=float(x), y=float(y), z=float(z)) for x, y, z in t.grf_right]
-    msg.grf_left = [Vector3(x=float(x), y=float(y), z=float(z)) for x, y, z in t.grf_left]
-    msg.zmp = [Point(x=float(p[0]), y=float(p[1]), z=0.0) for p in t.zmp]
-    for name in ("com", "right_grip", "left_grip"):
-        setattr(msg, name, [Point(x=float(x), y=float(y), z=float(z)) for x, y, z in getattr(t, name)])
-    msg.objective = OBJECTIVES.index(pred.objective)
-    msg.effort_objective = float(pred.effort_objective)
-    msg.normalized_objective = float(pred.normalized_objective)
-    msg.status = str(pred.status)
-    msg.success = bool(pred.success)
-    msg.iterations = int(pred.iterations)
-    msg.solve_time = float(pred.solve_time)
-    msg.build_time = float(pred.build_time)
-    msg.max_constraint_violation = float(pred.max_violation)
-    msg.most_violated_constraints = [str(n) for n, _ in pred.most_violated]
-    msg.most_violated_amounts = [float(v) for _, v in pred.most_violated]
-    msg.n_variables = int(pred.n_variables)
-    msg.n_constraints = int(pred.n_constraints)
-    for name, value in pred.report_fields().items():
-        setattr(msg, name, value.tolist() if isinstance(value, np.ndarray) else value)
-    return msg
+    """The Prediction message of a core results.Prediction (message_fields.prediction_message; ``task_msg``: the
+    request it answers, by default the prediction's own task)."""
+    return _built(mf.prediction_message(pred, mf.header(stamp if stamp is not None else Time(), frame_id), task_msg))
 
 
 def prediction_arrays(msg: PredictionMsg) -> dict[str, Any]:

@@ -61,6 +61,7 @@ from __future__ import annotations
 
 import math
 import os
+import threading
 import time
 
 from diagnostic_msgs.msg import DiagnosticStatus
@@ -88,6 +89,7 @@ from .node_common import LATCHED, publish_diagnostics, spin_node
 from .parameters import ParameterSchema
 
 ZERO_ACK_TIMEOUT = 1.0  # s: longest wait at shutdown for the subscribers' acknowledgement of the last zero
+MIDDLEWARE_TEARDOWN_TIMEOUT = 3.0  # s: longest wait, after the last zero, for rclpy to destroy the node
 
 SCHEMA = ParameterSchema.load("exo_controller", refs={
     "ASSIST_JOINTS": ASSIST_JOINTS, "JOINT_STATE_NAMES": [ASSIST_DOF[j] for j in ASSIST_JOINTS], "MODES": MODES,
@@ -344,7 +346,8 @@ class ExoControllerNode(Node):
     def destroy_node(self) -> None:
         """A last zero command before the node goes: a ros2_control forward command controller would hold
         the last moment it got. The node waits (at most ZERO_ACK_TIMEOUT) until every reliable subscriber
-        has acknowledged it, since destroying the publisher at once can lose it."""
+        has acknowledged it, since destroying the publisher at once can lose it; then rclpy destroys the node
+        (at most MIDDLEWARE_TEARDOWN_TIMEOUT, else the process exits 0 without it)."""
         self.playback.stop("shutting down")
         self._pub_command.publish(Float64MultiArray(layout=self._layout, data=[0.0] * len(self.joints)))
         t0 = time.monotonic()
@@ -355,7 +358,16 @@ class ExoControllerNode(Node):
         else:
             self.get_logger().warn(f"shutting down: commanded zero, NOT acknowledged by every subscriber "
                                    f"within {ZERO_ACK_TIMEOUT:g} s")
-        super().destroy_node()
+        # rclpy's destruction of the node handle once hung for good (1 SIGINT run in 30-90, in
+        # Node.destroy_node's node-handle destruction, after the zero was acknowledged); the controller's last duty
+        # is done, so a process whose middleware does not let the node go in time exits without it
+        done = threading.Thread(target=super().destroy_node, name="destroy_node", daemon=True)
+        done.start()
+        done.join(MIDDLEWARE_TEARDOWN_TIMEOUT)
+        if done.is_alive():
+            self.get_logger().warn(f"shutting down: the middleware did not destroy the node within "
+                                   f"{MIDDLEWARE_TEARDOWN_TIMEOUT:g} s of the last zero; exiting without it")
+            os._exit(0)
 
 
 def fast_heartbeat_profile() -> None:

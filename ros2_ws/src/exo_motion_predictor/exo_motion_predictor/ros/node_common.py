@@ -60,8 +60,8 @@ def spin_node(make_node: Callable[[], Node], args: list[str] | None = None,
     whose reason names the parameter) or an exception of ``startup_errors`` raised while the node is made is logged
     as fatal and exits with status 1 (e.g. a bridge that cannot open its port). The clean-up and the interpreter's
     exit (where the middleware deletes its participant) are bounded: a process still there ``teardown_timeout`` s
-    after its spin ended writes every thread's stack to stderr and exits with status 1 (faulthandler; a CI run saw
-    one controller of 30 hang after its last zero was acknowledged)."""
+    after its spin ended writes every thread's stack to stderr and exits with status 1 (faulthandler; the
+    controller bounds rclpy's destruction of its node on its own: exo_controller_node.MIDDLEWARE_TEARDOWN_TIMEOUT)."""
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     signal.signal(signal.SIGINT, _interrupt)
     signal.signal(signal.SIGTERM, _interrupt)
