@@ -4,8 +4,8 @@
 so, without checking it again), builds (once per subject and discretisation) or re-uses the
 NLP of problem.py, starts from postures that already reach the hand targets (a small inverse kinematics problem
 for the start and end postures: standing, and with the knees bent; ``SolverOptions.starts``; with both sides
-free, on the lift's mid-plane copy first) and keeps the best optimum, or from an earlier prediction; on a fine grid the starts are solved on a coarse one
-(``SolverOptions.coarse_grid``) and the best is refined. Each solve is first without the torque-limit rows, then
+free, on the lift's mid-plane copy first) and keeps the best optimum, or from an earlier prediction; on a fine
+grid the starts are solved on a coarse one (``SolverOptions.coarse_grid``) and the best is refined. Each solve is first without the torque-limit rows, then
 with them if a limit is exceeded (``_solve``); the result is a results.Prediction. A failed solve returns a Prediction whose status says so and that lists the most
 violated constraints; invalid tasks raise tasks.TaskError naming the field before any solving.
 """
