@@ -52,8 +52,8 @@ def spin_node(make_node: Callable[[], Node], args: list[str] | None = None,
               teardown_timeout: float = TEARDOWN_TIMEOUT) -> None:
     """Run one node in its own process until SIGINT or SIGTERM, then ``destroy_node`` and shut down. The node
     cleans up while its context is still valid (rclpy's own signal handler would shut the context down first,
-    so a controller could not send its last zero command): the signals raise KeyboardInterrupt in the spin
-    loop, whose waits last at most SPIN_PERIOD. A node with ``begin_shutdown()`` and ``shutdown_pending()``
+    so a controller could not send its last zero command): the signals are recorded and end the spin loop,
+    whose waits last at most SPIN_PERIOD. A node with ``begin_shutdown()`` and ``shutdown_pending()``
     is then drained: ``begin_shutdown`` (answer every open request), and the executor spins while
     ``shutdown_pending()`` (at most DRAIN_TIMEOUT), then DRAIN_LINGER more, so that the answers are sent by
     the node's still valid entities before ``destroy_node``. An invalid parameter value (rclpy's ParameterException,
@@ -71,7 +71,7 @@ def spin_node(make_node: Callable[[], Node], args: list[str] | None = None,
         node = make_node()
         executor = make_executor()
         executor.add_node(node)
-        while executor.context.ok():
+        while executor.context.ok() and not _signals:
             executor.spin_once(timeout_sec=SPIN_PERIOD)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
@@ -97,14 +97,19 @@ def _drain(node: Node, executor: Executor) -> None:
     try:
         begin()
         deadline = time.monotonic() + DRAIN_TIMEOUT
-        while executor.context.ok() and pending() and time.monotonic() < deadline:
+        while executor.context.ok() and pending() and time.monotonic() < deadline and len(_signals) < 2:
             executor.spin_once(timeout_sec=0.01)
         linger = time.monotonic() + DRAIN_LINGER
-        while executor.context.ok() and time.monotonic() < linger:
+        while executor.context.ok() and time.monotonic() < linger and len(_signals) < 2:  # a second signal: go now
             executor.spin_once(timeout_sec=0.01)
-    except (KeyboardInterrupt, ExternalShutdownException):  # a second signal: go now
+    except ExternalShutdownException:
         pass
 
 
+_signals: list[int] = []  # the SIGINT / SIGTERM received
+
+
 def _interrupt(signum, frame) -> None:  # noqa: ARG001 - signal handler
-    raise KeyboardInterrupt
+    """Record the signal; the spin loop ends within SPIN_PERIOD. Not an exception raised here: it would land at
+    whatever bytecode runs, e.g. inside rclpy's construction of an executor task (whose __del__ then fails)."""
+    _signals.append(signum)
