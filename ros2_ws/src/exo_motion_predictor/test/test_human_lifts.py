@@ -102,30 +102,30 @@ def offcentre():
     return centred, (left, _solve(left)), (right, _solve(right))
 
 
+def _assert_lifted_as_centred(task, pred, centred, pelvis_deg: float, sides_deg: float) -> None:
+    """Pelvis yaw and roll ≤ pelvis_deg, left–right hip/knee/ankle differences ≤ sides_deg, effort within 3 % of
+    the centred lift's, every gate passed, the Pinocchio re-check at every grid point."""
+    m = LiftMeasures.from_prediction(pred)
+    assert max(m.pelvis_yaw_max, m.pelvis_roll_max) <= math.radians(pelvis_deg), m.summary()
+    assert max(m.hip_asymmetry_max, m.knee_asymmetry_max, m.ankle_asymmetry_max) <= math.radians(sides_deg), \
+        m.summary()
+    assert pred.effort_objective == pytest.approx(centred.effort_objective, rel=0.03)
+    assert all(r.passed for r in check_gates(m, task))
+    _recheck_every_point(pred, task)
+
+
 def test_a_load_2_cm_off_the_middle_is_lifted_as_the_centred_one(offcentre):
     """Pelvis yaw and roll ≤ 2°, left–right hip/knee/ankle differences ≤ 5°, effort within 3 % of the centred
     lift (a person moves a box held 2 cm off the middle almost exactly as a centred one)."""
     centred, (task, pred), _ = offcentre
-    m = LiftMeasures.from_prediction(pred)
-    assert max(m.pelvis_yaw_max, m.pelvis_roll_max) <= math.radians(2.0), m.summary()
-    assert max(m.hip_asymmetry_max, m.knee_asymmetry_max, m.ankle_asymmetry_max) <= math.radians(5.0), m.summary()
-    assert pred.effort_objective == pytest.approx(centred.effort_objective, rel=0.03)
-    assert all(r.passed for r in check_gates(m, task))
-    _recheck_every_point(pred, task)
+    _assert_lifted_as_centred(task, pred, centred, pelvis_deg=2.0, sides_deg=5.0)
 
 
 def test_a_load_5_cm_off_the_middle_is_lifted_nearly_as_the_centred_one(offcentre):
     """Pelvis yaw and roll ≤ 5°, left–right hip/knee/ankle differences ≤ 10°, effort within 3 % of the centred
     lift, every gate passed (its starts begin on the centred lift: ``solve._starts``)."""
-    centred = offcentre[0]
     task = battery_task("knee_to_waist_offset_5cm")
-    pred = _solve(task)
-    m = LiftMeasures.from_prediction(pred)
-    assert max(m.pelvis_yaw_max, m.pelvis_roll_max) <= math.radians(5.0), m.summary()
-    assert max(m.hip_asymmetry_max, m.knee_asymmetry_max, m.ankle_asymmetry_max) <= math.radians(10.0), m.summary()
-    assert pred.effort_objective == pytest.approx(centred.effort_objective, rel=0.03)
-    assert all(r.passed for r in check_gates(m, task))
-    _recheck_every_point(pred, task)
+    _assert_lifted_as_centred(task, _solve(task), offcentre[0], pelvis_deg=5.0, sides_deg=10.0)
 
 
 @pytest.mark.parametrize("name", ["floor_to_knuckle", "knee_to_waist"])
