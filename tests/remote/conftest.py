@@ -5,7 +5,7 @@ stopped before other test modules run (tests/ros starts its own /lift_planner on
 
 The planner runs a small grid (n_times=5, n_control=4) with solver.max_iter=MAX_ITER: a solve takes a
 fraction of a second, long enough for several SOLVING feedback messages (the planner sends at most one per
-20 ms poll), and stops at the iteration limit (SOLVER_FAILED, a prediction all the same), which is
+20 ms), and stops at the iteration limit (SOLVER_FAILED, a prediction all the same), which is
 deterministic, so remote and ROS answers can be compared number by number.
 """
 import socket

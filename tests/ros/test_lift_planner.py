@@ -3,7 +3,7 @@ plus overrides) and clients in this process and in other processes, on this run'
 
 The planner runs n_times=5 and solver.max_iter=MAX_ITER so that a solve is short (a fraction of a
 second) yet long enough for several SOLVING feedback messages (the planner sends at most one per
-20 ms poll); such solves stop at the iteration limit (SOLVER_FAILED), which is deterministic and
+20 ms); such solves stop at the iteration limit (SOLVER_FAILED), which is deterministic and
 compared with the core API's prediction for the same task and options. publish_unconverged makes them reach the latched topics.
 """
 import contextlib
@@ -220,6 +220,32 @@ def test_cancel_mid_solve_returns_within_half_a_second(client, core):
     # The node keeps serving: the next goal is planned normally.
     res, _ = plan(client, task_msg(*TASK_A))
     assert_matches_core(res.result.prediction, core(TASK_A))
+
+
+def test_cancel_of_a_queued_goal_returns_at_once_and_the_solving_goal_goes_on(client):
+    """A goal waiting behind a solving one holds no thread in the planner: its cancel callback answers it."""
+    with _unending_solves(client):
+        handle, feedback = _start_long_goal(client, task_msg(*TASK_A))
+        queued_feedback = []
+        queued = client.wait(client.action.send_goal_async(
+            PlanLift.Goal(task=task_msg(*TASK_B)), feedback_callback=lambda m: queued_feedback.append(m.feedback)),
+            20.0)
+        assert queued.accepted
+        assert wait_until(lambda: len(queued_feedback) >= 2, 5.0), queued_feedback  # at once, then every 0.5 s
+        assert {f.phase for f in queued_feedback} == {PlanLift.Feedback.QUEUED}
+        t0 = time.monotonic()
+        client.wait(queued.cancel_goal_async(), 5.0)
+        res = client.wait(queued.get_result_async(), 5.0)
+        latency = time.monotonic() - t0
+        n = len(feedback)
+        assert wait_until(lambda: len(feedback) > n, 5.0), 'the solving goal stopped'
+        client.wait(handle.cancel_goal_async(), 5.0)
+        first = client.wait(handle.get_result_async(), 5.0)
+    print(f'\nqueued goal cancel latency (request -> CANCELED result): {latency * 1e3:.0f} ms')
+    assert res.status == GoalStatus.STATUS_CANCELED
+    assert res.result.error_code == R.CANCELED and res.result.error_string == 'canceled while queued'
+    assert latency < 0.5, f'cancel took {latency:.3f} s'
+    assert first.status == GoalStatus.STATUS_CANCELED and first.result.error_code == R.CANCELED
 
 
 def _client_process(load, waist, knee, env, at):

@@ -8,11 +8,14 @@ Interfaces (names relative to the node, default node name ``lift_planner``):
   Prediction with an error code. Goal policy: goals are solved one at a time in arrival order;
   a goal is accepted while fewer than ``max_queued_goals`` goals wait behind a solving one (always
   when idle), and rejected otherwise. The start-up prebuild takes no goal's place: goals sent
-  during it are admitted as when idle, the first one waiting for the build. Cancel: the result
-  CANCELED is returned within the 20 ms polling period of the execute loop; the solver stops at
-  its next iteration (on the default grid one iteration takes ~10 ms; no iteration callbacks run
-  while a subject's problem is first built, ~0.4 s, nor during the initial guess, ~0.25 s), and the
-  next goal starts only after that.
+  during it are admitted as when idle, the first one waiting for the build. A goal's task is
+  checked when it is accepted (``handle_accepted_callback``); a valid one waits in the solve slot's
+  queue without a thread and is executed when the solver is free for it (SolveSlot's ``on_turn``);
+  only the solving goal's execute callback holds an executor thread, woken by the job's progress,
+  its end, a cancel or the shutdown. Cancel: the result CANCELED is returned at once; the solver
+  stops at its next iteration (on the default grid one iteration takes ~10 ms; no iteration
+  callbacks run while a subject's problem is first built, ~0.4 s, nor during the initial guess,
+  ~0.25 s), and the next goal starts only after that.
 * service ``~/predict_lift`` (exo_msgs/srv/PredictLift): the same, blocking. Not queued: while a
   solve runs or goals wait it answers BUSY at once. Invalid tasks are answered INVALID_TASK
   even then.
@@ -45,17 +48,17 @@ from .heap import heap_stats, limit_arenas
 
 limit_arenas()  # before rclpy is imported, which starts threads that would each take an arena (ros/heap.py)
 
-import math
 import os
 import sys
 import threading
 import time
 from collections import OrderedDict
-from dataclasses import replace
+from dataclasses import dataclass, field, replace
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
+from rclpy.action.server import ServerGoalHandle
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
@@ -79,8 +82,13 @@ from .parameters import ParameterSchema
 from .prediction_player import PredictionPlayer
 from .solve_worker import SolveJob, SolveSlot
 
-POLL = 0.02            # s, period of the execute loop (cancel and feedback latency)
-MAX_QUEUED_GOALS = 4   # upper end of the max_queued_goals range (executor threads are sized for it)
+MAX_QUEUED_GOALS = 4   # upper end of the max_queued_goals range
+# executor threads: the solving goal's or service call's wait, quick answers (goal, cancel and result requests,
+# parameters, timers); a queued goal holds none
+EXECUTOR_THREADS = 4
+FEEDBACK_PERIOD = 0.02  # s, shortest interval between a goal's SOLVING feedback (an iteration can take ~1 ms)
+QUEUED_PERIOD = 0.5     # s, interval of the QUEUED feedback to each waiting goal
+CANCEL_STATE_WAIT = 1.0  # s, longest wait for the action server to mark a goal CANCELING after its cancel callback
 SOLVE_STOP_WAIT = 0.3  # s: at shutdown, how long a canceled solve is given to stop before the node goes
 # s: how long the action server keeps a finished goal's result for clients to fetch (rclpy's default 900 s would
 # hold every Prediction of the last 15 minutes in memory); clients ask for the result as soon as the goal is accepted
@@ -92,6 +100,23 @@ SCHEMA = ParameterSchema.load("lift_planner", refs={
     "COMPILED": COMPILED, "MAX_QUEUED_GOALS": MAX_QUEUED_GOALS, "START_POSTURES": START_POSTURES})
 
 
+@dataclass(eq=False)
+class _Goal:
+    """An accepted goal, from its handle_accepted (or an earlier cancel) callback until it is answered."""
+    handle: ServerGoalHandle
+    t0: float = field(default_factory=time.monotonic)  # the feedback's elapsed time counts from here
+    checked: CheckedTask | None = None  # its task, checked
+    error: Exception | None = None  # why its task was not checked: TaskError (INVALID_TASK) or another (INTERNAL)
+    ticket: int | None = None  # its solve slot ticket, once queued
+    queued: bool = False  # waiting in the solve slot's queue
+    turn: bool = False  # holds the solve slot (SolveSlot's on_turn)
+    canceled: bool = False  # its client asked to cancel it (set just before the action server marks it CANCELING)
+
+    @property
+    def gid(self) -> bytes:
+        return bytes(self.handle.goal_id.uuid)
+
+
 class LiftPlannerNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__("lift_planner", **kwargs)
@@ -100,13 +125,15 @@ class LiftPlannerNode(Node):
         self._pub_prediction = self.create_publisher(PredictionMsg, "~/prediction", LATCHED)
         self._pub_trajectory = self.create_publisher(JointTrajectory, "~/predicted_trajectory", LATCHED)
         self._pub_assist = self.create_publisher(JointTrajectory, "~/assist_torque_profile", LATCHED)
-        self._slot = SolveSlot(self._p("max_queued_goals"))
+        self._slot = SolveSlot(self._p("max_queued_goals"), on_turn=self._on_turn)
         self._jobs: dict[bytes, SolveJob] = {}  # by goal id, or b"service:<ticket>"
+        self._goals: dict[bytes, _Goal] = {}  # accepted goals not answered yet, by goal id
         # started jobs whose thread has not ended: an answered goal or call leaves _jobs while its canceled solve
         # may still build its problem or make its initial guess (no iteration callback stops those)
         self._live: set[SolveJob] = set()
         self._preparing = False  # the prebuild builds the re-plans' problem (no job: nothing to cancel)
-        self._jobs_lock = threading.Lock()
+        # re-entrant: the slot's on_turn takes it, also when the slot is freed or a goal queued under it
+        self._jobs_lock = threading.RLock()
         self._closing = threading.Event()  # shutting down: every open goal and call is answered CANCELED
         self._open = 0  # execute and service callbacks that have not returned yet (under _jobs_lock)
         self._last_solve: dict | None = None  # what /diagnostics reports of the last finished solve
@@ -114,9 +141,12 @@ class LiftPlannerNode(Node):
         self._plans: OrderedDict[tuple[int, int], object] = OrderedDict()  # by assist profile stamp, PLANS_KEPT
         self._dof_names = list(subject_model().dof_names)
         self._player = PredictionPlayer(self, self._p("subject.stature") or None, self._p("subject.mass") or None)
+        self._queued_timer = self.create_timer(QUEUED_PERIOD, self._queued_feedback, callback_group=self._group,
+                                               autostart=False)
         self._action = ActionServer(
             self, PlanLift, "~/plan_lift", execute_callback=self._execute, goal_callback=self._on_goal,
-            cancel_callback=self._on_cancel, callback_group=self._group, result_timeout=RESULT_TIMEOUT)
+            handle_accepted_callback=self._on_accepted, cancel_callback=self._on_cancel,
+            callback_group=self._group, result_timeout=RESULT_TIMEOUT)
         self._service = self.create_service(PredictLift, "~/predict_lift", self._on_predict,
                                             callback_group=self._group)
         self._replan_service = self.create_service(ReplanLift, "~/replan_lift", self._on_replan,
@@ -283,6 +313,7 @@ class LiftPlannerNode(Node):
 
     # ------------------------------------------------------------------ action
     def _on_goal(self, goal_request) -> GoalResponse:
+        """Admit a goal while the queue has room (it reserves a place), else reject it."""
         if self._closing.is_set():
             self.get_logger().warn("goal rejected: the planner is shutting down")
             return GoalResponse.REJECT
@@ -292,14 +323,77 @@ class LiftPlannerNode(Node):
                                f"(max_queued_goals {self._slot.max_waiting} behind a solving goal)")
         return GoalResponse.REJECT
 
-    def _on_cancel(self, goal_handle) -> CancelResponse:
+    def _goal(self, goal_handle: ServerGoalHandle) -> _Goal:
+        """The record of an accepted goal, made by the first of its handle_accepted and cancel callbacks (under
+        _jobs_lock)."""
+        gid = bytes(goal_handle.goal_id.uuid)
+        if gid not in self._goals:
+            self._goals[gid] = _Goal(goal_handle)
+        return self._goals[gid]
+
+    def _on_accepted(self, goal_handle: ServerGoalHandle) -> None:
+        """Validate an accepted goal, then queue it for the solver, or execute it at once to answer it unsolved
+        (invalid, canceled, shutting down)."""
         with self._jobs_lock:
-            job = self._jobs.get(bytes(goal_handle.goal_id.uuid))
+            goal = self._goal(goal_handle)
+            check = not (goal.canceled or self._closing.is_set())
+        if check:
+            try:
+                goal.checked = self._task(goal_handle.request.task)
+            except Exception as exc:  # noqa: BLE001 - answered INVALID_TASK (a TaskError) or INTERNAL
+                goal.error = exc
+        with self._jobs_lock:
+            queue = goal.checked is not None and not (goal.canceled or self._closing.is_set())
+            if queue:
+                self._queue(goal)
+            else:
+                self._slot.unreserve()
+        if not queue:
+            goal_handle.execute()
+
+    def _queue(self, goal: _Goal) -> None:
+        """Wait for its turn: put a checked goal in the solve slot's queue, with QUEUED feedback until its turn."""
+        goal.queued = True
+        goal.ticket = self._slot.enqueue(goal)  # on_turn may give it the solver at once
+        if goal.queued:
+            self._feedback(goal.handle, PlanLift.Feedback.QUEUED, goal.t0)
+            if self._queued_timer.is_canceled():
+                self._queued_timer.reset()
+
+    def _queued_feedback(self) -> None:
+        """QUEUED feedback to every goal waiting for the solver, every QUEUED_PERIOD while any waits."""
+        with self._jobs_lock:
+            waiting = [goal for goal in self._goals.values() if goal.queued]
+            for goal in waiting:
+                self._feedback(goal.handle, PlanLift.Feedback.QUEUED, goal.t0)
+            if not waiting:
+                self._queued_timer.cancel()
+
+    def _on_turn(self, ticket: int, goal: _Goal) -> None:
+        """SolveSlot's on_turn: the solver is free for the goal heading the queue, which holds it now: execute it."""
+        with self._jobs_lock:
+            goal.ticket, goal.queued, goal.turn = ticket, False, True
+        goal.handle.execute()
+
+    def _on_cancel(self, goal_handle: ServerGoalHandle) -> CancelResponse:
+        """Accept every cancel: a queued goal leaves the queue and is answered at once, a solving goal's job is
+        canceled (which wakes the goal's execute callback)."""
+        withdrawn = False
+        with self._jobs_lock:
+            if bytes(goal_handle.goal_id.uuid) not in self._goals and not goal_handle.is_active:
+                return CancelResponse.ACCEPT  # answered meanwhile
+            goal = self._goal(goal_handle)
+            goal.canceled = True
+            job = self._jobs.get(goal.gid)
+            if goal.queued and self._slot.withdraw(goal.ticket):
+                goal.queued, withdrawn = False, True
         if job is not None:
             job.cancel()
+        elif withdrawn:
+            goal_handle.execute()
         return CancelResponse.ACCEPT
 
-    def _feedback(self, goal_handle, phase: int, t0: float, progress=None) -> None:
+    def _feedback(self, goal_handle: ServerGoalHandle, phase: int, t0: float, progress=None) -> None:
         fb = PlanLift.Feedback(phase=phase, elapsed=time.monotonic() - t0)
         if progress is not None:
             fb.iteration = int(progress.iteration)
@@ -307,7 +401,7 @@ class LiftPlannerNode(Node):
             fb.constraint_violation = float(progress.constraint_violation)
         goal_handle.publish_feedback(fb)
 
-    def _execute(self, goal_handle):
+    def _execute(self, goal_handle: ServerGoalHandle):
         return self._counted(self._execute_goal, goal_handle)
 
     def _counted(self, callback, *args):
@@ -320,91 +414,116 @@ class LiftPlannerNode(Node):
             with self._jobs_lock:
                 self._open -= 1
 
-    def _shutdown_result(self, goal_handle, result, what: str):
+    def _shutdown_result(self, goal_handle: ServerGoalHandle, result, what: str):
         """End a goal that is not canceled by its client because the node shuts down: CANCELED (its
         status is ABORTED: an action server can only cancel a goal its client asked to cancel)."""
         _answer(result, ResultCode.CANCELED, f"canceled{' ' + what if what else ''}: the planner is shutting down")
         goal_handle.abort()
         return result
 
-    def _execute_goal(self, goal_handle):
-        t0 = time.monotonic()
-        result = PlanLift.Result()
-        task_msg = goal_handle.request.task
-        if self._closing.is_set():
-            self._slot.unreserve()
-            return self._shutdown_result(goal_handle, result, "before it started")
-        try:
-            checked = self._task(task_msg)
-        except TaskError as exc:
-            self._slot.unreserve()
-            _invalid(result, exc)
-            self.get_logger().warn(f"goal rejected as invalid: {result.error_string}")
-            goal_handle.abort()
-            return result
-        ticket = self._slot.enqueue()
+    def _mark_canceled(self, goal_handle: ServerGoalHandle) -> None:
+        """Give a goal its client canceled the status CANCELED, once the action server has marked it CANCELING
+        (it does so right after the cancel callback that woke this goal returns)."""
+        deadline = time.monotonic() + CANCEL_STATE_WAIT
+        while goal_handle.is_active and not goal_handle.is_cancel_requested and time.monotonic() < deadline:
+            time.sleep(0.001)
+        goal_handle.canceled()
+
+    def _execute_goal(self, goal_handle: ServerGoalHandle):
+        """The execute callback: solve a goal whose turn came, or answer one that ends unsolved."""
         gid = bytes(goal_handle.goal_id.uuid)
-        job = None
+        with self._jobs_lock:
+            goal = self._goals[gid]
         try:
-            last = -math.inf
-            while not self._slot.wait_turn(ticket, POLL):
-                if goal_handle.is_cancel_requested:
-                    self._slot.withdraw(ticket)
-                    goal_handle.canceled()
-                    _answer(result, ResultCode.CANCELED, "canceled while queued")
-                    return result
-                if self._closing.is_set():
-                    self._slot.withdraw(ticket)
-                    return self._shutdown_result(goal_handle, result, "while queued")
-                if time.monotonic() - last > 0.5:
-                    last = time.monotonic()
-                    self._feedback(goal_handle, PlanLift.Feedback.QUEUED, t0)
-            job = self._job(checked, ticket)
-            with self._jobs_lock:
-                self._jobs[gid] = job
-            if goal_handle.is_cancel_requested:
-                job.cancel()
-            if not self._start(job, ticket):
-                return self._shutdown_result(goal_handle, result, "before it started")
-            self._feedback(goal_handle, PlanLift.Feedback.BUILDING, t0)
-            seen = 0
-            while not job.wait(POLL):
-                if goal_handle.is_cancel_requested or self._closing.is_set():
-                    job.cancel()  # the solver stops at its next iteration and then frees the slot
-                    n, _ = job.latest_progress()
-                    if not goal_handle.is_cancel_requested:
-                        return self._shutdown_result(goal_handle, result, f"after {n} iterations")
-                    goal_handle.canceled()
-                    _answer(result, ResultCode.CANCELED, f"canceled after {n} iterations")
-                    self.get_logger().info(f"goal canceled after {n} iterations")
-                    return result
-                n, progress = job.latest_progress()
-                if n != seen and progress is not None:
-                    seen = n
-                    self._feedback(goal_handle, PlanLift.Feedback.SOLVING, t0, progress)
-            code, canceled = self._finish(job, task_msg, result)
-            if canceled and not goal_handle.is_cancel_requested:  # the solve stopped for the shutdown
-                return self._shutdown_result(goal_handle, result, "")
-            if canceled:
-                goal_handle.canceled()
-            elif code == ResultCode.SUCCESS:
-                goal_handle.succeed()
-            else:
-                goal_handle.abort()
-            return result
-        except Exception as exc:  # noqa: BLE001 - the client gets INTERNAL, the node keeps serving
-            self.get_logger().error(f"goal failed: {exc!r}")
-            # never leave the ticket queued or the slot held by a solve that did not start: later goals would wait
-            self._slot.withdraw(ticket)
-            if job is None or not job.started:
-                self._slot.release(ticket)
-            _answer(result, ResultCode.INTERNAL, f"{type(exc).__name__}: {exc}")
-            if goal_handle.is_active:
-                goal_handle.abort()
-            return result
+            return self._solve_goal(goal) if goal.turn else self._answer_unsolved(goal, PlanLift.Result())
         finally:
             with self._jobs_lock:
+                self._goals.pop(gid, None)
                 self._jobs.pop(gid, None)
+
+    def _answer_unsolved(self, goal: _Goal, result):
+        """Answer a goal that ends without a solve: invalid, failed, canceled by its client or by the shutdown."""
+        if isinstance(goal.error, TaskError):
+            _invalid(result, goal.error)
+            self.get_logger().warn(f"goal rejected as invalid: {result.error_string}")
+            goal.handle.abort()
+        elif goal.error is not None:
+            _answer(result, ResultCode.INTERNAL, f"{type(goal.error).__name__}: {goal.error}")
+            self.get_logger().error(f"goal failed: {goal.error!r}")
+            goal.handle.abort()
+        elif goal.canceled:
+            _answer(result, ResultCode.CANCELED, "canceled while queued")
+            self._mark_canceled(goal.handle)
+        else:
+            return self._shutdown_result(goal.handle, result,
+                                         "before it started" if goal.ticket is None else "while queued")
+        return result
+
+    def _solve_goal(self, goal: _Goal):
+        """Solve a goal that holds the solver and answer it; INTERNAL if that fails (the slot is not left held)."""
+        result = PlanLift.Result()
+        job = None
+        try:
+            job = self._job(goal.checked, goal.ticket)
+            with self._jobs_lock:
+                canceled = goal.canceled  # else a cancel from now on finds the job
+                if not canceled:
+                    self._jobs[goal.gid] = job
+            if canceled:  # before its solve started
+                self._slot.release(goal.ticket)
+                return self._answer_unsolved(goal, result)
+            if not self._start(job, goal.ticket):
+                return self._shutdown_result(goal.handle, result, "before it started")
+            self._feedback(goal.handle, PlanLift.Feedback.BUILDING, goal.t0)
+            stopped_at = self._await_solve(goal, job)
+            if stopped_at is not None:
+                return self._answer_stopped(goal, result, stopped_at)
+            return self._answer_solved(goal, job, result)
+        except Exception as exc:  # noqa: BLE001 - the client gets INTERNAL, the node keeps serving
+            self.get_logger().error(f"goal failed: {exc!r}")
+            if job is None or not job.started:  # never leave the slot held by a solve that did not start
+                self._slot.release(goal.ticket)
+            _answer(result, ResultCode.INTERNAL, f"{type(exc).__name__}: {exc}")
+            if goal.handle.is_active:
+                goal.handle.abort()
+            return result
+
+    def _await_solve(self, goal: _Goal, job: SolveJob) -> int | None:
+        """Forward the job's progress as SOLVING feedback (at most one per FEEDBACK_PERIOD) until it finishes
+        (None) or is canceled by the goal's client or the shutdown (the iterations so far)."""
+        seen, due = 0, 0.0
+        while True:
+            hold = due - time.monotonic()  # progress wakes this thread only once the next feedback is due
+            n, progress = job.wait_change(None, hold) if hold > 0 else job.wait_change(seen)
+            if job.done:
+                return None
+            if job.cancel_requested:  # the solver stops at its next iteration and then frees the slot
+                return n
+            if n > seen and hold <= 0:
+                seen, due = n, time.monotonic() + FEEDBACK_PERIOD
+                self._feedback(goal.handle, PlanLift.Feedback.SOLVING, goal.t0, progress)
+
+    def _answer_stopped(self, goal: _Goal, result, iterations: int):
+        """Answer a goal whose solve is being stopped: canceled by its client, or by the shutdown."""
+        if not goal.canceled:
+            return self._shutdown_result(goal.handle, result, f"after {iterations} iterations")
+        _answer(result, ResultCode.CANCELED, f"canceled after {iterations} iterations")
+        self._mark_canceled(goal.handle)
+        self.get_logger().info(f"goal canceled after {iterations} iterations")
+        return result
+
+    def _answer_solved(self, goal: _Goal, job: SolveJob, result):
+        """Answer a goal from its finished solve (published by _finish)."""
+        code, canceled = self._finish(job, goal.handle.request.task, result)
+        if canceled and not goal.canceled:  # the solve stopped for the shutdown
+            return self._shutdown_result(goal.handle, result, "")
+        if canceled:
+            self._mark_canceled(goal.handle)
+        elif code == ResultCode.SUCCESS:
+            goal.handle.succeed()
+        else:
+            goal.handle.abort()
+        return result
 
     # ------------------------------------------------------------------ service
     def _on_predict(self, request, response):
@@ -467,13 +586,10 @@ class LiftPlannerNode(Node):
             if not self._start(job, ticket):
                 _answer(response, ResultCode.CANCELED, "the planner is shutting down")
                 return response
-            while not job.wait(POLL):
-                if self._closing.is_set():
-                    job.cancel()
-                    n, _ = job.latest_progress()
-                    _answer(response, ResultCode.CANCELED,
-                            f"canceled after {n} iterations: the planner is shutting down")
-                    return response
+            n, _ = job.wait_change()  # its end, or the shutdown's cancel
+            if not job.done:
+                _answer(response, ResultCode.CANCELED, f"canceled after {n} iterations: the planner is shutting down")
+                return response
         finally:
             with self._jobs_lock:
                 self._jobs.pop(key, None)
@@ -505,17 +621,24 @@ class LiftPlannerNode(Node):
         if self._closing.is_set():
             return
         self._closing.set()
+        withdrawn = []
         with self._jobs_lock:
             jobs = set(self._jobs.values()) | self._live
+            for goal in self._goals.values():
+                if goal.queued and self._slot.withdraw(goal.ticket):
+                    goal.queued = False
+                    withdrawn.append(goal)
         for job in jobs:
             job.cancel()
+        for goal in withdrawn:  # answered by their execute callbacks
+            goal.handle.execute()
         if jobs:
             self.get_logger().info(f"shutting down: canceled {len(jobs)} running solve(s)")
 
     def shutdown_pending(self) -> bool:
         """Goals or calls still to be answered (accepted goals whose execution has not begun included)."""
         with self._jobs_lock:
-            return self._open > 0 or self._slot.reserved > 0
+            return self._open > 0 or self._slot.reserved > 0 or bool(self._goals)
 
     def solving(self) -> bool:
         """A solve (or the prebuild) still runs in its thread, its goal or call answered or not."""
@@ -554,7 +677,7 @@ def main(args=None) -> None:
         nodes.append(LiftPlannerNode(**kwargs))
         return nodes[-1]
 
-    spin_node(make, args, make_executor=lambda: MultiThreadedExecutor(num_threads=MAX_QUEUED_GOALS + 4))
+    spin_node(make, args, make_executor=lambda: MultiThreadedExecutor(num_threads=EXECUTOR_THREADS))
     if nodes and nodes[0].solving():
         # A problem still being built (CasADi, no iteration callback) cannot be stopped, and the interpreter's
         # exit would wait for, or abort on, its native threads: its result is not wanted, exit now, with no

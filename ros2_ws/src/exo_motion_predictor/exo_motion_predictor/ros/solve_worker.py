@@ -4,14 +4,17 @@ No rclpy here (unit-testable with a fake solve function):
 
 * ``SolveSlot`` admits solves to the single solver. The core's cached problem and solver are shared
   and not re-entrant, so exactly one solve runs at a time. Action goals take a place in a FIFO
-  queue (``reserve`` when the goal arrives, refused when ``max_waiting`` goals already wait;
-  ``enqueue`` + ``wait_turn`` in the execute callback). A blocking service call only takes the
-  slot when nothing runs or waits (``try_acquire``), else it is answered BUSY. The start-up prebuild
-  takes it the same way as a background solve, which holds the solver but no goal's place.
+  queue (``reserve`` when the goal arrives, refused when ``max_waiting`` goals already wait; then
+  ``enqueue``). With ``on_turn`` the slot hands itself to the queue's head whenever the solver is
+  free and calls ``on_turn`` (no thread waits); without, a caller blocks in ``wait_turn``. A
+  blocking service call only takes the slot when nothing runs or waits (``try_acquire``), else it
+  is answered BUSY. The start-up prebuild takes it the same way as a background solve, which holds
+  the solver but no goal's place.
 * ``SolveJob`` runs ``predict_lift`` in its own thread. ``cancel()`` sets a threading.Event that
   the progress callback returns to the solver, so the solver stops at its next iteration; the
   caller does not wait for that. The job keeps the slot until its thread has really finished, so
-  the next solve never overlaps a canceled one.
+  the next solve never overlaps a canceled one. ``wait_change`` blocks until the job's next
+  progress report, its cancel or its end.
 """
 
 from __future__ import annotations
@@ -24,12 +27,18 @@ from typing import Any, Callable
 
 
 class SolveSlot:
-    """FIFO admission to one solver. Tickets are ints."""
+    """FIFO admission to one solver. Tickets are ints.
 
-    def __init__(self, max_waiting: int = 2) -> None:
+    ``on_turn(ticket, item)``, if given, is called (outside the slot's lock, in the thread that freed the solver or
+    queued the solve) when the solve ``enqueue``'d with ``item`` heads the queue and the solver is free: the ticket
+    holds the slot then, until ``release``."""
+
+    def __init__(self, max_waiting: int = 2, on_turn: Callable[[int, Any], None] | None = None) -> None:
         self.max_waiting = max_waiting
+        self._on_turn = on_turn
         self._cv = threading.Condition()
         self._queue: deque[int] = deque()
+        self._items: dict[int, Any] = {}  # by queued ticket
         self._reserved = 0
         self._running: int | None = None
         self._background = False  # the running solve is a background one (takes no goal's place)
@@ -68,14 +77,17 @@ class SolveSlot:
             self._reserved = max(self._reserved - 1, 0)
             self._cv.notify_all()
 
-    def enqueue(self) -> int:
-        """Turn a reservation into a place at the end of the queue."""
+    def enqueue(self, item: Any = None) -> int:
+        """Turn a reservation into a place at the end of the queue (``item``: what ``on_turn`` gets)."""
         with self._cv:
             self._reserved = max(self._reserved - 1, 0)
             ticket = next(self._tickets)
             self._queue.append(ticket)
+            self._items[ticket] = item
             self._cv.notify_all()
-            return ticket
+            turn = self._hand_over()
+        self._notify_turn(turn)
+        return ticket
 
     def wait_turn(self, ticket: int, timeout: float) -> bool:
         """Wait up to ``timeout`` s until ``ticket`` heads the queue and the solver is free; then it
@@ -85,6 +97,7 @@ class SolveSlot:
                                    timeout)
             if ok:
                 self._queue.popleft()
+                self._items.pop(ticket, None)
                 self._running = ticket
             return bool(ok)
 
@@ -98,14 +111,16 @@ class SolveSlot:
             except ValueError:
                 return -1
 
-    def withdraw(self, ticket: int) -> None:
-        """Leave the queue without solving (canceled while waiting)."""
+    def withdraw(self, ticket: int) -> bool:
+        """Leave the queue without solving (canceled while waiting); False if ``ticket`` was not queued (any more)."""
         with self._cv:
             try:
                 self._queue.remove(ticket)
             except ValueError:
-                pass
+                return False
+            self._items.pop(ticket, None)
             self._cv.notify_all()
+            return True
 
     def try_acquire(self, background: bool = False) -> int | None:
         """Take the slot now if nothing runs or waits (a service call), else None. A ``background`` solve
@@ -123,6 +138,21 @@ class SolveSlot:
                 self._running = None
                 self._background = False
             self._cv.notify_all()
+            turn = self._hand_over()
+        self._notify_turn(turn)
+
+    def _hand_over(self) -> tuple[int, Any] | None:
+        """With ``on_turn``, under the lock: give the free solver to the queue's head; returns (ticket, item)."""
+        if self._on_turn is None or self._running is not None or not self._queue:
+            return None
+        ticket = self._queue.popleft()
+        self._running = ticket
+        return ticket, self._items.pop(ticket)
+
+    def _notify_turn(self, turn: tuple[int, Any] | None) -> None:
+        """Call ``on_turn`` for a hand-over (outside the lock)."""
+        if turn is not None:
+            self._on_turn(*turn)
 
 
 class SolveJob:
@@ -143,6 +173,7 @@ class SolveJob:
         self._cancel = threading.Event()
         self._done = threading.Event()
         self._lock = threading.Lock()
+        self._changed = threading.Condition(self._lock)  # notified on progress, cancel and the end
         self._progress: Any = None
         self.progress_count = 0
         self.result: Any = None
@@ -158,6 +189,8 @@ class SolveJob:
 
     def cancel(self) -> None:
         self._cancel.set()
+        with self._changed:
+            self._changed.notify_all()
 
     @property
     def cancel_requested(self) -> bool:
@@ -170,15 +203,24 @@ class SolveJob:
     def wait(self, timeout: float | None = None) -> bool:
         return self._done.wait(timeout)
 
+    def wait_change(self, seen: int | None = None, timeout: float | None = None) -> tuple[int, Any]:
+        """Wait until the job is canceled or has finished or, with ``seen``, has more than ``seen`` progress
+        reports (at most ``timeout`` s); returns ``latest_progress()``."""
+        with self._changed:
+            self._changed.wait_for(lambda: self._cancel.is_set() or self._done.is_set()
+                                   or (seen is not None and self.progress_count > seen), timeout)
+            return self.progress_count, self._progress
+
     def latest_progress(self) -> tuple[int, Any]:
         """(number of progress reports so far, the latest report or None)."""
         with self._lock:
             return self.progress_count, self._progress
 
     def _on_progress(self, progress: Any) -> bool:
-        with self._lock:
+        with self._changed:
             self._progress = progress
             self.progress_count += 1
+            self._changed.notify_all()
         if getattr(progress, "elapsed", 0.0) > self.max_solve_time:
             self.timed_out = True
             return True
@@ -197,3 +239,5 @@ class SolveJob:
                     self._on_finish(self)
             finally:
                 self._done.set()
+                with self._changed:
+                    self._changed.notify_all()
