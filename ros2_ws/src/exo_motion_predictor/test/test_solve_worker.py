@@ -29,24 +29,48 @@ def fake_predict(iterations=10_000, period=0.01, error=None):
     return predict
 
 
+class Turns:
+    """A slot's on_turn: records the (ticket, item) handed the solver, in order."""
+
+    def __init__(self) -> None:
+        self.given: list[tuple[int, object]] = []
+
+    def __call__(self, ticket: int, item: object) -> None:
+        self.given.append((ticket, item))
+
+    @property
+    def items(self) -> list[object]:
+        return [item for _, item in self.given]
+
+
 def test_slot_is_fifo_and_exclusive():
-    slot = SolveSlot(max_waiting=2)
+    turns = Turns()
+    slot = SolveSlot(turns, max_waiting=2)
     assert slot.reserve() and slot.reserve() and slot.reserve()  # idle + 2 waiting
     assert not slot.reserve()
-    a, b, c = slot.enqueue(), slot.enqueue(), slot.enqueue()
-    assert not slot.wait_turn(b, 0.01)
-    assert slot.wait_turn(a, 0.01)
-    assert slot.position(a) == 0 and slot.position(b) == 1 and slot.position(c) == 2
-    assert not slot.wait_turn(b, 0.01)  # a still runs
+    a, b, c = slot.enqueue("a"), slot.enqueue("b"), slot.enqueue("c")
+    assert turns.given == [(a, "a")]    # the idle solver is handed to the first at once, the others wait
     slot.release(a)
-    slot.withdraw(b)                     # b canceled while waiting
-    assert slot.wait_turn(c, 0.01)
+    assert turns.items == ["a", "b"]
+    assert not slot.withdraw(b)         # b holds the solver: it is no longer queued
+    slot.release(b)
+    assert turns.items == ["a", "b", "c"]
     slot.release(c)
-    assert not slot.busy
+    assert not slot.busy and turns.items == ["a", "b", "c"]
+
+
+def test_a_withdrawn_solve_is_never_handed_the_solver():
+    turns = Turns()
+    slot = SolveSlot(turns, max_waiting=2)
+    assert slot.reserve() and slot.reserve() and slot.reserve()
+    a, b, c = slot.enqueue("a"), slot.enqueue("b"), slot.enqueue("c")
+    assert slot.withdraw(b) and not slot.withdraw(b)  # canceled while waiting
+    slot.release(a)
+    assert turns.given == [(a, "a"), (c, "c")]
 
 
 def test_service_gets_the_slot_only_when_idle():
-    slot = SolveSlot(max_waiting=2)
+    slot = SolveSlot(Turns(), max_waiting=2)
     t = slot.try_acquire()
     assert t is not None and slot.try_acquire() is None
     slot.release(t)
@@ -57,26 +81,29 @@ def test_service_gets_the_slot_only_when_idle():
 
 
 def test_a_background_solve_takes_no_goals_place():
-    slot = SolveSlot(max_waiting=2)
+    turns = Turns()
+    slot = SolveSlot(turns, max_waiting=2)
     prebuild = slot.try_acquire(background=True)
     assert prebuild is not None and slot.busy
     assert slot.try_acquire() is None                            # a service call is BUSY meanwhile
     assert slot.reserve() and slot.reserve() and slot.reserve()  # as when idle: the next solve + 2 waiting
     assert not slot.reserve()
-    a, b, c = slot.enqueue(), slot.enqueue(), slot.enqueue()
-    assert not slot.wait_turn(a, 0.01)                           # the background solve holds the solver
+    a = slot.enqueue("a")
+    slot.enqueue("b"), slot.enqueue("c")
+    assert turns.given == []                                     # the background solve holds the solver
     slot.release(prebuild)
-    assert slot.wait_turn(a, 0.01)
+    assert turns.given == [(a, "a")]
     assert not slot.reserve()                                    # a goal solves, 2 wait
     slot.release(a)
     assert slot.reserve()
 
 
 def test_zero_queue_admits_only_when_idle():
-    slot = SolveSlot(max_waiting=0)
+    turns = Turns()
+    slot = SolveSlot(turns, max_waiting=0)
     assert slot.reserve()
-    t = slot.enqueue()
-    assert slot.wait_turn(t, 0.01)
+    t = slot.enqueue("t")
+    assert turns.given == [(t, "t")]
     assert not slot.reserve()
     slot.release(t)
     assert slot.reserve()
@@ -101,6 +128,17 @@ def test_cancel_stops_at_the_next_iteration():
     assert job.result[0] == "canceled" and not job.timed_out
 
 
+def test_wait_change_wakes_on_progress_cancel_and_the_end():
+    job = SolveJob(fake_predict(iterations=1000, period=0.01), "task", None, None).start()
+    n, progress = job.wait_change(0, timeout=5.0)
+    assert n >= 1 and progress.iteration == n                    # woken by the first report
+    threading.Timer(0.05, job.cancel).start()
+    job.wait_change(None, timeout=5.0)                           # no `seen`: woken by the cancel
+    assert job.cancel_requested
+    assert job.wait(5.0)
+    assert job.wait_change(10**6, timeout=5.0)[0] < 10**6        # ended: returns at once
+
+
 def test_max_solve_time_stops_and_flags_timeout():
     job = SolveJob(fake_predict(period=0.01), "task", None, None, max_solve_time=0.1).start()
     assert job.wait(2.0)
@@ -108,7 +146,7 @@ def test_max_solve_time_stops_and_flags_timeout():
 
 
 def test_errors_are_kept_and_the_slot_is_released_after_the_thread_ends():
-    slot = SolveSlot()
+    slot = SolveSlot(Turns())
     t = slot.try_acquire()
     job = SolveJob(fake_predict(error=ValueError("load_mass must be >= 0")), "task", None, None,
                    on_finish=lambda j: slot.release(t)).start()
@@ -118,7 +156,8 @@ def test_errors_are_kept_and_the_slot_is_released_after_the_thread_ends():
 
 
 def test_canceled_job_keeps_the_slot_until_it_really_stops():
-    slot = SolveSlot()
+    turns = Turns()
+    slot = SolveSlot(turns)
     t = slot.try_acquire()
     gate = threading.Event()
 
@@ -129,15 +168,16 @@ def test_canceled_job_keeps_the_slot_until_it_really_stops():
     job = SolveJob(slow, "task", None, None, on_finish=lambda j: slot.release(t)).start()
     job.cancel()
     assert slot.reserve()
-    nxt = slot.enqueue()
-    assert not slot.wait_turn(nxt, 0.1)   # the canceled solve has not stopped yet
+    nxt = slot.enqueue("next")
+    time.sleep(0.1)
+    assert turns.given == []              # the canceled solve has not stopped yet
     gate.set()
-    assert slot.wait_turn(nxt, 2.0)
+    assert job.wait(2.0) and turns.given == [(nxt, "next")]  # handed over by the job's thread as it ends
 
 
 @pytest.mark.parametrize("n", [3])
 def test_concurrent_reservations_respect_the_limit(n):
-    slot = SolveSlot(max_waiting=n)
+    slot = SolveSlot(Turns(), max_waiting=n)
     t = slot.try_acquire()
     results = []
     threads = [threading.Thread(target=lambda: results.append(slot.reserve())) for _ in range(20)]

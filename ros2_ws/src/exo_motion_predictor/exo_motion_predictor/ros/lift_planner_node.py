@@ -125,7 +125,7 @@ class LiftPlannerNode(Node):
         self._pub_prediction = self.create_publisher(PredictionMsg, "~/prediction", LATCHED)
         self._pub_trajectory = self.create_publisher(JointTrajectory, "~/predicted_trajectory", LATCHED)
         self._pub_assist = self.create_publisher(JointTrajectory, "~/assist_torque_profile", LATCHED)
-        self._slot = SolveSlot(self._p("max_queued_goals"), on_turn=self._on_turn)
+        self._slot = SolveSlot(self._on_turn, self._p("max_queued_goals"))
         self._jobs: dict[bytes, SolveJob] = {}  # by goal id, or b"service:<ticket>"
         self._goals: dict[bytes, _Goal] = {}  # accepted goals not answered yet, by goal id
         # started jobs whose thread has not ended: an answered goal or call leaves _jobs while its canceled solve

@@ -5,9 +5,8 @@ No rclpy here (unit-testable with a fake solve function):
 * ``SolveSlot`` admits solves to the single solver. The core's cached problem and solver are shared
   and not re-entrant, so exactly one solve runs at a time. Action goals take a place in a FIFO
   queue (``reserve`` when the goal arrives, refused when ``max_waiting`` goals already wait; then
-  ``enqueue``). With ``on_turn`` the slot hands itself to the queue's head whenever the solver is
-  free and calls ``on_turn`` (no thread waits); without, a caller blocks in ``wait_turn``. A
-  blocking service call only takes the slot when nothing runs or waits (``try_acquire``), else it
+  ``enqueue``). The slot hands itself to the queue's head whenever the solver is free and calls
+  ``on_turn`` for it: no thread waits for its turn. A blocking service call only takes the slot when nothing runs or waits (``try_acquire``), else it
   is answered BUSY. The start-up prebuild takes it the same way as a background solve, which holds
   the solver but no goal's place.
 * ``SolveJob`` runs ``predict_lift`` in its own thread. ``cancel()`` sets a threading.Event that
@@ -29,14 +28,14 @@ from typing import Any, Callable
 class SolveSlot:
     """FIFO admission to one solver. Tickets are ints.
 
-    ``on_turn(ticket, item)``, if given, is called (outside the slot's lock, in the thread that freed the solver or
+    ``on_turn(ticket, item)`` is called (outside the slot's lock, in the thread that freed the solver or
     queued the solve) when the solve ``enqueue``'d with ``item`` heads the queue and the solver is free: the ticket
     holds the slot then, until ``release``."""
 
-    def __init__(self, max_waiting: int = 2, on_turn: Callable[[int, Any], None] | None = None) -> None:
+    def __init__(self, on_turn: Callable[[int, Any], None], max_waiting: int = 2) -> None:
         self.max_waiting = max_waiting
         self._on_turn = on_turn
-        self._cv = threading.Condition()
+        self._lock = threading.Lock()
         self._queue: deque[int] = deque()
         self._items: dict[int, Any] = {}  # by queued ticket
         self._reserved = 0
@@ -46,25 +45,25 @@ class SolveSlot:
 
     @property
     def busy(self) -> bool:
-        with self._cv:
+        with self._lock:
             return self._running is not None or bool(self._queue) or self._reserved > 0
 
     @property
     def waiting(self) -> int:
-        with self._cv:
+        with self._lock:
             return len(self._queue) + self._reserved
 
     @property
     def reserved(self) -> int:
         """Admitted solves not queued yet (goals accepted whose execution has not begun)."""
-        with self._cv:
+        with self._lock:
             return self._reserved
 
     def reserve(self) -> bool:
         """Admit one more solve (an action goal) if it can run now or be one of at most ``max_waiting``
         solves that wait for the running one. A background solve is not counted: while it runs,
         ``max_waiting`` + 1 goals are admitted, as when idle."""
-        with self._cv:
+        with self._lock:
             admitted = self._reserved + len(self._queue) + (self._running is not None and not self._background)
             if admitted < self.max_waiting + 1:
                 self._reserved += 1
@@ -73,59 +72,34 @@ class SolveSlot:
 
     def unreserve(self) -> None:
         """Give a reservation back without queueing (the goal was invalid)."""
-        with self._cv:
+        with self._lock:
             self._reserved = max(self._reserved - 1, 0)
-            self._cv.notify_all()
 
     def enqueue(self, item: Any = None) -> int:
         """Turn a reservation into a place at the end of the queue (``item``: what ``on_turn`` gets)."""
-        with self._cv:
+        with self._lock:
             self._reserved = max(self._reserved - 1, 0)
             ticket = next(self._tickets)
             self._queue.append(ticket)
             self._items[ticket] = item
-            self._cv.notify_all()
             turn = self._hand_over()
         self._notify_turn(turn)
         return ticket
 
-    def wait_turn(self, ticket: int, timeout: float) -> bool:
-        """Wait up to ``timeout`` s until ``ticket`` heads the queue and the solver is free; then it
-        holds the slot (True)."""
-        with self._cv:
-            ok = self._cv.wait_for(lambda: self._running is None and self._queue and self._queue[0] == ticket,
-                                   timeout)
-            if ok:
-                self._queue.popleft()
-                self._items.pop(ticket, None)
-                self._running = ticket
-            return bool(ok)
-
-    def position(self, ticket: int) -> int:
-        """0 when running, else 1 + the number of solves ahead in the queue (-1 if unknown)."""
-        with self._cv:
-            if self._running == ticket:
-                return 0
-            try:
-                return self._queue.index(ticket) + 1
-            except ValueError:
-                return -1
-
     def withdraw(self, ticket: int) -> bool:
         """Leave the queue without solving (canceled while waiting); False if ``ticket`` was not queued (any more)."""
-        with self._cv:
+        with self._lock:
             try:
                 self._queue.remove(ticket)
             except ValueError:
                 return False
             self._items.pop(ticket, None)
-            self._cv.notify_all()
             return True
 
     def try_acquire(self, background: bool = False) -> int | None:
         """Take the slot now if nothing runs or waits (a service call), else None. A ``background`` solve
         (the start-up prebuild) takes no goal's place (see ``reserve``)."""
-        with self._cv:
+        with self._lock:
             if self._running is None and not self._queue and self._reserved == 0:
                 self._running = next(self._tickets)
                 self._background = background
@@ -133,17 +107,16 @@ class SolveSlot:
             return None
 
     def release(self, ticket: int) -> None:
-        with self._cv:
+        with self._lock:
             if self._running == ticket:
                 self._running = None
                 self._background = False
-            self._cv.notify_all()
             turn = self._hand_over()
         self._notify_turn(turn)
 
     def _hand_over(self) -> tuple[int, Any] | None:
-        """With ``on_turn``, under the lock: give the free solver to the queue's head; returns (ticket, item)."""
-        if self._on_turn is None or self._running is not None or not self._queue:
+        """Under the lock: give the free solver to the queue's head; returns (ticket, item)."""
+        if self._running is not None or not self._queue:
             return None
         ticket = self._queue.popleft()
         self._running = ticket
