@@ -244,6 +244,8 @@ def check_shell_command(line: str) -> list[str]:
 
 def _check_console_script(line: str, head: str, args: list[str], source_file: Path) -> list[str]:
     source = source_file.read_text(encoding='utf-8')
+    if head in ('exo-predict', 'exo-remote'):  # their task options are the task field list's
+        source += (CORE / 'task_fields.py').read_text(encoding='utf-8')
     errors = []
     if args and not args[0].startswith('-') and head in ('exo-predict', 'exo-remote'):
         if not _declares(source, args[0]):

@@ -11,7 +11,7 @@ Module map, lowest layer first; a module imports only modules above it in this l
     passive                               passive joint moments (Riener & Edrich 1999), the hamstrings' hip range
     derivatives                           the Newton–Euler dynamics' analytic first derivatives
     tasks, strategy, lift_measures        LiftTask and the assist law; lift strategy (SSI); measures, human gates
-    checked_task                          a task checked once (fields, path, reach) for predict_checked
+    checked_task, task_fields             a task checked once (fields, path, reach); its fields in messages, JSON, CLIs
     results, result_codes, battery        Prediction, evaluation; what became of a plan request; the task battery
     problem, oracle, solve                the NLP (Eq. 11-16); its derivatives; predict_lift
     continuation                          the rest of a lift in progress from a measured state (re-plans)

@@ -36,6 +36,7 @@ import numpy as np
 from .problem import ProblemOptions
 from .results import Prediction, fixed_motion_objective
 from .solve import SolverOptions, predict_lift
+from .task_fields import task_keys
 from .tasks import DEFAULTS, LiftTask, task_with
 
 
@@ -193,8 +194,8 @@ def optimize_assist(task: LiftTask, bounds: AssistBounds = AssistBounds(),
         a = np.clip(_assist_of(start), lo, hi)
         if not np.allclose(a, _assist_of(start)):
             raise ValueError(f"the start assist {_assist_of(start).tolist()} is outside the bounds")
-        for key in ("load_mass", "duration", "objective", "stature", "mass", "load_start", "load_end", "grip_width",
-                    "joint_weights", "box_size", "joint_limit_weight", "human_model", "technique"):
+        # the task's fields but the assist, which varies, and symmetry, how the task is solved
+        for key in (k for k in task_keys() if k not in ("assist", "symmetry")):
             sv, tv = start.task.get(key), getattr(task, key)
             if (list(sv) if isinstance(sv, (list, tuple)) else sv) != (list(tv) if isinstance(tv, tuple) else tv):
                 raise ValueError(f"the start prediction is for another task ({key} {sv!r} ≠ {tv!r})")

@@ -11,7 +11,8 @@ from pathlib import Path
 
 from .body_model import HumanModel
 from .compiled import COMPILED
-from .tasks import SYMMETRY, TECHNIQUES, LiftTask
+from .task_fields import add_options, options_task
+from .tasks import SYMMETRY, LiftTask, task_with
 
 
 def _model(args: argparse.Namespace) -> int:
@@ -31,11 +32,8 @@ def _model(args: argparse.Namespace) -> int:
 
 
 def _lift(args: argparse.Namespace) -> int:
-    from dataclasses import replace
-
     from .problem import ProblemOptions
     from .solve import predict_lift
-    from .tasks import Assist
 
     if args.bag:  # before the solve: a bag that cannot be written fails at once
         from .recording import typestore, write_bag
@@ -47,8 +45,6 @@ def _lift(args: argparse.Namespace) -> int:
         except RuntimeError as exc:
             raise ValueError(f"--bag: {exc}") from None
     task, po, so = _task_options(args, threads=ProblemOptions.threads)
-    task = replace(task, load_mass=args.load,
-                   assist=Assist(waist=args.waist_assist, knee=args.knee_assist, mode=args.assist_mode))
     prediction = predict_lift(task, po, so)
     print(prediction.summary())
     if args.out:
@@ -90,16 +86,12 @@ def _compile(args: argparse.Namespace) -> int:
 
 
 def _task_options(args: argparse.Namespace, threads: int = 1):
-    """The task (defaults but duration, subject, objective, box size, discomfort weight, symmetry, technique, model)
-    and the options
-    of the common arguments; studies use one thread per solve (their workers run solves side by side)."""
+    """The task of the task options (task_fields; the others at their defaults) and the options of the common
+    arguments; studies use one thread per solve (their workers run solves side by side)."""
     from .problem import ProblemOptions
     from .solve import SolverOptions
-    from .tasks import LiftTask
 
-    task = LiftTask(duration=args.duration, stature=args.stature, mass=args.mass, objective=args.objective,
-                    box_size=tuple(args.box_size), joint_limit_weight=args.joint_limit_weight,
-                    symmetry=args.symmetry, technique=args.technique, human_model=not args.chapter_model)
+    task = options_task(args)
     task.validate()
     return (task, ProblemOptions(n_control=args.control_points, n_times=args.times, threads=threads,
                                  hessian=args.hessian, compiled=args.compiled),
@@ -166,7 +158,6 @@ def _optimize_assist(args: argparse.Namespace) -> int:
 
     from .assist_optimization import AssistBounds, best_grid_case, optimize_assist
     from .studies import study_settings
-    from .tasks import task_with
 
     bounds = AssistBounds(_pair(args.waist_range, "--waist-range"), _pair(args.knee_range, "--knee-range"))
     bounds.validate()
@@ -192,25 +183,10 @@ def _optimize_assist(args: argparse.Namespace) -> int:
     return 0
 
 
-def _add_task_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--duration", type=float, default=1.0, help="lift duration in s (default 1.0)")
-    p.add_argument("--stature", type=float, default=None, help="subject stature in m")
-    p.add_argument("--mass", type=float, default=None, help="subject body mass in kg")
-    p.add_argument("--objective", choices=("effort", "normalized"), default="effort")
-    p.add_argument("--box-size", type=float, nargs=3, metavar=("D", "W", "H"), default=list(LiftTask().box_size),
-                   help="box depth (x), width (y) and height (z) in m (default %(default)s); the grip width must "
-                        "fit the width")
-    p.add_argument("--joint-limit-weight", type=float, default=LiftTask().joint_limit_weight, metavar="C",
-                   help="weight of the discomfort term (joint limits, spine and hip displacement from neutral) in "
-                        "N²·m² for the reference male, scaled by the subject's (mass × stature)² with the effort "
-                        "objective (default %(default)g; 0 = the plain objective)")
-    p.add_argument("--symmetry", choices=SYMMETRY, default="auto",
-                   help="mirror-symmetric solve: auto (when the task is symmetric; default), on (required) or off")
-    p.add_argument("--technique", choices=TECHNIQUES, default=TECHNIQUES[0],
-                   help="lifting technique at lift-off: free (the model's choice; default), squat (knees >= 90°) or "
-                        "stoop (Stoop–Squat Index > 90)")
-    p.add_argument("--chapter-model", action="store_true",
-                   help="the chapter's model (rigid joints, joint-limit discomfort only) instead of the human model")
+def _add_task_arguments(p: argparse.ArgumentParser, study: bool = True) -> None:
+    """The task options (task_fields; `study`: those of the studies, which vary the load and the assist) and the
+    problem's and the solver's."""
+    add_options(p, study=study)
     p.add_argument("--solver", choices=("ipopt", "sqp"), default="ipopt")
     p.add_argument("--control-points", type=int, default=6, help="B-spline control points per DOF")
     p.add_argument("--times", type=int, default=11, help="time-grid points")
@@ -244,12 +220,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--hessian", choices=("quasi-static", "exact"), default="quasi-static")
     p.set_defaults(func=_compile)
     p = sub.add_parser("lift", help="predict a lift and print a summary")
-    p.add_argument("--load", type=float, default=15.0, help="load mass in kg (default 15)")
-    p.add_argument("--waist-assist", type=float, default=0.0, help="hip extension assist per side, N·m")
-    p.add_argument("--knee-assist", type=float, default=0.0, help="knee extension assist per side, N·m")
-    p.add_argument("--assist-mode", choices=("constant", "spring"), default="constant",
-                   help="constant moment (N·m) or spring (values are stiffnesses in N·m/rad)")
-    _add_task_arguments(p)
+    _add_task_arguments(p, study=False)
     p.add_argument("--out", metavar="F.json", help="write the prediction as JSON")
     p.add_argument("--csv", metavar="F.csv", help="write the time series as CSV")
     p.add_argument("--bag", metavar="DIR", help="record the prediction as a rosbag2 (MCAP) in the new folder DIR: "

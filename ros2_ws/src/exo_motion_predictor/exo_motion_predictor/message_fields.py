@@ -17,7 +17,8 @@ import numpy as np
 
 from .body_model import ASSIST_DOF, ASSIST_JOINTS
 from .results import Prediction
-from .tasks import ASSIST_MODES, OBJECTIVES, SYMMETRY, TECHNIQUES, LiftTask
+from .task_fields import task_wire
+from .tasks import OBJECTIVES, LiftTask
 
 
 @dataclass(frozen=True)
@@ -68,28 +69,16 @@ def header(stamp: Any, frame_id: str) -> Msg:
     return Msg("std_msgs/msg/Header", {"stamp": stamp, "frame_id": frame_id})
 
 
+def _same(v: Any) -> Any:
+    return v
+
+
+_MESSAGE_VALUE = {"point": point, "numbers": _f64, "strings": list}  # wire value -> message value, by kind
+
+
 def task_message(task: LiftTask) -> Msg:
-    """exo_msgs/LiftTask of a core task: every field (the .msg's defaults are not relied on), weights by name."""
-    a = task.assist
-    fields: dict[str, Any] = dict(
-        load_mass=float(task.load_mass), grip_width=float(task.grip_width), lift_duration=float(task.duration),
-        assist_mode=ASSIST_MODES.index(a.mode), waist_assist=float(a.waist), knee_assist=float(a.knee),
-        waist_neutral=float(a.waist_neutral), knee_neutral=float(a.knee_neutral),
-        assist_profile_times=_f64(a.profile_times), waist_assist_profile=_f64(a.waist_profile),
-        knee_assist_profile=_f64(a.knee_profile), subject_stature=float(task.stature or 0.0),
-        subject_mass=float(task.mass or 0.0), objective=OBJECTIVES.index(task.objective),
-        box_depth=float(task.box_size[0]), box_width=float(task.box_size[1]), box_height=float(task.box_size[2]),
-        joint_limit_weight=float(task.joint_limit_weight), symmetry=SYMMETRY.index(task.symmetry),
-        technique=TECHNIQUES.index(task.technique), chapter_model=not task.human_model,
-        use_default_load_start=task.load_start is None, use_default_load_end=task.load_end is None)
-    if task.load_start is not None:
-        fields["load_start"] = point(task.load_start)
-    if task.load_end is not None:
-        fields["load_end"] = point(task.load_end)
-    if task.joint_weights:
-        fields["joint_weight_names"] = list(task.joint_weights)
-        fields["joint_weights"] = _f64(list(task.joint_weights.values()))
-    return Msg("exo_msgs/msg/LiftTask", fields)
+    """exo_msgs/LiftTask of a core task: every field (the .msg's defaults are not relied on; task_fields)."""
+    return Msg("exo_msgs/msg/LiftTask", {w.name: _MESSAGE_VALUE.get(w.kind, _same)(v) for w, v in task_wire(task)})
 
 
 def assist_profile(times, torques, angles=None, head: Msg | None = None) -> Msg:

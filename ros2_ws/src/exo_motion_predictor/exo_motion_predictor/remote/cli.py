@@ -26,6 +26,7 @@ import os
 import sys
 from pathlib import Path
 
+from ..task_fields import add_options, given_options
 from . import protocol as P
 from . import zenoh_config
 
@@ -71,15 +72,8 @@ def _task_from_args(args) -> dict:
         task = json.loads(Path(args.task_file).read_text(encoding="utf-8"))
         if not isinstance(task, dict):
             raise SystemExit("exo-remote: error: --task-file must hold a JSON object")
-    for name, value in (("load_mass", args.load), ("waist_assist", args.waist_assist),
-                        ("knee_assist", args.knee_assist), ("lift_duration", args.duration),
-                        ("assist_mode", args.assist_mode), ("objective", args.objective),
-                        ("joint_limit_weight", args.joint_limit_weight), ("symmetry", args.symmetry),
-                        ("technique", args.technique), ("chapter_model", args.chapter_model or None)):
-        if value is not None:
-            task[name] = value
-    if args.box_size is not None:
-        task.update(zip(("box_depth", "box_width", "box_height"), args.box_size))
+    for field, value in given_options(args):
+        task.update({w.name: P.json_value(w.kind, v) for w, v in field.wire_values(value)})
     return task
 
 
@@ -205,7 +199,7 @@ def cmd_schema(args) -> int:  # noqa: ARG001
     return EXIT_OK
 
 
-def main(argv: list[str] | None = None) -> int:
+def build_parser() -> argparse.ArgumentParser:
     common = _common()
     ap = argparse.ArgumentParser(prog="exo-remote", description="Plan lifts on a remote planner over Zenoh, watch "
                                  "its predictions, find planners (no ROS needed).",
@@ -213,24 +207,7 @@ def main(argv: list[str] | None = None) -> int:
     sub = ap.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("plan", parents=[common], help="plan one lift and print the prediction")
-    p.add_argument("--load", type=float, default=None, help="load mass [kg] (LiftTask.load_mass)")
-    p.add_argument("--waist-assist", type=float, default=None, help="waist assist [N.m] (or N.m/rad for SPRING)")
-    p.add_argument("--knee-assist", type=float, default=None, help="knee assist [N.m] (or N.m/rad for SPRING)")
-    p.add_argument("--duration", type=float, default=None, help="lift duration [s]")
-    p.add_argument("--assist-mode", choices=P.ASSIST_MODE_NAMES, default=None)
-    p.add_argument("--objective", choices=P.OBJECTIVE_NAMES, default=None)
-    p.add_argument("--box-size", type=float, nargs=3, metavar=("D", "W", "H"), default=None,
-                   help="box depth (x), width (y) and height (z) [m] (LiftTask.box_depth/box_width/box_height)")
-    p.add_argument("--joint-limit-weight", type=float, default=None, metavar="C",
-                   help="weight of the discomfort term (joint limits, spine and hip displacement from neutral) "
-                        "[N^2.m^2]; 0 = the plain objective")
-    p.add_argument("--symmetry", choices=("AUTO", "ON", "OFF"), type=str.upper, default=None,
-                   help="mirror-symmetric solve: AUTO (when the task is symmetric), ON (required) or OFF")
-    p.add_argument("--chapter-model", action="store_true",
-                   help="the chapter's model (rigid joints, joint-limit discomfort only) instead of the human model")
-    p.add_argument("--technique", choices=("FREE", "SQUAT", "STOOP"), type=str.upper, default=None,
-                   help="lifting technique at lift-off: FREE (the model's choice), SQUAT (knees >= 90 deg) or "
-                        "STOOP (Stoop-Squat Index > 90)")
+    add_options(p, defaults=False)
     p.add_argument("--task-file", default=None, help="a JSON task (fields of exo_msgs/msg/LiftTask); the "
                                                       "options above override its fields")
     p.add_argument("--out", "-o", default=None, help="write the reply (JSON, exo.plan_reply/1) to this file")
@@ -255,9 +232,13 @@ def main(argv: list[str] | None = None) -> int:
 
     sc = sub.add_parser("schema", help="print the JSON schema of a lift task")
     sc.set_defaults(func=cmd_schema)
+    return ap
 
+
+def main(argv: list[str] | None = None) -> int:
+    ap = build_parser()
     args = ap.parse_args(argv)
-    if args.command == "plan" and args.load is None and args.task_file is None:
+    if args.command == "plan" and args.load_mass is None and args.task_file is None:
         ap.error("plan needs --load (or --task-file)")
     try:
         return args.func(args)

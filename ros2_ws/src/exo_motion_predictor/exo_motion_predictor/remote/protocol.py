@@ -1,8 +1,9 @@
 """The Zenoh protocol of the planner bridge: key expressions, JSON schemas, validation, payloads.
 
-Pure Python (json, math): no zenoh (the session configurations are ``zenoh_config``'s), no rclpy, no
-ROS message packages. The bridge node (``exo_motion_predictor.ros.zenoh_bridge_node``) and the
-client (``exo_motion_predictor.remote.client``) both use it, so both sides agree on one schema.
+Pure Python (json, math; the task's fields are the core's ``task_fields``): no zenoh (the session
+configurations are ``zenoh_config``'s), no rclpy, no ROS message packages. The bridge node
+(``exo_motion_predictor.ros.zenoh_bridge_node``) and the client (``exo_motion_predictor.remote.client``)
+both use it, so both sides agree on one schema.
 
 Key expressions (``NS`` = the bridge's ``namespace`` parameter, one key chunk):
 
@@ -28,9 +29,9 @@ Query selector parameters of ``plan_lift``: ``request_id`` (1-64 characters of
 makes one when absent) and ``cache`` (``false`` skips the bridge's cache of repeated tasks).
 
 The task (schema ``exo.lift_task/1``) is a JSON object with the fields of ``exo_msgs/msg/LiftTask``
-(same names, units and defaults; see ``TASK_FIELDS``). ``load_mass`` is required; every other
-field may be left out and then takes the message's default. Points are ``{"x", "y", "z"}``
-objects (a list of three numbers is accepted too); a given ``load_start``/``load_end`` implies
+(same names, units and defaults; see ``TASK_FIELDS``, from ``task_fields``). ``load_mass`` is
+required; every other field may be left out and then takes the message's default. Points are
+``{"x", "y", "z"}`` objects (a list of three numbers is accepted too); a given ``load_start``/``load_end`` implies
 ``use_default_load_start``/``use_default_load_end`` false. Enumerations take the message's
 integer or its constant's name (``"SPRING"``, ``"NORMALIZED"``, ``"SYMMETRY_OFF"``, ``"TECHNIQUE_SQUAT"``; the
 symmetry and technique names also without their prefix: ``"off"``, ``"squat"``), case-insensitive. Numbers must be finite;
@@ -51,6 +52,8 @@ from dataclasses import dataclass
 from typing import Any, Mapping
 
 from ..result_codes import ResultCode
+from ..task_fields import (ASSIST_MODE_NAMES, FIELDS, OBJECTIVE_NAMES, REQUIRED, SYMMETRY_NAMES, TECHNIQUE_NAMES,
+                           TaskField, task_wire, wire_fields)
 
 TASK_SCHEMA = "exo.lift_task/1"
 REPLY_SCHEMA = "exo.plan_reply/1"
@@ -68,65 +71,25 @@ JSON_ENCODING = "application/json"
 CDR_ENCODING = "application/cdr"
 
 
-ASSIST_MODE_NAMES = ("CONSTANT", "SPRING", "PROFILE")
-OBJECTIVE_NAMES = ("EFFORT", "NORMALIZED")
-SYMMETRY_NAMES = ("SYMMETRY_AUTO", "SYMMETRY_ON", "SYMMETRY_OFF")
-TECHNIQUE_NAMES = ("TECHNIQUE_FREE", "TECHNIQUE_SQUAT", "TECHNIQUE_STOOP")
 PHASE_NAMES = ("QUEUED", "BUILDING", "SOLVING")
 
-REQUIRED = object()
 
-# name: (kind, default, description). Kinds: number, bool, point, enum:<names>, numbers, strings.
-# Defaults and descriptions are those of exo_msgs/msg/LiftTask.msg.
+def _json_defaults(field: TaskField) -> tuple:
+    """The JSON task's defaults of a task field's wire fields: the message's (the core default's values); none
+    for a load point and its use_default flag, which follow from whether the point is given."""
+    if field.required:
+        return (REQUIRED,) * len(field.wire)
+    if any(w.kind == "point" for w in field.wire):
+        return (None,) * len(field.wire)
+    return tuple(field.encode(field.default))
+
+
+# name: (kind, default, description), of task_fields.FIELDS. Kinds: number, bool, point, enum, numbers, strings.
 TASK_FIELDS: dict[str, tuple[str, Any, str]] = {
-    "load_mass": ("number", REQUIRED, "mass of the lifted load, 0 to 50 [kg]"),
-    "use_default_load_start": ("bool", None, "true: ignore load_start, use the default start (0.5 m high, 0.25 m "
-                                             "in front of the heels); default: false when load_start is given"),
-    "load_start": ("point", None, "box centre at the start of the lift, inertial frame [m]"),
-    "use_default_load_end": ("bool", None, "true: ignore load_end, use the start raised 0.15 m; default: false "
-                                           "when load_end is given"),
-    "load_end": ("point", None, "box centre at the end of the lift, inertial frame [m]"),
-    "grip_width": ("number", 0.30, "distance between the hands (grip points) along y, 0.1 to 0.6 [m]"),
-    "box_depth": ("number", 0.25, "box size along x (front to back), 0.05 to 0.8 [m]"),
-    "box_width": ("number", 0.26, "box size along y (between the handle faces), 0.05 to 0.8, and box_width <= "
-                                  "grip_width <= box_width + 0.1 [m]"),
-    "box_height": ("number", 0.20, "box size along z, 0.05 to 0.8; the box's bottom stays above the ground [m]"),
-    "lift_duration": ("number", 1.0, "duration of the lift, 0.3 to 10 [s]"),
-    "assist_mode": ("enum", 0, "CONSTANT (0), SPRING (1) or PROFILE (2)"),
-    "waist_assist": ("number", 0.0, "hip extension assist per side: moment (CONSTANT, |.| <= 100) [N.m] or "
-                                    "stiffness (SPRING, |.| <= 200) [N.m/rad]"),
-    "knee_assist": ("number", 0.0, "knee extension assist per side, as waist_assist [N.m or N.m/rad]"),
-    "waist_neutral": ("number", 0.0, "SPRING: hip flexion angle at which the waist moment is zero [rad]"),
-    "knee_neutral": ("number", 0.0, "SPRING: knee flexion angle at which the knee moment is zero [rad]"),
-    "assist_profile_times": ("numbers", (), "PROFILE: >= 2 strictly increasing times spanning [0, lift_duration] [s]"),
-    "waist_assist_profile": ("numbers", (), "PROFILE: hip extension moment per side at each profile time [N.m]"),
-    "knee_assist_profile": ("numbers", (), "PROFILE: knee extension moment per side at each profile time [N.m]"),
-    "subject_stature": ("number", 0.0, "standing height of the subject; 0 = the planner's default subject [m]"),
-    "subject_mass": ("number", 0.0, "body mass of the subject; 0 = the planner's default subject [kg]"),
-    "objective": ("enum", 0, "EFFORT (0) or NORMALIZED (1)"),
-    "joint_limit_weight": ("number", 2500.0, "weight c of the discomfort term c.int sum [phi(q) + gamma (q/range)^2] dt "
-                                             "(joint limits; spine and hip displacement from neutral) added to the "
-                                             "objective, >= 0, for the reference male (78 kg, 1.755 m; with the "
-                                             "effort objective scaled by the subject's (mass x stature)^2); 0 = the "
-                                             "plain objective [N^2.m^2]"),
-    "joint_weight_names": ("strings", (), "DOF names of the joint weights, e.g. lumbar_flexion"),
-    "joint_weights": ("numbers", (), "objective weights >= 0, one per joint_weight_names entry (or one per DOF "
-                                     "when joint_weight_names is empty) [1]"),
-    "symmetry": ("enum", 0, "SYMMETRY_AUTO (0): mirrored left and right sides when the task is symmetric about "
-                            "the sagittal plane (load path at y = 0), SYMMETRY_ON (1): mirrored sides (a task "
-                            "that is not symmetric is invalid) or SYMMETRY_OFF (2): the full problem; the names "
-                            "also without SYMMETRY_ (AUTO, ON, OFF)"),
-    "technique": ("enum", 0, "TECHNIQUE_FREE (0): the model's choice, TECHNIQUE_SQUAT (1): knees bent at least "
-                             "90 deg at lift-off, TECHNIQUE_STOOP (2): Stoop-Squat Index above 90 at lift-off; the "
-                             "names also without TECHNIQUE_ (FREE, SQUAT, STOOP)"),
-    "chapter_model": ("bool", False, "true: the chapter's model (rigid joints, joint-limit discomfort only); false: "
-                                     "the human model (passive joint moments, the hamstrings' hip range, spine and "
-                                     "hip displacement from neutral)"),
-}
-_ENUMS = {"assist_mode": ASSIST_MODE_NAMES, "objective": OBJECTIVE_NAMES, "symmetry": SYMMETRY_NAMES,
-          "technique": TECHNIQUE_NAMES}
+    w.name: (w.kind, d, w.help) for f in FIELDS for w, d in zip(f.wire, _json_defaults(f))}
+_ENUMS = {w.name: w.names for w in wire_fields() if w.kind == "enum"}
 # Enumerations whose names are accepted without a common prefix too ("OFF" for "SYMMETRY_OFF").
-_ENUM_PREFIXES = {"symmetry": "SYMMETRY_", "technique": "TECHNIQUE_"}
+_ENUM_PREFIXES = {w.name: w.prefix for w in wire_fields() if w.prefix}
 _REQUEST_ID = re.compile(r"^[A-Za-z0-9_.\-]{1,64}$")
 _NAMESPACE = re.compile(r"^[A-Za-z0-9_\-]{1,64}$")
 
@@ -366,34 +329,16 @@ def canonical_key(task: Mapping[str, Any]) -> str:
     return json.dumps(out, sort_keys=True, separators=(",", ":"))
 
 
+def json_value(kind: str, value: Any) -> Any:
+    """The JSON value of a wire value (task_fields) of the given kind."""
+    if kind == "point":
+        return {"x": float(value[0]), "y": float(value[1]), "z": float(value[2])}
+    return list(value) if kind in ("numbers", "strings") else value
+
+
 def task_to_json(task: Any) -> dict[str, Any]:
-    """The JSON task of a core ``tasks.LiftTask`` (as conversions.task_to_msg makes the message)."""
-    from ..tasks import ASSIST_MODES, OBJECTIVES, SYMMETRY, TECHNIQUES  # the core, without ROS
-    a = task.assist
-    out: dict[str, Any] = {
-        "load_mass": float(task.load_mass), "grip_width": float(task.grip_width),
-        "lift_duration": float(task.duration), "assist_mode": ASSIST_MODES.index(a.mode),
-        "waist_assist": float(a.waist), "knee_assist": float(a.knee),
-        "waist_neutral": float(a.waist_neutral), "knee_neutral": float(a.knee_neutral),
-        "assist_profile_times": [float(v) for v in a.profile_times],
-        "waist_assist_profile": [float(v) for v in a.waist_profile],
-        "knee_assist_profile": [float(v) for v in a.knee_profile],
-        "subject_stature": float(task.stature or 0.0), "subject_mass": float(task.mass or 0.0),
-        "objective": OBJECTIVES.index(task.objective),
-        "box_depth": float(task.box_size[0]), "box_width": float(task.box_size[1]),
-        "box_height": float(task.box_size[2]), "joint_limit_weight": float(task.joint_limit_weight),
-        "symmetry": SYMMETRY.index(task.symmetry), "technique": TECHNIQUES.index(task.technique),
-        "chapter_model": not task.human_model,
-    }
-    for end in ("start", "end"):
-        p = getattr(task, f"load_{end}")
-        out[f"use_default_load_{end}"] = p is None
-        if p is not None:
-            out[f"load_{end}"] = {"x": float(p[0]), "y": float(p[1]), "z": float(p[2])}
-    if task.joint_weights:
-        out["joint_weight_names"] = list(task.joint_weights)
-        out["joint_weights"] = [float(v) for v in task.joint_weights.values()]
-    return normalize_task(out)
+    """The complete JSON task of a core ``tasks.LiftTask`` (as conversions.task_to_msg makes the message)."""
+    return normalize_task({w.name: json_value(w.kind, v) for w, v in task_wire(task)})
 
 
 def task_json_schema() -> dict[str, Any]:

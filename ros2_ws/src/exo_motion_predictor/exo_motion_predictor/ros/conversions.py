@@ -1,7 +1,7 @@
 """Conversions between exo_msgs messages and the predictor core (tasks.LiftTask, results.Prediction)
 and the controller's assist plan. Pure functions over message objects: no rclpy node, no graph.
 
-Field names differ a little between the message and the core (``lift_duration`` vs ``duration``,
+Field names differ a little between the message and the core (task_fields: ``lift_duration`` vs ``duration``,
 ``waist_assist`` vs ``assist.waist``, ``box_depth``/``box_width``/``box_height`` vs ``box_size``, the
 enumerations as integers vs strings); error strings name the message field first, then give the
 core's reason, e.g. ``LiftTask.lift_duration: duration must be within [0.3, 10] s, got 20.0``.
@@ -23,32 +23,21 @@ from exo_msgs.msg import LiftTask as LiftTaskMsg
 from exo_msgs.msg import Prediction as PredictionMsg
 
 from .. import message_fields as mf
+from .. import task_fields
 from ..assist_playback import AssistPlan
 from ..checked_task import CheckedTask, check_task
 from ..continuation import continuation_task
 from ..result_codes import ResultCode
-from ..tasks import ASSIST_MODES, OBJECTIVES, SYMMETRY, TECHNIQUES, Assist, LiftTask, TaskError
+from ..tasks import OBJECTIVES, LiftTask, TaskError
 
-# Core TaskError field -> LiftTask message field, where the names differ (box_size[i]: BOX_FIELDS[i]).
-_MSG_FIELDS = {
-    "duration": "lift_duration", "stature": "subject_stature", "mass": "subject_mass",
-    "assist.mode": "assist_mode", "assist.waist": "waist_assist", "assist.knee": "knee_assist",
-    "assist.waist_neutral": "waist_neutral", "assist.knee_neutral": "knee_neutral",
-    "assist.profile_times": "assist_profile_times", "assist.waist_profile": "waist_assist_profile",
-    "assist.knee_profile": "knee_assist_profile",
-}
-BOX_FIELDS = ("box_depth", "box_width", "box_height")  # the message fields of the core's box_size, by axis
 _ERROR_PREFIX = "LiftTask"
 
 
 def msg_field(core_field: str | None) -> str | None:
     """The LiftTask message field of a core TaskError field (``duration`` -> ``lift_duration``, ``box_size[2]``
-    -> ``box_height``, ``joint_weights[lumbar_flexion]`` -> ``joint_weights``); None when it has none."""
-    base, _, index = (core_field or "").partition("[")
-    if base == "box_size" and index.rstrip("]").isdigit():
-        return BOX_FIELDS[int(index.rstrip("]"))]
-    name = _MSG_FIELDS.get(base, base)
-    return name if name in LiftTaskMsg.get_fields_and_field_types() else None
+    -> ``box_height``, ``joint_weights[lumbar_flexion]`` -> ``joint_weights``; task_fields.wire_field); None when
+    it has none."""
+    return task_fields.wire_field(core_field)
 
 
 def msg_task_error(exc: TaskError) -> TaskError:
@@ -62,15 +51,12 @@ def task_error_string(exc: TaskError) -> str:
     return f"{_ERROR_PREFIX}.{exc.field}: {exc.reason}" if exc.field else f"{_ERROR_PREFIX}: {exc.reason}"
 
 
-def _finite(name: str, value: float) -> float:
-    value = float(value)
-    if not math.isfinite(value):
-        raise TaskError(name, f"{name} must be a finite number, got {value!r}")
-    return value
-
-
 def _xyz(p: Point) -> tuple[float, float, float]:
     return (float(p.x), float(p.y), float(p.z))
+
+
+# message value -> wire value (task_fields), by kind
+_WIRE_VALUE = {"point": _xyz, "numbers": lambda v: [float(x) for x in v], "strings": lambda v: [str(x) for x in v]}
 
 
 def task_from_msg(msg: LiftTaskMsg, *, dof_names: Sequence[str] | None = None,
@@ -131,63 +117,8 @@ def _unchecked_task(msg: LiftTaskMsg, dof_names: Sequence[str] | None, default_s
                     default_mass: float | None) -> LiftTask:
     """The core task of a LiftTask message after the message's own checks (enumerations, finite box and subject,
     joint weights), before the task's."""
-    box = (float(msg.box_depth), float(msg.box_width), float(msg.box_height))
-    if msg.assist_mode >= len(ASSIST_MODES):
-        raise TaskError("assist_mode",
-                        f"assist_mode must be CONSTANT (0), SPRING (1) or PROFILE (2), got {msg.assist_mode}")
-    if msg.objective >= len(OBJECTIVES):
-        raise TaskError("objective", f"objective must be EFFORT (0) or NORMALIZED (1), got {msg.objective}")
-    if msg.symmetry >= len(SYMMETRY):
-        raise TaskError("symmetry", f"symmetry must be SYMMETRY_AUTO (0), SYMMETRY_ON (1) or SYMMETRY_OFF (2), "
-                                    f"got {msg.symmetry}")
-    if msg.technique >= len(TECHNIQUES):
-        raise TaskError("technique", f"technique must be TECHNIQUE_FREE (0), TECHNIQUE_SQUAT (1) or TECHNIQUE_STOOP "
-                                     f"(2), got {msg.technique}")
-    for name, v in zip(BOX_FIELDS, box):
-        _finite(name, v)
-    subject = {}
-    for name, key, default in (("subject_stature", "stature", default_stature),
-                               ("subject_mass", "mass", default_mass)):
-        v = _finite(name, getattr(msg, name))
-        if v < 0:
-            raise TaskError(name, f"{name} must be > 0 (or 0 for the default subject), got {v}")
-        subject[key] = v if v > 0 else (default if default else None)
-    names = [str(n) for n in msg.joint_weight_names]
-    weights = [float(w) for w in msg.joint_weights]
-    joint_weights = None
-    if names:
-        if len(weights) != len(names):
-            raise TaskError("joint_weights", f"joint_weights must have one value per joint_weight_names entry "
-                                             f"({len(names)}), got {len(weights)}")
-        if len(set(names)) != len(names):
-            raise TaskError("joint_weight_names", f"joint_weight_names must be unique, got {names}")
-        if dof_names is not None:
-            unknown = [n for n in names if n not in dof_names]
-            if unknown:
-                raise TaskError("joint_weight_names", f"joint_weight_names: unknown DOF names {unknown}")
-        joint_weights = dict(zip(names, weights))
-    elif weights:
-        if dof_names is None:
-            raise TaskError("joint_weights", "joint_weights without joint_weight_names need the model's DOF order")
-        if len(weights) != len(dof_names):
-            raise TaskError("joint_weights", f"joint_weights without joint_weight_names must have one weight per DOF "
-                                             f"({len(dof_names)}), got {len(weights)}")
-        joint_weights = dict(zip(dof_names, weights))
-    assist = Assist(
-        waist=float(msg.waist_assist), knee=float(msg.knee_assist), mode=ASSIST_MODES[msg.assist_mode],
-        waist_neutral=float(msg.waist_neutral), knee_neutral=float(msg.knee_neutral),
-        profile_times=tuple(float(v) for v in msg.assist_profile_times),
-        waist_profile=tuple(float(v) for v in msg.waist_assist_profile),
-        knee_profile=tuple(float(v) for v in msg.knee_assist_profile))
-    task = LiftTask(
-        load_mass=float(msg.load_mass),
-        load_start=None if msg.use_default_load_start else _xyz(msg.load_start),
-        load_end=None if msg.use_default_load_end else _xyz(msg.load_end),
-        grip_width=float(msg.grip_width), duration=float(msg.lift_duration), assist=assist,
-        stature=subject["stature"], mass=subject["mass"], joint_weights=joint_weights,
-        objective=OBJECTIVES[msg.objective], box_size=box, joint_limit_weight=float(msg.joint_limit_weight),
-        symmetry=SYMMETRY[msg.symmetry], technique=TECHNIQUES[msg.technique], human_model=not msg.chapter_model)
-    return task
+    values = {w.name: _WIRE_VALUE.get(w.kind, lambda v: v)(getattr(msg, w.name)) for w in task_fields.wire_fields()}
+    return task_fields.task_from_wire(values, task_fields.Context(dof_names, default_stature, default_mass))
 
 
 def task_to_msg(task: LiftTask) -> LiftTaskMsg:
