@@ -4,7 +4,7 @@ Run: scripts/run.sh python benchmarks/bench_battery.py [--tasks floor_to_knuckle
      [--chapter-model] [--times 11] [--snapshots DIR] [--json FILE]
 
 Prints, per battery task (battery.py), one line: name, IPOPT status, iterations (all starts), solve time (build
-excluded), effort ∫Στ²dt and the measures of lift_measures.LiftMeasures (trunk angle from vertical, spine flexion, joints at
+excluded), effort ∫Στ²dt and the measures of lift.measures.LiftMeasures (trunk angle from vertical, spine flexion, joints at
 their limits, knee flexion and Stoop-Squat-Index at lift-off, end posture, pelvis yaw and roll, left-right
 asymmetry), the start postures (solve.START_POSTURES) with the objective each reached, the one refined and their
 spread, then every gate of data/human_gates.csv that applies to the task and fails, with its value against
@@ -24,11 +24,11 @@ import math
 from dataclasses import asdict
 from pathlib import Path
 
-from exo_motion_predictor.battery import battery
-from exo_motion_predictor.lift_measures import LiftMeasures, check_gates
-from exo_motion_predictor.problem import ProblemOptions
-from exo_motion_predictor.solve import predict_lift
-from exo_motion_predictor.tasks import SYMMETRY, task_with
+from exo_motion_predictor.lift.battery import battery
+from exo_motion_predictor.lift.measures import LiftMeasures, check_gates
+from exo_motion_predictor.lift.problem import ProblemOptions
+from exo_motion_predictor.lift.solve import predict_lift
+from exo_motion_predictor.lift.tasks import SYMMETRY, task_with
 
 
 def _finite(v: float) -> float | None:
@@ -71,7 +71,7 @@ def main() -> None:
         for r in failed:
             print(f"    {r.describe()}  [{r.source}]")
         if args.snapshots is not None:
-            from exo_motion_predictor.figures import snapshot_figure  # matplotlib only when figures are asked for
+            from exo_motion_predictor.studies.figures import snapshot_figure  # matplotlib only when figures are asked for
 
             snapshot_figure(pred, args.snapshots / f"{name}.png", titles=[name])
         report[name] = {

@@ -19,13 +19,13 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from exo_motion_predictor.battery import battery
-from exo_motion_predictor.body_model import Capsule, subject_model
-from exo_motion_predictor.kinematics import recursion
-from exo_motion_predictor.results import Prediction, evaluate
-from exo_motion_predictor.solve import predict_lift
-from exo_motion_predictor.study_store import StudyStore
-from exo_motion_predictor.tasks import LiftTask, assist_function
+from exo_motion_predictor.lift.battery import battery
+from exo_motion_predictor.body.body_model import Capsule, subject_model
+from exo_motion_predictor.body.kinematics import recursion
+from exo_motion_predictor.lift.results import Prediction, evaluate
+from exo_motion_predictor.lift.solve import predict_lift
+from exo_motion_predictor.studies.store import StudyStore
+from exo_motion_predictor.lift.tasks import LiftTask, assist_function
 
 FINE = 4  # finer grid: this many intervals per grid interval
 

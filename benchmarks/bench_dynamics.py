@@ -48,9 +48,9 @@ import casadi as ca  # noqa: E402
 import numpy as np  # noqa: E402
 import pinocchio as pin  # noqa: E402
 
-from exo_motion_predictor import derivatives, dynamics, kinematics  # noqa: E402
-from exo_motion_predictor.body_model import HumanModel, random_state  # noqa: E402
-from exo_motion_predictor.dynamics import ExternalForce, ExternalMoment  # noqa: E402
+from exo_motion_predictor.body import derivatives, dynamics, kinematics  # noqa: E402
+from exo_motion_predictor.body.body_model import HumanModel, random_state  # noqa: E402
+from exo_motion_predictor.body.dynamics import ExternalForce, ExternalMoment  # noqa: E402
 from peers.biomod import model_biomod  # noqa: E402
 from timing import per_call  # noqa: E402
 

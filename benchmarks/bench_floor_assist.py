@@ -18,9 +18,9 @@ import argparse
 
 import numpy as np
 
-from exo_motion_predictor.battery import battery, battery_task
-from exo_motion_predictor.solve import predict_lift
-from exo_motion_predictor.tasks import task_with
+from exo_motion_predictor.lift.battery import battery, battery_task
+from exo_motion_predictor.lift.solve import predict_lift
+from exo_motion_predictor.lift.tasks import task_with
 
 
 def _moments(pred) -> dict[str, float]:

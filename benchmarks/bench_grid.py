@@ -18,9 +18,9 @@ from __future__ import annotations
 import argparse
 import statistics
 
-from exo_motion_predictor.problem import ProblemOptions
-from exo_motion_predictor.solve import SolverOptions, predict_lift
-from exo_motion_predictor.tasks import Assist, LiftTask
+from exo_motion_predictor.lift.problem import ProblemOptions
+from exo_motion_predictor.lift.solve import SolverOptions, predict_lift
+from exo_motion_predictor.lift.tasks import Assist, LiftTask
 
 CHAPTER = ProblemOptions(n_control=10, n_times=31)
 TASKS = {f"{load:g} kg {waist:g}/{knee:g} N·m{' 1.5 s' if duration != 1.0 else ''}":

@@ -35,10 +35,10 @@ import casadi as ca
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from exo_motion_predictor.compiled import COMPILED
-from exo_motion_predictor.problem import OBJECTIVE_SCALE, LiftProblem, ProblemOptions, cached_problem
-from exo_motion_predictor.solve import SolverOptions, task_parameters, _initial_guess, cached_solver, predict_lift
-from exo_motion_predictor.tasks import Assist, LiftTask
+from exo_motion_predictor.lift.compiled import COMPILED
+from exo_motion_predictor.lift.problem import OBJECTIVE_SCALE, LiftProblem, ProblemOptions, cached_problem
+from exo_motion_predictor.lift.solve import SolverOptions, task_parameters, _initial_guess, cached_solver, predict_lift
+from exo_motion_predictor.lift.tasks import Assist, LiftTask
 
 
 TRANSITION_BASES = ((15.0, 0.0, 0.0), (15.0, 20.0, 20.0), (15.0, 40.0, 10.0), (30.0, 0.0, 0.0), (30.0, 20.0, 20.0),

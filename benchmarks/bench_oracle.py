@@ -43,12 +43,12 @@ from bench_dynamics import PEER_PYTHON  # noqa: E402
 from timing import per_call  # noqa: E402
 from bench_lift import TRANSITION_BASES  # noqa: E402
 
-from exo_motion_predictor import solve  # noqa: E402
-from exo_motion_predictor.body_model import random_state  # noqa: E402
-from exo_motion_predictor.oracle import machine_code  # noqa: E402
-from exo_motion_predictor.problem import N_PRM, ProblemOptions, cached_problem  # noqa: E402
-from exo_motion_predictor.solve import SolverOptions, cached_solver, predict_lift, task_parameters  # noqa: E402
-from exo_motion_predictor.tasks import Assist, LiftTask  # noqa: E402
+from exo_motion_predictor.lift import solve  # noqa: E402
+from exo_motion_predictor.body.body_model import random_state  # noqa: E402
+from exo_motion_predictor.lift.oracle import machine_code  # noqa: E402
+from exo_motion_predictor.lift.problem import N_PRM, ProblemOptions, cached_problem  # noqa: E402
+from exo_motion_predictor.lift.solve import SolverOptions, cached_solver, predict_lift, task_parameters  # noqa: E402
+from exo_motion_predictor.lift.tasks import Assist, LiftTask  # noqa: E402
 
 
 def old_path_solver(problem) -> ca.Function:

@@ -50,7 +50,7 @@ def main() -> int:
 
     from exo_motion_predictor.ros.conversions import assist_profile_msg
     from exo_motion_predictor.ros.node_common import LATCHED
-    from exo_motion_predictor.simulated_wearer import minimum_jerk_lift
+    from exo_motion_predictor.assist.simulated_wearer import minimum_jerk_lift
 
     tag = uuid.uuid4().hex[:8]
     ns, plan_topic, js_topic = f"/bench_phase_{tag}", f"/bench/profile_{tag}", f"/bench/joint_states_{tag}"

@@ -39,10 +39,10 @@ def _figures(values) -> str:
 
 
 def solves(names: list[str]) -> None:
-    from exo_motion_predictor.battery import battery_task
-    from exo_motion_predictor.continuation import continue_lift
-    from exo_motion_predictor.solve import predict_lift
-    from exo_motion_predictor.splines import basis
+    from exo_motion_predictor.lift.battery import battery_task
+    from exo_motion_predictor.lift.continuation import continue_lift
+    from exo_motion_predictor.lift.solve import predict_lift
+    from exo_motion_predictor.body.splines import basis
 
     for name in names:
         task = battery_task(name)

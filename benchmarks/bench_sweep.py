@@ -20,9 +20,9 @@ import tempfile
 import time
 from pathlib import Path
 
-from exo_motion_predictor.problem import HESSIANS, ProblemOptions
-from exo_motion_predictor.solve import SolverOptions
-from exo_motion_predictor.studies import StudyGrid, run_sweep
+from exo_motion_predictor.lift.problem import HESSIANS, ProblemOptions
+from exo_motion_predictor.lift.solve import SolverOptions
+from exo_motion_predictor.studies.sweep import StudyGrid, run_sweep
 
 TARGET_S = 30.0  # s: the full 52-case sweep with 2 workers on two cores
 

@@ -81,7 +81,7 @@ code_inputs_hash() {  # every module of the core (a superset of compiled.py's gr
     local pkg="$WS/src/exo_motion_predictor/exo_motion_predictor"
     {
         echo "$1"
-        hash_files "$pkg"/*.py "$pkg"/data/*.csv
+        hash_files "$pkg"/*.py "$pkg"/{body,lift,studies,assist}/*.py "$pkg"/data/*.csv
         "${CC:-gcc}" --version 2>/dev/null | head -n 1
     } | sha256sum | cut -c1-64
 }

@@ -245,7 +245,7 @@ def check_shell_command(line: str) -> list[str]:
 def _check_console_script(line: str, head: str, args: list[str], source_file: Path) -> list[str]:
     source = source_file.read_text(encoding='utf-8')
     if head in ('exo-predict', 'exo-remote'):  # their task options are the task field list's
-        source += (CORE / 'task_fields.py').read_text(encoding='utf-8')
+        source += (CORE / 'lift' / 'task_fields.py').read_text(encoding='utf-8')
     errors = []
     if args and not args[0].startswith('-') and head in ('exo-predict', 'exo-remote'):
         if not _declares(source, args[0]):
@@ -375,7 +375,7 @@ def test_the_docs_links_within_a_file_resolve():
 
 
 def test_the_result_code_table_is_the_codes():
-    from exo_motion_predictor.result_codes import ResultCode
+    from exo_motion_predictor.lift.result_codes import ResultCode
 
     _, tables = prose_and_tables((REPO / 'docs' / 'remote-protocol.md').read_text(encoding='utf-8'))
     table = next(rows for _, rows in tables if rows[0][:2] == ['code', 'ROS `error_code`'])
@@ -396,7 +396,7 @@ def product_files() -> list[Path]:
 
 def test_no_tracker_numbers_rounds_or_machine_notes_in_product_files():
     files = product_files()
-    assert REPO / 'README.md' in files and CORE / 'solve.py' in files and REPO / 'docs' / 'design-log.md' in files
+    assert REPO / 'README.md' in files and CORE / 'lift' / 'solve.py' in files and REPO / 'docs' / 'design-log.md' in files
     hits = [f'{p.relative_to(REPO)}:{n}: {m.group(0)!r}' for p in files
             for n, line in enumerate(p.read_text(encoding='utf-8', errors='replace').splitlines(), 1)
             for m in TRACKER.finditer(line)]

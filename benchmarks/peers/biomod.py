@@ -26,7 +26,7 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(REPO / "ros2_ws" / "src" / "exo_motion_predictor"))
 
-from exo_motion_predictor.body_model import HumanModel  # noqa: E402
+from exo_motion_predictor.body.body_model import HumanModel  # noqa: E402
 
 
 def _rpy_matrix(roll: float, pitch: float, yaw: float) -> np.ndarray:

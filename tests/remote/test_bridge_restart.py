@@ -9,7 +9,7 @@ import uuid
 import pytest
 
 from exo_motion_predictor.remote.client import RemoteError, RemotePlanner
-from exo_motion_predictor.result_codes import ResultCode
+from exo_motion_predictor.lift.result_codes import ResultCode
 from processes import NodeProcess
 from ros_helpers import CONFIG
 

@@ -25,7 +25,7 @@ def test_defaults_of_the_json_task_are_the_message_defaults():
 def test_core_task_to_json_matches_the_message_conversion():
     from exo_motion_predictor.ros.conversions import task_to_msg
     from exo_motion_predictor.ros.json_messages import task_msg_from_json
-    from exo_motion_predictor.tasks import Assist, LiftTask
+    from exo_motion_predictor.lift.tasks import Assist, LiftTask
     task = LiftTask(load_mass=12.0, load_start=(0.3, 0.0, 0.4), duration=1.5,
                     assist=Assist(waist=40.0, knee=10.0, mode='spring', waist_neutral=0.2),
                     joint_weights={'lumbar_flexion': 2.0}, objective='normalized',
@@ -152,7 +152,7 @@ def test_range_errors_of_the_planner_name_the_field(fields, field):
     # string names the field the error reply carries.
     from exo_motion_predictor.ros.conversions import task_from_msg
     from exo_motion_predictor.ros.json_messages import task_msg_from_json
-    from exo_motion_predictor.tasks import TaskError
+    from exo_motion_predictor.lift.tasks import TaskError
     with pytest.raises(TaskError) as e:
         task_from_msg(task_msg_from_json(P.normalize_task({'load_mass': 5, **fields})))
     assert e.value.field == field, e.value

@@ -23,12 +23,12 @@ from trajectory_msgs.msg import JointTrajectory
 from exo_msgs.msg import AssistControllerState
 from exo_msgs.msg import LiftTask as LiftTaskMsg
 from exo_msgs.srv import PredictLift
-from exo_motion_predictor.assist_phase import PhaseLimits
+from exo_motion_predictor.assist.phase import PhaseLimits
 from exo_motion_predictor.ros.conversions import assist_profile_msg, duration_seconds
 from exo_motion_predictor.ros.node_common import LATCHED
-from exo_motion_predictor.simulated_wearer import WearerScript, minimum_jerk_lift
-from exo_motion_predictor.solve import predict_lift
-from exo_motion_predictor.tasks import Assist, LiftTask
+from exo_motion_predictor.assist.simulated_wearer import WearerScript, minimum_jerk_lift
+from exo_motion_predictor.lift.solve import predict_lift
+from exo_motion_predictor.lift.tasks import Assist, LiftTask
 from processes import NodeProcess
 from ros_helpers import CONFIG, Client, wait_until, wait_until_served
 

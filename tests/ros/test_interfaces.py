@@ -144,12 +144,12 @@ def test_types_import_with_agreed_fields_and_constants():
     for cls in (PredictLift.Response, ReplanLift.Response, PlanLift.Result):
         assert {k: getattr(cls, k) for k in ERROR_CODES} == ERROR_CODES
     # The one enum of result codes (planner, bridge, remote client) has the messages' values.
-    from exo_motion_predictor.result_codes import ResultCode
+    from exo_motion_predictor.lift.result_codes import ResultCode
     assert {c.name: c.ros for c in ResultCode if c.ros is not None} == ERROR_CODES
     assert [c for c in ResultCode if c.has_prediction] == ['SUCCESS', 'SOLVER_FAILED', 'TIMED_OUT']
     assert ResultCode.of_ros(PlanLift.Result.TIMED_OUT) is ResultCode.TIMED_OUT and ResultCode.of_ros(99) == 'INTERNAL'
     # A default-constructed task is the core's default task (message defaults = task_defaults.csv).
-    from exo_motion_predictor.tasks import LiftTask as CoreTask
+    from exo_motion_predictor.lift.tasks import LiftTask as CoreTask
     t, core = LiftTask(), CoreTask()
     assert (t.load_mass, t.grip_width, t.lift_duration) == (core.load_mass, core.grip_width, core.duration)
     assert (t.box_depth, t.box_width, t.box_height) == core.box_size

@@ -74,10 +74,10 @@ def client(planner):
 def core(client):
     """Core-API predictions with the planner's own options (read from the node), computed in a
     background thread while the tests run: core(task) -> results.Prediction."""
-    from exo_motion_predictor.problem import ProblemOptions
-    from exo_motion_predictor.solve import SolverOptions, predict_lift
-    from exo_motion_predictor.tasks import Assist
-    from exo_motion_predictor.tasks import LiftTask as CoreTask
+    from exo_motion_predictor.lift.problem import ProblemOptions
+    from exo_motion_predictor.lift.solve import SolverOptions, predict_lift
+    from exo_motion_predictor.lift.tasks import Assist
+    from exo_motion_predictor.lift.tasks import LiftTask as CoreTask
     names = ['problem.n_control', 'problem.n_times', 'problem.threads', 'problem.hessian', 'problem.compiled',
              'solver.name', 'solver.tol', 'solver.constraint_tol', 'solver.max_iter', 'max_solve_time']
     p = client.get_parameters(PLANNER, names)

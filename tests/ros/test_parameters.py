@@ -12,11 +12,11 @@ from rclpy.exceptions import InvalidParameterValueException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from exo_motion_predictor.assist_phase import PhaseLimits
-from exo_motion_predictor.problem import ProblemOptions
+from exo_motion_predictor.assist.phase import PhaseLimits
+from exo_motion_predictor.lift.problem import ProblemOptions
 from exo_motion_predictor.ros import exo_controller_node, lift_planner_node, simulated_wearer_node, zenoh_bridge_node
 from exo_motion_predictor.ros.parameters import ParameterSchema, SchemaError
-from exo_motion_predictor.solve import START_POSTURES, SolverOptions
+from exo_motion_predictor.lift.solve import START_POSTURES, SolverOptions
 
 REPO = Path(__file__).resolve().parents[2]
 CONFIG = REPO / 'ros2_ws' / 'src' / 'exo_motion_predictor' / 'config'

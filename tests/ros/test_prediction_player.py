@@ -88,7 +88,7 @@ def test_replay_without_a_prediction_is_refused(client):
 
 
 def test_late_subscriber_gets_the_robot_description(client):
-    from exo_motion_predictor.body_model import subject_model
+    from exo_motion_predictor.body.body_model import subject_model
 
     late = Client('player_late_subscriber')
     got = []
@@ -101,7 +101,7 @@ def test_late_subscriber_gets_the_robot_description(client):
 
 
 def test_a_prediction_plays_and_is_recorded(client, record_dir):
-    from exo_motion_predictor.body_model import subject_model
+    from exo_motion_predictor.body.body_model import subject_model
 
     resp = predict(client)
     pred = resp.prediction

@@ -14,7 +14,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from exo_motion_predictor.ros.conversions import assist_profile_msg
 from exo_motion_predictor.ros.node_common import LATCHED
-from exo_motion_predictor.simulated_wearer import minimum_jerk_lift
+from exo_motion_predictor.assist.simulated_wearer import minimum_jerk_lift
 from processes import NodeProcess, node_environment
 from ros_helpers import Client
 

@@ -9,10 +9,10 @@ import sys
 import time
 from pathlib import Path
 
-from .body_model import HumanModel
-from .compiled import COMPILED
-from .task_fields import add_options, options_task
-from .tasks import SYMMETRY, LiftTask, task_with
+from .body.body_model import HumanModel
+from .lift.compiled import COMPILED
+from .lift.task_fields import add_options, options_task
+from .lift.tasks import SYMMETRY, LiftTask, task_with
 
 
 def _model(args: argparse.Namespace) -> int:
@@ -32,8 +32,8 @@ def _model(args: argparse.Namespace) -> int:
 
 
 def _lift(args: argparse.Namespace) -> int:
-    from .problem import ProblemOptions
-    from .solve import predict_lift
+    from .lift.problem import ProblemOptions
+    from .lift.solve import predict_lift
 
     if args.bag:  # before the solve: a bag that cannot be written fails at once
         from .recording import typestore, write_bag
@@ -66,8 +66,8 @@ def _lift(args: argparse.Namespace) -> int:
 
 
 def _compile(args: argparse.Namespace) -> int:
-    from .oracle import compile_problem
-    from .problem import ProblemOptions, cached_problem
+    from .lift.oracle import compile_problem
+    from .lift.problem import ProblemOptions, cached_problem
 
     task = LiftTask(stature=args.stature, mass=args.mass, symmetry=args.symmetry)
     task.validate()
@@ -88,8 +88,8 @@ def _compile(args: argparse.Namespace) -> int:
 def _task_options(args: argparse.Namespace, threads: int = 1):
     """The task of the task options (task_fields; the others at their defaults) and the options of the common
     arguments; studies use one thread per solve (their workers run solves side by side)."""
-    from .problem import ProblemOptions
-    from .solve import SolverOptions
+    from .lift.problem import ProblemOptions
+    from .lift.solve import SolverOptions
 
     task = options_task(args)
     task.validate()
@@ -100,8 +100,8 @@ def _task_options(args: argparse.Namespace, threads: int = 1):
 
 
 def _sweep(args: argparse.Namespace) -> int:
-    from .figures import study_figures
-    from .studies import StudyGrid, run_sweep
+    from .studies.figures import study_figures
+    from .studies.sweep import StudyGrid, run_sweep
 
     grid = StudyGrid.parse(args.loads, args.waists, args.knees, baseline=not args.no_baseline)
     task, po, so = _task_options(args)
@@ -128,7 +128,7 @@ def _study_bags(result, overwrite: bool) -> list[Path]:
     import shutil
 
     from .recording import write_bag
-    from .studies import StudyStore
+    from .studies.sweep import StudyStore
 
     store, folder = StudyStore(result.out_dir), result.out_dir / "bags"
     if overwrite:
@@ -156,8 +156,8 @@ def _pair(text: str, name: str) -> tuple[float, float]:
 def _optimize_assist(args: argparse.Namespace) -> int:
     import json
 
-    from .assist_optimization import AssistBounds, best_grid_case, optimize_assist
-    from .studies import study_settings
+    from .studies.assist_optimization import AssistBounds, best_grid_case, optimize_assist
+    from .studies.sweep import study_settings
 
     bounds = AssistBounds(_pair(args.waist_range, "--waist-range"), _pair(args.knee_range, "--knee-range"))
     bounds.validate()

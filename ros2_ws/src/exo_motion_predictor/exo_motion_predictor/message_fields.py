@@ -15,10 +15,10 @@ from typing import Any, Callable
 
 import numpy as np
 
-from .body_model import ASSIST_DOF, ASSIST_JOINTS
-from .results import Prediction
-from .task_fields import task_wire
-from .tasks import OBJECTIVES, LiftTask
+from .body.body_model import ASSIST_DOF, ASSIST_JOINTS
+from .lift.results import Prediction
+from .lift.task_fields import task_wire
+from .lift.tasks import OBJECTIVES, LiftTask
 
 
 @dataclass(frozen=True)

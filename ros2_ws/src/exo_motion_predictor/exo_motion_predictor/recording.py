@@ -29,9 +29,9 @@ from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from scipy.spatial.transform import Rotation
 
 from . import message_fields as mf
-from .body_model import ASSIST_DOF, ASSIST_JOINTS, HumanModel, subject_model
-from .kinematics import recursion
-from .results import Prediction
+from .body.body_model import ASSIST_DOF, ASSIST_JOINTS, HumanModel, subject_model
+from .body.kinematics import recursion
+from .lift.results import Prediction
 
 # Topics of the player: robot_description in the node's namespace (as robot_state_publisher serves it), the
 # others relative to the node (``~/...``); a bag names them under the node's full name.

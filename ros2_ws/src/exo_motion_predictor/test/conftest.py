@@ -24,8 +24,8 @@ STUDY_GRID = dict(loads=(10.0, 15.0), waists=(0.0, 20.0), knees=(0.0, 20.0), bas
 
 @pytest.fixture(scope='session')
 def study_options():
-    from exo_motion_predictor.problem import ProblemOptions
-    from exo_motion_predictor.solve import SolverOptions
+    from exo_motion_predictor.lift.problem import ProblemOptions
+    from exo_motion_predictor.lift.solve import SolverOptions
 
     return ProblemOptions(**STUDY_PROBLEM), SolverOptions(**STUDY_SOLVER)
 
@@ -47,9 +47,9 @@ def small_study_and_reference(tmp_path_factory, study_cluster, study_options):
     predict_lift calls in this process (run while the cluster works: the workers are other processes)."""
     import threading
 
-    from exo_motion_predictor.solve import predict_lift
-    from exo_motion_predictor.studies import StudyGrid, run_sweep
-    from exo_motion_predictor.tasks import LiftTask
+    from exo_motion_predictor.lift.solve import predict_lift
+    from exo_motion_predictor.studies.sweep import StudyGrid, run_sweep
+    from exo_motion_predictor.lift.tasks import LiftTask
 
     po, so = study_options
     grid = StudyGrid(**STUDY_GRID)
@@ -80,7 +80,7 @@ def small_study(small_study_and_reference):
 
 @pytest.fixture(scope="module")
 def model():
-    from exo_motion_predictor.body_model import HumanModel
+    from exo_motion_predictor.body.body_model import HumanModel
 
     return HumanModel()
 
@@ -98,7 +98,7 @@ def ref(model, tmp_path_factory):
 def grip_accel_function(model):
     import casadi as ca
 
-    from exo_motion_predictor import kinematics
+    from exo_motion_predictor.body import kinematics
 
     q, qd, qdd = (ca.SX.sym(n, model.ndof) for n in ("q", "qd", "qdd"))
     fr = kinematics.recursion(model, q, qd, qdd)

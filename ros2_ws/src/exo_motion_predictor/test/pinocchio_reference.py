@@ -10,7 +10,7 @@ from importlib import resources
 import numpy as np
 import pinocchio as pin
 
-from exo_motion_predictor.body_model import HumanModel, random_state
+from exo_motion_predictor.body.body_model import HumanModel, random_state
 
 N_STATES = 200
 G = 9.81

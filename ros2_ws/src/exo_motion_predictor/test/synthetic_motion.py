@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from exo_motion_predictor.body_model import HumanModel
-from exo_motion_predictor.results import Trajectory
+from exo_motion_predictor.body.body_model import HumanModel
+from exo_motion_predictor.lift.results import Trajectory
 
 
 def trajectory(q, assist=None, duration: float = 1.0) -> Trajectory:

@@ -6,10 +6,10 @@ import math
 import numpy as np
 import pytest
 
-from exo_motion_predictor.assist_optimization import (AssistBounds, best_grid_case, box_quadratic_step,
+from exo_motion_predictor.studies.assist_optimization import (AssistBounds, best_grid_case, box_quadratic_step,
                                                       fixed_motion_model, optimize_assist)
-from exo_motion_predictor.results import fixed_motion_objective
-from exo_motion_predictor.tasks import LiftTask
+from exo_motion_predictor.lift.results import fixed_motion_objective
+from exo_motion_predictor.lift.tasks import LiftTask
 
 pytestmark = pytest.mark.timeout(900)
 

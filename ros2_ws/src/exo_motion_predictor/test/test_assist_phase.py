@@ -7,10 +7,10 @@ import math
 import numpy as np
 import pytest
 
-from exo_motion_predictor.assist_phase import PhaseLimits, PhaseTracker
-from exo_motion_predictor.assist_playback import (ASSIST_JOINTS, FAULT, FINISHED, PLAYING, AssistPlan,
+from exo_motion_predictor.assist.phase import PhaseLimits, PhaseTracker
+from exo_motion_predictor.assist.playback import (ASSIST_JOINTS, FAULT, FINISHED, PLAYING, AssistPlan,
                                                   AssistPlayback, limits_for)
-from exo_motion_predictor.simulated_wearer import WearerScript, minimum_jerk_lift
+from exo_motion_predictor.assist.simulated_wearer import WearerScript, minimum_jerk_lift
 
 J = ASSIST_JOINTS
 DT = 0.005           # command period [s]

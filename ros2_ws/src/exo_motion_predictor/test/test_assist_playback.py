@@ -6,7 +6,7 @@ import re
 import numpy as np
 import pytest
 
-from exo_motion_predictor.assist_playback import (ASSIST_JOINTS, FAULT, FINISHED, IDLE, PLAYING, AssistPlan,
+from exo_motion_predictor.assist.playback import (ASSIST_JOINTS, FAULT, FINISHED, IDLE, PLAYING, AssistPlan,
                                                   AssistPlayback, CommandMap, EncoderMap, MappingError,
                                                   PlaybackLimits, limits_for)
 
@@ -29,7 +29,7 @@ def playback(hip=100.0, knee=100.0, rate=math.inf, age=math.inf):
 
 
 def test_assist_joint_order_is_the_core_one():
-    from exo_motion_predictor.dynamics import ASSIST_JOINTS as CORE
+    from exo_motion_predictor.body.dynamics import ASSIST_JOINTS as CORE
     assert ASSIST_JOINTS == CORE
 
 

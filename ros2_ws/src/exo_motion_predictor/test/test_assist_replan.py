@@ -9,10 +9,10 @@ import math
 import numpy as np
 import pytest
 
-from exo_motion_predictor.assist_phase import START_RATE_STD, ObserverState, PhaseLimits
-from exo_motion_predictor.assist_playback import ASSIST_JOINTS, PLAYING, AssistPlan, AssistPlayback, limits_for
-from exo_motion_predictor.assist_replan import ReplanLimits, ReplanRequest, mapped_state
-from exo_motion_predictor.simulated_wearer import WearerScript, minimum_jerk_lift
+from exo_motion_predictor.assist.phase import START_RATE_STD, ObserverState, PhaseLimits
+from exo_motion_predictor.assist.playback import ASSIST_JOINTS, PLAYING, AssistPlan, AssistPlayback, limits_for
+from exo_motion_predictor.assist.replan import ReplanLimits, ReplanRequest, mapped_state
+from exo_motion_predictor.assist.simulated_wearer import WearerScript, minimum_jerk_lift
 
 J = ASSIST_JOINTS
 DT, JS_DT = 0.005, 0.01  # command and joint state periods [s]

@@ -1,17 +1,17 @@
-"""battery.py and lift_measures.py: the task battery's rows, and the measures and gates of synthetic lifts."""
+"""battery.py and lift/measures.py: the task battery's rows, and the measures and gates of synthetic lifts."""
 import json
 import math
 
 import numpy as np
 import pytest
 
-from exo_motion_predictor.battery import BatteryTask, battery, battery_task
-from exo_motion_predictor.body_model import HumanModel, subject_model
-from exo_motion_predictor.lift_measures import (NEAR_LIMIT, LiftMeasures, check_gates, gates, knuckle_height, task_classes,
+from exo_motion_predictor.lift.battery import BatteryTask, battery, battery_task
+from exo_motion_predictor.body.body_model import HumanModel, subject_model
+from exo_motion_predictor.lift.measures import (NEAR_LIMIT, LiftMeasures, check_gates, gates, knuckle_height, task_classes,
                                                 trunk_angle)
-from exo_motion_predictor.results import Prediction, Trajectory
+from exo_motion_predictor.lift.results import Prediction, Trajectory
 from synthetic_motion import both, posture, trajectory
-from exo_motion_predictor.tasks import LiftTask
+from exo_motion_predictor.lift.tasks import LiftTask
 
 FLOOR = ("floor_to_knuckle", "floor_to_knuckle_small", "floor_to_knuckle_large")
 REQUIRED = ("floor_to_knuckle", "floor_to_knuckle_5kg", "floor_to_knuckle_25kg", "knee_to_waist", "waist_to_shoulder",

@@ -9,8 +9,9 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from exo_motion_predictor import cli, dynamics, kinematics
-from exo_motion_predictor.body_model import HumanModel, random_state
+from exo_motion_predictor import cli
+from exo_motion_predictor.body import dynamics, kinematics
+from exo_motion_predictor.body.body_model import HumanModel, random_state
 from pinocchio_reference import PinRef, assert_torques_close, random_motion, read_data
 
 
@@ -79,7 +80,7 @@ def test_the_spheres_cover_the_capsules_to_2_mm(stature: float, mass: float) -> 
     """Every point of every capsule's surface lies within its max_gap (2 mm) of the capsule's spheres, which lie
     within the capsule but where it tapers: a box outside the spheres enters the capsule by at most 2 mm (with 7
     spheres on a thigh it entered by 1 cm)."""
-    from exo_motion_predictor.body_model import subject_model
+    from exo_motion_predictor.body.body_model import subject_model
 
     for capsule in subject_model(stature, mass).capsules():
         spheres = capsule.spheres()

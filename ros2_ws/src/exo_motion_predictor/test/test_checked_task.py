@@ -2,9 +2,9 @@
 the public predict_lift still checks every task."""
 import pytest
 
-from exo_motion_predictor import solve
-from exo_motion_predictor.checked_task import CheckedTask, check_task
-from exo_motion_predictor.tasks import LiftTask, TaskError
+from exo_motion_predictor.lift import solve
+from exo_motion_predictor.lift.checked_task import CheckedTask, check_task
+from exo_motion_predictor.lift.tasks import LiftTask, TaskError
 
 
 class Built(Exception):

@@ -21,12 +21,12 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from exo_motion_predictor.body_model import subject_model
-from exo_motion_predictor.compiled import PRUNE_AGE, compile_functions
-from exo_motion_predictor.oracle import PATH_FUNCTIONS, POINT_FUNCTIONS, Oracle, compile_problem
-from exo_motion_predictor.problem import N_PRM, IKProblem, LiftProblem, ProblemOptions
-from exo_motion_predictor.solve import Solver, SolverOptions, predict_lift, task_parameters
-from exo_motion_predictor.tasks import Assist, LiftTask
+from exo_motion_predictor.body.body_model import subject_model
+from exo_motion_predictor.lift.compiled import PRUNE_AGE, compile_functions
+from exo_motion_predictor.lift.oracle import PATH_FUNCTIONS, POINT_FUNCTIONS, Oracle, compile_problem
+from exo_motion_predictor.lift.problem import N_PRM, IKProblem, LiftProblem, ProblemOptions
+from exo_motion_predictor.lift.solve import Solver, SolverOptions, predict_lift, task_parameters
+from exo_motion_predictor.lift.tasks import Assist, LiftTask
 
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="no C compiler")
 
@@ -138,7 +138,7 @@ def test_compilers_running_when_the_process_exits_are_killed(tmp_path):
     cc.write_text('#!/bin/sh\n[ "$1" = --version ] && { echo slow_cc 1; exit 0; }\n'
                   f'sleep 60 & echo $! > "{child}.part" && mv "{child}.part" "{child}"\nwait\n')
     cc.chmod(0o755)
-    script = ("import os, threading, time\nimport casadi as ca\nfrom exo_motion_predictor import compiled\n"
+    script = ("import os, threading, time\nimport casadi as ca\nfrom exo_motion_predictor.lift import compiled\n"
               "x = ca.SX.sym('x')\n"
               "threading.Thread(target=compiled.compile_functions, daemon=True,\n"
               "                 args=(['slow'], 'key', lambda name: ca.Function(name, [x], [x * x]))).start()\n"
@@ -242,12 +242,13 @@ def test_a_solve_takes_the_same_iterates_compiled_and_in_the_virtual_machine(def
 def test_the_sources_digest_covers_the_graphs_data_not_the_battery_or_the_gates(tmp_path, monkeypatch):
     """Editing the task battery or the human gates (read by no graph module) keeps the machine code; editing
     a graph module's data (the DOF table) makes it stale."""
-    from exo_motion_predictor import compiled
+    from exo_motion_predictor.lift import compiled
 
     copy = tmp_path / "pkg"
     shutil.copytree(compiled._PACKAGE / "data", copy / "data")
     for module in compiled._GRAPH_MODULES:
-        shutil.copy(compiled._PACKAGE / f"{module}.py", copy)
+        (copy / module).parent.mkdir(exist_ok=True)
+        shutil.copy(compiled._PACKAGE / f"{module}.py", copy / f"{module}.py")
     monkeypatch.setattr(compiled, "_PACKAGE", copy)
     before = compiled._sources_digest()
     for name in compiled._OTHER_DATA:

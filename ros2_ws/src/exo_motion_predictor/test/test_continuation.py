@@ -7,10 +7,10 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from exo_motion_predictor.continuation import continuation_task, continue_lift
-from exo_motion_predictor.solve import predict_lift
-from exo_motion_predictor.splines import basis
-from exo_motion_predictor.tasks import DEFAULTS, Assist, LiftTask, Continuation, TaskError
+from exo_motion_predictor.lift.continuation import continuation_task, continue_lift
+from exo_motion_predictor.lift.solve import predict_lift
+from exo_motion_predictor.body.splines import basis
+from exo_motion_predictor.lift.tasks import DEFAULTS, Assist, LiftTask, Continuation, TaskError
 
 MEASURED = ("right_hip_flexion", "left_hip_flexion", "right_knee_flexion", "left_knee_flexion")
 

@@ -12,11 +12,11 @@ from geometry_msgs.msg import Point  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint  # noqa: E402
 
 from exo_msgs.msg import LiftTask as LiftTaskMsg  # noqa: E402
-from exo_motion_predictor.body_model import subject_model  # noqa: E402
-from exo_motion_predictor.results import Prediction, Trajectory  # noqa: E402
-from exo_motion_predictor.result_codes import ResultCode  # noqa: E402
+from exo_motion_predictor.body.body_model import subject_model  # noqa: E402
+from exo_motion_predictor.lift.results import Prediction, Trajectory  # noqa: E402
+from exo_motion_predictor.lift.result_codes import ResultCode  # noqa: E402
 from exo_motion_predictor.ros import conversions as conv  # noqa: E402
-from exo_motion_predictor.tasks import Assist, LiftTask, TaskError  # noqa: E402
+from exo_motion_predictor.lift.tasks import Assist, LiftTask, TaskError  # noqa: E402
 
 pytestmark = pytest.mark.ros
 
@@ -195,7 +195,7 @@ def test_prediction_message_carries_every_field():
 def test_prediction_message_carries_the_human_gates_and_the_starts():
     """The gates checked on the motion (names, pass, value, threshold, margin) and the cold solve's starts (the
     one refined, each one's objective; NaN for one that did not converge) reach the message."""
-    from exo_motion_predictor.results import StartResult
+    from exo_motion_predictor.lift.results import StartResult
 
     pred = fake_prediction()
     pred.start = "bent_knees"

@@ -14,10 +14,10 @@ import pinocchio as pin
 import pytest
 from scipy.integrate import solve_ivp
 
-from exo_motion_predictor import derivatives, dynamics, kinematics
-from exo_motion_predictor.body_model import ASSIST_DOF, ASSIST_JOINTS, HumanModel, random_state
-from exo_motion_predictor.dynamics import ExternalForce, ExternalMoment
-from exo_motion_predictor.tasks import assist_law
+from exo_motion_predictor.body import derivatives, dynamics, kinematics
+from exo_motion_predictor.body.body_model import ASSIST_DOF, ASSIST_JOINTS, HumanModel, random_state
+from exo_motion_predictor.body.dynamics import ExternalForce, ExternalMoment
+from exo_motion_predictor.lift.tasks import assist_law
 from pinocchio_reference import G, LOADED_SEGMENTS, N_STATES, PinRef, assert_torques_close, grips_local, random_motion
 
 

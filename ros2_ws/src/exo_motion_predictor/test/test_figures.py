@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from exo_motion_predictor import figures
-from exo_motion_predictor.studies import StudyStore, load_study
+from exo_motion_predictor.studies import figures
+from exo_motion_predictor.studies.sweep import StudyStore, load_study
 
 pytestmark = [pytest.mark.timeout(900), pytest.mark.slow]
 

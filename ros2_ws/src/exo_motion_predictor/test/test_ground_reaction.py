@@ -22,8 +22,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from exo_motion_predictor import dynamics
-from exo_motion_predictor.body_model import HumanModel, random_state
+from exo_motion_predictor.body import dynamics
+from exo_motion_predictor.body.body_model import HumanModel, random_state
 from pinocchio_reference import PinRef, grips_local
 
 TORQUE_TOL = 1e-8  # N·m (N for the prismatic global DOF)

@@ -14,11 +14,11 @@ import math
 import numpy as np
 import pytest
 
-from exo_motion_predictor.battery import battery_task
-from exo_motion_predictor.lift_measures import LiftMeasures, check_gates
-from exo_motion_predictor.results import Prediction
-from exo_motion_predictor.solve import predict_lift
-from exo_motion_predictor.tasks import task_with
+from exo_motion_predictor.lift.battery import battery_task
+from exo_motion_predictor.lift.measures import LiftMeasures, check_gates
+from exo_motion_predictor.lift.results import Prediction
+from exo_motion_predictor.lift.solve import predict_lift
+from exo_motion_predictor.lift.tasks import task_with
 from test_ground_reaction import recheck
 
 pytestmark = pytest.mark.slow

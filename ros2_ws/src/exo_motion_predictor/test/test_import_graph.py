@@ -80,14 +80,15 @@ def test_imports_go_only_to_lower_layers():
 def test_the_check_sees_imports():
     """The graph is not empty: known arrows are found (a parser that found nothing would pass the test above)."""
     modules = _modules()
-    assert "kinematics" in _runtime_imports("dynamics", modules["dynamics"], set(modules))
+    assert "body.kinematics" in _runtime_imports("body.dynamics", modules["body.dynamics"], set(modules))
     assert "ros.conversions" in _runtime_imports("ros.exo_controller_node", modules["ros.exo_controller_node"],
                                                  set(modules))
-    assert "results" not in _runtime_imports("strategy", modules["strategy"], set(modules))  # TYPE_CHECKING only
+    assert "lift.results" not in _runtime_imports("lift.strategy", modules["lift.strategy"],
+                                                  set(modules))  # TYPE_CHECKING only
     # the study's parts: the orchestrator over the cluster, the policy and the store over the grid
-    assert {"study_cluster", "study_policy", "study_store", "study_grid"} <= _runtime_imports(
-        "studies", modules["studies"], set(modules))
-    assert "study_grid" in _runtime_imports("study_store", modules["study_store"], set(modules))
+    assert {"studies.cluster", "studies.policy", "studies.store", "studies.grid"} <= _runtime_imports(
+        "studies.sweep", modules["studies.sweep"], set(modules))
+    assert "studies.grid" in _runtime_imports("studies.store", modules["studies.store"], set(modules))
 
 
 @pytest.mark.skipif(not README.is_file(), reason="the package outside its repository")
@@ -108,4 +109,4 @@ def test_the_planner_and_the_controller_import_nothing_from_remote(name):
     """Only the Zenoh bridge and the remote client use the Zenoh package; result codes are the core's."""
     modules = _modules()
     assert not {d for d in _runtime_imports(name, modules[name], set(modules)) if d.startswith("remote.")}
-    assert "result_codes" in _runtime_imports("ros.lift_planner_node", modules["ros.lift_planner_node"], set(modules))
+    assert "lift.result_codes" in _runtime_imports("ros.lift_planner_node", modules["ros.lift_planner_node"], set(modules))

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from exo_motion_predictor import kinematics
-from exo_motion_predictor.body_model import HumanModel, random_state
+from exo_motion_predictor.body import kinematics
+from exo_motion_predictor.body.body_model import HumanModel, random_state
 from pinocchio_reference import N_STATES, PinRef, grips_local
 
 

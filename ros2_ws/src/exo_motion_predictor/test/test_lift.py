@@ -16,14 +16,14 @@ import numpy as np
 import pytest
 from scipy.integrate import trapezoid
 
-from exo_motion_predictor import dynamics
-from exo_motion_predictor.body_model import subject_model
+from exo_motion_predictor.body import dynamics
+from exo_motion_predictor.body.body_model import subject_model
 from exo_motion_predictor.cli import main as cli_main
-from exo_motion_predictor.kinematics import recursion
-from exo_motion_predictor.problem import ProblemOptions, cached_problem
-from exo_motion_predictor.results import Prediction, evaluate, objective_values
-from exo_motion_predictor.solve import SolverOptions, predict_lift, task_parameters
-from exo_motion_predictor.tasks import DEFAULTS, Assist, LiftTask, TaskError, assist_function
+from exo_motion_predictor.body.kinematics import recursion
+from exo_motion_predictor.lift.problem import ProblemOptions, cached_problem
+from exo_motion_predictor.lift.results import Prediction, evaluate, objective_values
+from exo_motion_predictor.lift.solve import SolverOptions, predict_lift, task_parameters
+from exo_motion_predictor.lift.tasks import DEFAULTS, Assist, LiftTask, TaskError, assist_function
 from pinocchio_reference import read_data
 
 # solves can take minutes on two shared cores; the module-scoped fixtures run inside the first test that uses them
@@ -174,7 +174,7 @@ def test_symmetric_task_gives_a_symmetric_motion(solved, case):
 def test_the_mid_plane_lift_of_an_off_centre_task():
     """solve.mid_plane_task: the same lift with the load's path at y = 0 (x and z kept), solved with mirrored
     sides; the start of every solve with both sides free (solve._starts)."""
-    from exo_motion_predictor.solve import mid_plane_task
+    from exo_motion_predictor.lift.solve import mid_plane_task
 
     model = subject_model()
     start, end = LiftTask().load_positions(model)
@@ -338,7 +338,7 @@ def test_a_fine_grid_refines_the_best_of_the_coarse_grids_starts(monkeypatch):
     reports their progress, and lists the starts; it ends no higher (0.5 %) than a single-start solve without the
     coarse stage. The 30 kg task: both its start postures exist (the default task's bent-knee posture would put
     the thighs in the box)."""
-    from exo_motion_predictor import solve
+    from exo_motion_predictor.lift import solve
 
     task = LiftTask(load_mass=30.0)
     assert SOLVER.coarse_problem(FINE) == ProblemOptions(n_control=7, n_times=11)
@@ -397,7 +397,7 @@ def test_starts_are_validated():
 def test_the_coarse_start_settings_build_no_solver_of_their_own(solved):
     """The solvers of a problem do not depend on coarse_grid and coarse_tol (the coarse start's solve has its
     own options): a solve with other ones reuses the cached solver of the default options."""
-    from exo_motion_predictor.solve import cached_solver
+    from exo_motion_predictor.lift.solve import cached_solver
 
     before = cached_solver.cache_info()
     predict_lift(LiftTask(), GRID, replace(SOLVER, coarse_grid=None, coarse_tol=1e-2))  # no coarse start on GRID
@@ -462,7 +462,7 @@ def test_a_failed_monotone_cold_solve_is_solved_again_with_the_adaptive_barrier(
     iterates as diverging from the first one, status Diverging_Iterates) is solved again from the same guess with
     the adaptive barrier (Solver.fallback) and ends at that barrier's optimum. A solve stopped by max_iter is not
     solved again."""
-    from exo_motion_predictor import solve
+    from exo_motion_predictor.lift import solve
 
     task, coarsest = LiftTask(load_mass=30.0), ProblemOptions(n_control=4, n_times=3)
     options = replace(SOLVER, max_time=299.0)  # solvers of their own: solve.py keeps built solvers by options

@@ -8,11 +8,11 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from exo_motion_predictor.body_model import subject_model
-from exo_motion_predictor.oracle import Oracle, PathOracle
-from exo_motion_predictor.problem import N_PRM, LiftProblem, ProblemOptions
-from exo_motion_predictor.solve import task_parameters
-from exo_motion_predictor.tasks import Assist, LiftTask
+from exo_motion_predictor.body.body_model import subject_model
+from exo_motion_predictor.lift.oracle import Oracle, PathOracle
+from exo_motion_predictor.lift.problem import N_PRM, LiftProblem, ProblemOptions
+from exo_motion_predictor.lift.solve import task_parameters
+from exo_motion_predictor.lift.tasks import Assist, LiftTask
 
 
 @pytest.fixture(scope="module", params=[("effort", False), ("normalized", False), ("effort", True)],

@@ -5,11 +5,11 @@ import math
 import numpy as np
 import pytest
 
-from exo_motion_predictor.body_model import subject_model
-from exo_motion_predictor.passive import passive_trajectory
-from exo_motion_predictor.problem import LiftProblem, ProblemOptions
-from exo_motion_predictor.tasks import LiftTask
-from exo_motion_predictor.solve import task_parameters
+from exo_motion_predictor.body.body_model import subject_model
+from exo_motion_predictor.body.passive import passive_trajectory
+from exo_motion_predictor.lift.problem import LiftProblem, ProblemOptions
+from exo_motion_predictor.lift.tasks import LiftTask
+from exo_motion_predictor.lift.solve import task_parameters
 
 MODEL = subject_model()
 

@@ -12,11 +12,11 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from exo_motion_predictor.body_model import random_state, subject_model
-from exo_motion_predictor.kinematics import forward_kinematics
-from exo_motion_predictor.problem import N_PRM, PRM, LiftProblem, ProblemOptions
-from exo_motion_predictor.solve import SolverOptions, predict_lift, task_parameters
-from exo_motion_predictor.tasks import Assist, LiftTask
+from exo_motion_predictor.body.body_model import random_state, subject_model
+from exo_motion_predictor.body.kinematics import forward_kinematics
+from exo_motion_predictor.lift.problem import N_PRM, PRM, LiftProblem, ProblemOptions
+from exo_motion_predictor.lift.solve import SolverOptions, predict_lift, task_parameters
+from exo_motion_predictor.lift.tasks import Assist, LiftTask
 
 OPTIONS = ProblemOptions(n_control=6, n_times=3, threads=1)
 
@@ -231,7 +231,7 @@ def test_parameter_rows_name_every_entry_of_the_parameter_vector(problem):
 def test_the_soft_minimum_bounds_the_least_clearance_from_below():
     """problem.soft_minimum: never above the least value, within ln(n)/k of it, and its gradient the softmax
     weights (summing to 1, all on the least value when the others are far)."""
-    from exo_motion_predictor.problem import soft_minimum
+    from exo_motion_predictor.lift.problem import soft_minimum
 
     k = 2000.0
     v = ca.SX.sym("v", 4)

@@ -8,7 +8,7 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
 from exo_motion_predictor import recording
-from exo_motion_predictor.body_model import subject_model
+from exo_motion_predictor.body.body_model import subject_model
 
 START_NS = 1_765_000_000_123_456_789
 NODE = '/rec_test/lift_planner'
@@ -18,9 +18,9 @@ DESCRIPTION = '/rec_test/robot_description'  # in the node's namespace
 @pytest.fixture(scope='module')
 def prediction():
     """A converged lift on a small grid (5 knots; a few seconds)."""
-    from exo_motion_predictor.problem import ProblemOptions
-    from exo_motion_predictor.solve import SolverOptions, predict_lift
-    from exo_motion_predictor.tasks import Assist, LiftTask
+    from exo_motion_predictor.lift.problem import ProblemOptions
+    from exo_motion_predictor.lift.solve import SolverOptions, predict_lift
+    from exo_motion_predictor.lift.tasks import Assist, LiftTask
 
     pred = predict_lift(LiftTask(assist=Assist(waist=20.0, knee=10.0)), ProblemOptions(n_control=4, n_times=5, threads=1),
                         SolverOptions(max_iter=300, max_time=1000.0, tol=1e-3, constraint_tol=1e-5))

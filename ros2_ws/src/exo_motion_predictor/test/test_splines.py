@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from exo_motion_predictor.splines import basis, fit, refit
+from exo_motion_predictor.body.splines import basis, fit, refit
 
 
 def test_refit_keeps_a_spline_with_as_many_control_points():

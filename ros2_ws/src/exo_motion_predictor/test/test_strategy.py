@@ -5,11 +5,11 @@ import math
 import numpy as np
 import pytest
 
-from exo_motion_predictor.body_model import HumanModel
-from exo_motion_predictor.body_model import ASSIST_JOINTS
-from exo_motion_predictor.results import Trajectory
+from exo_motion_predictor.body.body_model import HumanModel
+from exo_motion_predictor.body.body_model import ASSIST_JOINTS
+from exo_motion_predictor.lift.results import Trajectory
 from synthetic_motion import both, posture, trajectory
-from exo_motion_predictor.strategy import LiftStrategy, lift_strategy, stoop_squat_index, trunk_inclination
+from exo_motion_predictor.lift.strategy import LiftStrategy, lift_strategy, stoop_squat_index, trunk_inclination
 
 
 @pytest.fixture(scope="module")

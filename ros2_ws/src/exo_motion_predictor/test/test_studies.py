@@ -1,4 +1,4 @@
-"""Assist-design studies (studies.py): the parallel sweep on Dask against sequential predict_lift calls, failed
+"""Assist-design studies (studies/sweep.py): the parallel sweep on Dask against sequential predict_lift calls, failed
 cases and multi-start, resuming, and bad input.
 
 The solves use a tiny discretisation (conftest.STUDY_PROBLEM) and an iteration cap, so they are quick and
@@ -10,8 +10,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from exo_motion_predictor.studies import Case, StudyError, StudyGrid, StudyStore, load_study, run_sweep
-from exo_motion_predictor.tasks import LiftTask
+from exo_motion_predictor.studies.sweep import Case, StudyError, StudyGrid, StudyStore, load_study, run_sweep
+from exo_motion_predictor.lift.tasks import LiftTask
 
 pytestmark = pytest.mark.timeout(900)
 

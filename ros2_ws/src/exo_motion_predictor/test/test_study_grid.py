@@ -1,8 +1,8 @@
-"""The grid of an assist-design study (study_grid.py): the chapter's 52 cases, the warm-start tree, the
+"""The grid of an assist-design study (studies/grid.py): the chapter's 52 cases, the warm-start tree, the
 neighbours, and the validation of grid values."""
 import pytest
 
-from exo_motion_predictor.study_grid import Case, StudyError, StudyGrid
+from exo_motion_predictor.studies.grid import Case, StudyError, StudyGrid
 
 
 def test_chapter_grid_has_52_cases_in_warm_start_order():

@@ -1,17 +1,17 @@
-"""The case policy of a study (study_policy.py): the neighbour pass leaves the local optimum a cold start falls
+"""The case policy of a study (studies/policy.py): the neighbour pass leaves the local optimum a cold start falls
 into."""
 import time
 
 import pytest
 
-from exo_motion_predictor.problem import ProblemOptions
-from exo_motion_predictor.solve import SolverOptions, predict_lift
-from exo_motion_predictor.study_grid import Case, StudyGrid
-from exo_motion_predictor.study_policy import (NEIGHBOUR_GAIN, CaseJob, failure_record, merged_outcome,
+from exo_motion_predictor.lift.problem import ProblemOptions
+from exo_motion_predictor.lift.solve import SolverOptions, predict_lift
+from exo_motion_predictor.studies.grid import Case, StudyGrid
+from exo_motion_predictor.studies.policy import (NEIGHBOUR_GAIN, CaseJob, failure_record, merged_outcome,
                                                neighbour_bound, solve_from_neighbour)
-from exo_motion_predictor.study_store import CaseOutcome, StudyStore
-from exo_motion_predictor.studies import run_sweep
-from exo_motion_predictor.tasks import LiftTask
+from exo_motion_predictor.studies.store import CaseOutcome, StudyStore
+from exo_motion_predictor.studies.sweep import run_sweep
+from exo_motion_predictor.lift.tasks import LiftTask
 
 
 @pytest.mark.slow

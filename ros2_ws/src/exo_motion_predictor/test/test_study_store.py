@@ -1,14 +1,14 @@
-"""The store of a study (study_store.py): case files round-trip, a damaged one counts as not done, other
+"""The store of a study (studies/store.py): case files round-trip, a damaged one counts as not done, other
 settings are refused, overwrite empties the folder, and a folder without a study is named as such."""
 import math
 
 import pytest
 
-from exo_motion_predictor.problem import ProblemOptions
-from exo_motion_predictor.solve import SolverOptions
-from exo_motion_predictor.study_grid import StudyError, StudyGrid
-from exo_motion_predictor.study_store import CaseOutcome, StudyStore, load_study, study_settings, sweep_settings
-from exo_motion_predictor.tasks import LiftTask
+from exo_motion_predictor.lift.problem import ProblemOptions
+from exo_motion_predictor.lift.solve import SolverOptions
+from exo_motion_predictor.studies.grid import StudyError, StudyGrid
+from exo_motion_predictor.studies.store import CaseOutcome, StudyStore, load_study, study_settings, sweep_settings
+from exo_motion_predictor.lift.tasks import LiftTask
 
 
 def test_store_keeps_cases_and_refuses_other_settings(tmp_path):

@@ -7,10 +7,11 @@ from pathlib import Path
 
 import pytest
 
-from exo_motion_predictor import cli, task_fields as tf
+from exo_motion_predictor import cli
+from exo_motion_predictor.lift import task_fields as tf
 from exo_motion_predictor.remote import cli as remote_cli
 from exo_motion_predictor.remote import protocol as P
-from exo_motion_predictor.tasks import Assist, LiftTask
+from exo_motion_predictor.lift.tasks import Assist, LiftTask
 
 LIFT_TASK_MSG = Path(__file__).resolve().parents[2] / "exo_msgs" / "msg" / "LiftTask.msg"
 MSG_TYPES = {"number": "float64", "bool": "bool", "point": "geometry_msgs/Point", "enum": "uint8",
@@ -96,7 +97,7 @@ def test_both_command_lines_give_the_task_of_the_same_options():
 
 NEW_FIELD = r'''
 import dataclasses
-from exo_motion_predictor import task_fields as tf, tasks
+from exo_motion_predictor.lift import task_fields as tf, tasks
 
 @dataclasses.dataclass(frozen=True)
 class Task(tasks.LiftTask):  # LiftTask with a new field

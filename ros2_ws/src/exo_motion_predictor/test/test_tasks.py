@@ -3,8 +3,8 @@ import pickle
 
 import pytest
 
-from exo_motion_predictor.body_model import subject_error, subject_model
-from exo_motion_predictor.tasks import Assist, LiftTask, TaskError, task_with
+from exo_motion_predictor.body.body_model import subject_error, subject_model
+from exo_motion_predictor.lift.tasks import Assist, LiftTask, TaskError, task_with
 
 
 @pytest.mark.parametrize("kwargs, field", [

@@ -1,4 +1,4 @@
-# A lifting task for the motion predictor (exo_motion_predictor.tasks.LiftTask): what is
+# A lifting task for the motion predictor (exo_motion_predictor.lift.tasks.LiftTask): what is
 # lifted, from where to where, how fast, with which exoskeleton assist, by whom, and what
 # the optimiser minimises.
 # Units SI. The load is a rigid box of box_depth x box_width x box_height (along x, y, z) that

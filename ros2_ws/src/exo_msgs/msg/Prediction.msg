@@ -1,4 +1,4 @@
-# A predicted lift (exo_motion_predictor.results.Prediction): the joint trajectory with joint
+# A predicted lift (exo_motion_predictor.lift.results.Prediction): the joint trajectory with joint
 # torques, the exoskeleton assist torque profile, ground reaction forces, ZMP, objective values
 # and solver statistics, at the knots of the optimiser's time grid.
 # Units SI; frames per REP 103 (inertial frame: origin on the ground midway between the ankle

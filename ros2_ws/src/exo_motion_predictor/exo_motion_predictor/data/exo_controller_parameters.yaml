@@ -1,6 +1,6 @@
 # Parameters of the exoskeleton controller node exo_controller (ros/exo_controller_node.py), in the shape of
 # generate_parameter_library's *_parameters.yaml (see ros/parameters.py). Values {from: ...} are the code's:
-# PhaseLimits (assist_phase.py), ASSIST_JOINTS and ASSIST_DOF (body_model.py), MODES (assist_playback.py).
+# PhaseLimits (assist/phase.py), ASSIST_JOINTS and ASSIST_DOF (body_model.py), MODES (assist/playback.py).
 # docs/parameters.md's table is generated from this file (scripts/parameter_tables.py).
 exo_controller:
   rate:
@@ -174,7 +174,7 @@ exo_controller:
     type: bool
     default_value: false
     description: "phase mode: when the wearer departs from the plan, ask the planner (replan_service) for the
-      rest of the lift from the measured state and switch to it (assist_replan.py)"
+      rest of the lift from the measured state and switch to it (assist/replan.py)"
   replan_service:
     type: string
     default_value: lift_planner/replan_lift

@@ -26,7 +26,7 @@ import os
 import sys
 from pathlib import Path
 
-from ..task_fields import add_options, given_options
+from ..lift.task_fields import add_options, given_options
 from . import protocol as P
 from . import zenoh_config
 

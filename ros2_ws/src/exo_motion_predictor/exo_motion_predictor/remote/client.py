@@ -28,7 +28,7 @@ from typing import Any, Callable, Mapping
 import zenoh
 import zenoh.ext as zext
 
-from ..result_codes import ResultCode
+from ..lift.result_codes import ResultCode
 from . import protocol as P
 from . import zenoh_config
 

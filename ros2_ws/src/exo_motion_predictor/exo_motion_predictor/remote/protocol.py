@@ -51,8 +51,8 @@ import re
 from dataclasses import dataclass
 from typing import Any, Mapping
 
-from ..result_codes import ResultCode
-from ..task_fields import (ASSIST_MODE_NAMES, FIELDS, OBJECTIVE_NAMES, REQUIRED, SYMMETRY_NAMES, TECHNIQUE_NAMES,
+from ..lift.result_codes import ResultCode
+from ..lift.task_fields import (ASSIST_MODE_NAMES, FIELDS, OBJECTIVE_NAMES, REQUIRED, SYMMETRY_NAMES, TECHNIQUE_NAMES,
                            TaskField, task_wire, wire_fields)
 
 TASK_SCHEMA = "exo.lift_task/1"

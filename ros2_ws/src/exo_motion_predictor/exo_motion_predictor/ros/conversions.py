@@ -23,12 +23,12 @@ from exo_msgs.msg import LiftTask as LiftTaskMsg
 from exo_msgs.msg import Prediction as PredictionMsg
 
 from .. import message_fields as mf
-from .. import task_fields
-from ..assist_playback import AssistPlan
-from ..checked_task import CheckedTask, check_task
-from ..continuation import continuation_task
-from ..result_codes import ResultCode
-from ..tasks import OBJECTIVES, LiftTask, TaskError
+from ..lift import task_fields
+from ..assist.playback import AssistPlan
+from ..lift.checked_task import CheckedTask, check_task
+from ..lift.continuation import continuation_task
+from ..lift.result_codes import ResultCode
+from ..lift.tasks import OBJECTIVES, LiftTask, TaskError
 
 _ERROR_PREFIX = "LiftTask"
 

@@ -32,8 +32,8 @@ from std_srvs.srv import Trigger
 from exo_msgs.action import PlanLift
 from exo_msgs.msg import AssistControllerState, LiftTask
 
-from ..assist_playback import STATE_NAMES
-from ..result_codes import ResultCode
+from ..assist.playback import STATE_NAMES
+from ..lift.result_codes import ResultCode
 from . import conversions as conv
 
 PHASES = {PlanLift.Feedback.QUEUED: "queued", PlanLift.Feedback.BUILDING: "building",

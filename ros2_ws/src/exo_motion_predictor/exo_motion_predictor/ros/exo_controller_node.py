@@ -1,6 +1,6 @@
 """The exoskeleton controller node ``exo_controller``: plays the planner's assist torque profile.
 
-It only wires timers and topics; what is commanded is decided by assist_playback.AssistPlayback
+It only wires timers and topics; what is commanded is decided by assist.playback.AssistPlayback
 (interpolation, saturation, rate limit, watchdog; see there).
 
 Interfaces (default node name ``exo_controller``):
@@ -10,7 +10,7 @@ Interfaces (default node name ``exo_controller``):
   gets the last plan even when started later; remap it to listen elsewhere). The newest
   message replaces the plan; an invalid one (NaN, wrong sizes, times not increasing, missing
   joints) removes it. Each plan is a new lift: in phase mode its phase estimate starts afresh
-  (assist_playback), and a FINISHED controller stays FINISHED until the next start.
+  (assist.playback), and a FINISHED controller stays FINISHED until the next start.
 * publishes ``~/assist_command`` (std_msgs/Float64MultiArray) at ``rate`` Hz: one moment [N·m] per slot
   of ``command_joint_names`` (the joint_names entry at each slot of the device's command array), times
   that slot's ``command_signs`` entry (1: the device's positive effort extends the joint), as a ros2_control
@@ -27,13 +27,13 @@ Interfaces (default node name ``exo_controller``):
   names, in the order of ``joint_names``, of the encoders whose angles go with the profile's (the
   prediction's hip and knee flexion DOF by default), and ``joint_state_signs``, ``joint_state_offsets``,
   ``joint_state_scales`` turn their readings into flexion [rad] = sign · scale · (position − offset)
-  (assist_playback.EncoderMap). A message lacking one of them is ignored (the joint states then go stale).
+  (assist.playback.EncoderMap). A message lacking one of them is ignored (the joint states then go stale).
   A mapping with a joint missing or twice, a sign not ±1, a scale not > 0 is refused at start-up (the
   node exits, the error names the parameter).
 
 Modes (``mode``, taken at each start): ``time`` plays the profile against the clock from start;
 ``phase`` plays profile(phase), the phase estimated from the joint states against the profile's
-angles (assist_phase: an observer of phase and phase rate); ``auto`` (default) is
+angles (assist.phase: an observer of phase and phase rate); ``auto`` (default) is
 ``phase`` when the profile has angles and fresh joint states have arrived, else ``time``. In phase
 mode there is no assist until the wearer is within ``start_tolerance`` of the start posture;
 joint states older than ``max_joint_state_age``, non-finite ones, or a distance from the path above
@@ -44,7 +44,7 @@ command then ramps to zero in ``finish_ramp_time``. ``~/state`` reports moments 
 ``joint_names`` with the controller's sign (positive extends the joint), not the device's.
 
 * with ``replan`` (phase mode): calls ``replan_service`` (exo_msgs/srv/ReplanLift, the planner's
-  ``~/replan_lift``) when the wearer departs from the plan (assist_replan.py: a pace or posture departure
+  ``~/replan_lift``) when the wearer departs from the plan (assist/replan.py: a pace or posture departure
   lasting ``replan_window``) and switches to the rest of the lift it answers, blended over
   ``replan_blend_time``; an answer later than ``replan_timeout``, a failed one or no planner: the old profile
   goes on. Counted on ``~/state`` and ``/diagnostics`` (requested, used, late, failed); the profile switched to
@@ -54,7 +54,7 @@ command then ramps to zero in ``finish_ramp_time``. ``~/state`` reports moments 
   available and age, saturation, rate limiting, commands sent, re-plans; WARN while the watchdog holds zero.
 
 Parameters: SCHEMA, data/exo_controller_parameters.yaml (types, defaults, ranges, descriptions; the
-phase-mode defaults are assist_phase.PhaseLimits').
+phase-mode defaults are assist.phase.PhaseLimits').
 """
 
 from __future__ import annotations
@@ -78,11 +78,11 @@ from trajectory_msgs.msg import JointTrajectory
 from exo_msgs.msg import AssistControllerState
 from exo_msgs.srv import ReplanLift
 
-from ..assist_phase import PhaseLimits
-from ..assist_playback import (ASSIST_JOINTS, FAULT, IDLE, MODES, PLAYING, AssistPlayback, CommandMap, EncoderMap,
+from ..assist.phase import PhaseLimits
+from ..assist.playback import (ASSIST_JOINTS, FAULT, IDLE, MODES, PLAYING, AssistPlayback, CommandMap, EncoderMap,
                                MappingError, limits_for)
-from ..assist_replan import ReplanLimits, ReplanRequest
-from ..body_model import ASSIST_DOF
+from ..assist.replan import ReplanLimits, ReplanRequest
+from ..body.body_model import ASSIST_DOF
 from . import conversions as conv
 from .config import config_dir
 from .node_common import LATCHED, publish_diagnostics, spin_node

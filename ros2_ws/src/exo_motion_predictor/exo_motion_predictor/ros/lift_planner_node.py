@@ -68,14 +68,14 @@ from exo_msgs.action import PlanLift
 from exo_msgs.msg import Prediction as PredictionMsg
 from exo_msgs.srv import PredictLift, ReplanLift
 
-from ..body_model import subject_model
-from ..checked_task import CheckedTask, check_task
-from ..compiled import COMPILED, stop_compilers
-from ..continuation import rest_of
-from ..problem import HESSIANS, ProblemOptions
-from ..result_codes import ResultCode
-from ..solve import SOLVERS, START_POSTURES, SolverOptions, predict_checked, prepare
-from ..tasks import Continuation, LiftTask, TaskError
+from ..body.body_model import subject_model
+from ..lift.checked_task import CheckedTask, check_task
+from ..lift.compiled import COMPILED, stop_compilers
+from ..lift.continuation import rest_of
+from ..lift.problem import HESSIANS, ProblemOptions
+from ..lift.result_codes import ResultCode
+from ..lift.solve import SOLVERS, START_POSTURES, SolverOptions, predict_checked, prepare
+from ..lift.tasks import Continuation, LiftTask, TaskError
 from . import conversions as conv
 from .node_common import LATCHED, publish_diagnostics, spin_node
 from .parameters import ParameterSchema

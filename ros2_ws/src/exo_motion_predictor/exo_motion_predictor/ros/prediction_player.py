@@ -35,8 +35,8 @@ from visualization_msgs.msg import MarkerArray
 from exo_msgs.srv import ReplayPrediction
 
 from .. import recording
-from ..body_model import subject_model
-from ..results import Prediction
+from ..body.body_model import subject_model
+from ..lift.results import Prediction
 from .node_common import LATCHED
 
 MAX_RATE = 100.0  # fastest replay [1]

@@ -8,7 +8,7 @@ Interfaces (default node name ``simulated_wearer``):
 * publishes ``joint_states`` (sensor_msgs/JointState, sensor-data QoS) at ``rate`` Hz once it has a
   profile: ``joint_state_names`` (in the order of ``joint_names``), position and velocity as the device's
   encoders read them (``joint_state_signs``, ``joint_state_offsets``, ``joint_state_scales``:
-  position = offset + sign · flexion [rad] / scale, assist_playback.EncoderMap; by default flexion in rad);
+  position = offset + sign · flexion [rad] / scale, assist.playback.EncoderMap; by default flexion in rad);
   header stamp: the node's clock. Before ``~/start`` the wearer stands at the start posture; after the
   motion it holds the last one.
 * publishes ``~/phase`` (std_msgs/Float64): the true phase (time into the profile [s]) of each joint state.
@@ -33,9 +33,9 @@ from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
-from ..assist_playback import ASSIST_JOINTS, EncoderMap, MappingError
-from ..body_model import ASSIST_DOF
-from ..simulated_wearer import WearerScript
+from ..assist.playback import ASSIST_JOINTS, EncoderMap, MappingError
+from ..body.body_model import ASSIST_DOF
+from ..assist.simulated_wearer import WearerScript
 from . import conversions as conv
 from .node_common import LATCHED, spin_node
 from .parameters import ParameterSchema

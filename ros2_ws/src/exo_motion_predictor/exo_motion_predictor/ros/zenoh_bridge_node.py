@@ -72,11 +72,11 @@ from exo_msgs.msg import LiftTask as LiftTaskMsg
 from exo_msgs.msg import Prediction as PredictionMsg
 from exo_msgs.srv import PredictLift
 
-from ..body_model import subject_model
+from ..body.body_model import subject_model
 from ..remote import protocol as P
 from ..remote import zenoh_config
-from ..result_codes import ResultCode
-from ..tasks import TaskError
+from ..lift.result_codes import ResultCode
+from ..lift.tasks import TaskError
 from . import conversions as conv
 from .json_messages import prediction_json, task_json_from_msg, task_msg_from_json
 from .cdr import serialize as serialize_message

@@ -6,7 +6,7 @@ Each worker process keeps the core's process-local caches (the NLP is built once
 every task). Without a client (``scheduler="synchronous"``) the cases run in this process instead (debugging,
 profiling).
 
-The warm-start tree (study_policy.py) is the task graph: a case is submitted when the case it warm-starts from
+The warm-start tree (studies/policy.py) is the task graph: a case is submitted when the case it warm-starts from
 has finished, with that case's outcome. A lost worker's case is retried once; a case lost twice is a failed
 record, and its children start cold.
 """
@@ -21,10 +21,10 @@ import re
 import time
 from typing import Any, Callable, Iterator, Sequence
 
-from .results import Prediction
-from .study_grid import Case, StudyError
-from .study_policy import CaseJob, failure_record, solve_case, solve_from_neighbour
-from .study_store import CaseOutcome
+from ..lift.results import Prediction
+from .grid import Case, StudyError
+from .policy import CaseJob, failure_record, solve_case, solve_from_neighbour
+from .store import CaseOutcome
 
 SYNCHRONOUS = "synchronous"
 
@@ -107,13 +107,13 @@ def open_client(scheduler: str | None = None, n_workers: int | None = None, conn
 def _has_core() -> bool:
     import importlib.util
 
-    return importlib.util.find_spec("exo_motion_predictor.solve") is not None
+    return importlib.util.find_spec("exo_motion_predictor.lift.solve") is not None
 
 
 def solve_tree(client: Any, todo: Sequence[Case], jobs: dict[str, CaseJob],
                sources: dict[str, Case | Prediction | None], record: Callable[[CaseOutcome], None]) -> int:
     """Solve `todo` on the Dask `client` (None: in this process, in order), each case from its warm start
-    (`sources`, study_policy.warm_sources), calling `record` with each outcome as it arrives. Returns the number
+    (`sources`, studies.policy.warm_sources), calling `record` with each outcome as it arrives. Returns the number
     of workers."""
     if client is None:
         outcomes: dict[str, CaseOutcome] = {}

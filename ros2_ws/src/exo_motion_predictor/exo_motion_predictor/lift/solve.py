@@ -22,12 +22,12 @@ import numpy as np
 from scipy.integrate import trapezoid
 from threadpoolctl import OpenBLASController, register, threadpool_limits
 
-from .body_model import HumanModel
+from ..body.body_model import HumanModel
 from .checked_task import CheckedTask, check_task
 from .oracle import Oracle, PathOracle, machine_code
 from .problem import N_PRM, OBJECTIVE_SCALE, PRM, Bounds, LiftProblem, ProblemOptions, cached_problem
 from .results import Prediction, StartResult, evaluate, objective_values
-from .splines import refit
+from ..body.splines import refit
 from .tasks import DEFAULTS, LiftTask, TaskError, assist_function, task_with
 
 SOLVERS = ("ipopt", "sqp")
@@ -572,12 +572,30 @@ def _solve(task: LiftTask, model: HumanModel, problem: LiftProblem, solver: Solv
     fails other than by a cap starts again with the adaptive one (``Solver.fallback``). ``max_iter`` applies to
     each IPOPT call; `cap` (``SolverOptions.start_max_iter``) to all of this solve's together: a solve stopped
     by it has the status "Start_Iteration_Cap"."""
-    options = solver.options
     prm, par = task_parameters(problem, task, model)
     bounds = task_bounds(problem, task, model)
-    lbx, ubx = bounds.lbx, bounds.ubx
-    weights = task.weights(model)
+    point = _start_point(solver, task, prm, bounds, start, mirrored)
+    if point is None:
+        return None
     hook = _Hook(clock, bounds, solver.rows["screened"], cap)
+    x, lam_x, lam_g, success, status, iterations = _run_stages(solver, hook, clock, par, bounds, *point)
+    if clock.canceled:
+        success, status = False, "canceled"
+    elif clock.timed_out:
+        success, status = False, "Maximum_WallTime_Exceeded"
+    elif hook.capped:
+        success, status = False, "Start_Iteration_Cap"
+    return _prediction(task, model, problem, x, lam_x, lam_g, par, bounds, solver.options.constraint_tol,
+                       success=success, status=status, iterations=iterations, solve_time=time.perf_counter() - clock.t0,
+                       build_time=build_time, start="warm" if isinstance(start, Prediction) else start)
+
+
+def _start_point(solver: Solver, task: LiftTask, prm: np.ndarray, bounds: Bounds, start: Prediction | str,
+                 mirrored: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[str], bool] | None:
+    """The solve's first iterate (x, lam_x, lam_g), its stages and whether it is warm (``_solve``'s `start` and
+    `mirrored`); None when the start posture does not exist."""
+    problem = solver.problem
+    lbx, ubx = bounds.lbx, bounds.ubx
     lam_g = np.zeros(problem.lbg.size)
     if isinstance(start, Prediction):
         # the same problem: primal and dual start; else the start's motion (another number of control points'
@@ -585,17 +603,24 @@ def _solve(task: LiftTask, model: HumanModel, problem: LiftProblem, solver: Solv
         ctrl = start.control_points
         x = np.clip(problem.free_variables(ctrl if ctrl.shape[1] == problem.nc else refit(ctrl, problem.nc)), lbx, ubx)
         same = start.lam_g.size == problem.lbg.size and start.lam_x.size == problem.nz
-        warm = same or mirrored
         lam_x = start.lam_x if same else np.zeros(problem.nz)
         if same:
             lam_g = start.lam_g.copy()
         stages = ["full"] if np.any(lam_g[problem.torque_rows]) else ["screened", "full"]
-    else:
-        guess = _initial_guess(solver, task, prm, start)
-        if guess is None:
-            return None
-        x, lam_x = np.clip(guess, lbx, ubx), np.zeros(problem.nz)
-        stages, warm = ["screened", "full"], False
+        return x, lam_x, lam_g, stages, same or mirrored
+    guess = _initial_guess(solver, task, prm, start)
+    if guess is None:
+        return None
+    return np.clip(guess, lbx, ubx), np.zeros(problem.nz), lam_g, ["screened", "full"], False
+
+
+def _run_stages(solver: Solver, hook: _Hook, clock: _Clock, par: np.ndarray, bounds: Bounds, x: np.ndarray,
+                lam_x: np.ndarray, lam_g: np.ndarray, stages: list[str],
+                warm: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool, str, int]:
+    """The screened NLP, then the full one from its solution if that exceeds a torque limit on the grid (a
+    failed cold monotone-barrier solve again with the adaptive barrier): (x, lam_x, lam_g, success, status,
+    iterations)."""
+    problem, options = solver.problem, solver.options
     if clock.stopped:  # while solving an earlier start
         stages = []
     success, status, iterations = False, "unknown", 0
@@ -620,13 +645,14 @@ def _solve(task: LiftTask, model: HumanModel, problem: LiftProblem, solver: Solv
         if np.all((tau >= lo - options.constraint_tol) & (tau <= hi + options.constraint_tol)):
             break
         warm = True  # the full NLP from the screened solution
-    solve_time = time.perf_counter() - clock.t0
-    if clock.canceled:
-        success, status = False, "canceled"
-    elif clock.timed_out:
-        success, status = False, "Maximum_WallTime_Exceeded"
-    elif hook.capped:
-        success, status = False, "Start_Iteration_Cap"
+    return x, lam_x, lam_g, success, status, iterations
+
+
+def _prediction(task: LiftTask, model: HumanModel, problem: LiftProblem, x: np.ndarray, lam_x: np.ndarray,
+                lam_g: np.ndarray, par: np.ndarray, bounds: Bounds, constraint_tol: float, **solve) -> Prediction:
+    """The Prediction of the NLP variables `x`: the motion evaluated on the problem's grid, its objectives and its
+    largest constraint violations; `solve`: status, success, iterations, solve_time, build_time, start."""
+    lbx, ubx = bounds.lbx, bounds.ubx
     # IPOPT may relax bounds by ~1e-8; the control points are put back inside the joint limits so that the
     # convex-hull property keeps q(t) within them at every instant
     ctrl = np.clip(problem.control_points(x), problem.lbp.reshape(problem.n, problem.nc, order="F"),
@@ -635,18 +661,16 @@ def _solve(task: LiftTask, model: HumanModel, problem: LiftProblem, solver: Solv
     viol_g = np.maximum(bounds.lbg - g, g - bounds.ubg).clip(min=0.0)
     viol_x = np.maximum(lbx - x, x - ubx).clip(min=0.0)
     order = np.argsort(viol_g)[::-1][:5]
-    most = [(problem.g_names[i], float(viol_g[i])) for i in order if viol_g[i] > options.constraint_tol]
+    most = [(problem.g_names[i], float(viol_g[i])) for i in order if viol_g[i] > constraint_tol]
     max_viol = float(max(viol_g.max(initial=0.0), viol_x.max(initial=0.0)))
     times = problem.s * task.duration
     traj = evaluate(model, ctrl, task.duration, times, task.load_mass, assist_function(model, task, times),
                     task.human_model)
-    effort, normalized = objective_values(model, traj, weights)
+    effort, normalized = objective_values(model, traj, task.weights(model))
     phi = np.asarray(problem.F_limit.map(times.size)(traj.q.T)[0]).ravel()
     return Prediction(
         task=task.to_dict(), dof_names=model.dof_names, trajectory=traj, control_points=ctrl,
         knots=problem.basis.knots * task.duration, effort_objective=effort, normalized_objective=normalized,
-        objective=task.objective, status=status, success=success, iterations=iterations,
-        solve_time=solve_time, build_time=build_time, start="warm" if isinstance(start, Prediction) else start,
-        max_violation=max_viol, most_violated=most, n_variables=problem.nz, n_constraints=int(g.size),
-        discomfort_objective=float(task.discomfort_weight(model) * trapezoid(phi, times)), lam_g=lam_g,
-        lam_x=lam_x)
+        objective=task.objective, max_violation=max_viol, most_violated=most, n_variables=problem.nz,
+        n_constraints=int(g.size), discomfort_objective=float(task.discomfort_weight(model) * trapezoid(phi, times)),
+        lam_g=lam_g, lam_x=lam_x, **solve)

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from functools import lru_cache
 from typing import Any, Sequence
 
-from .body_model import _read_csv, subject_model
+from ..body.body_model import _read_csv, subject_model
 from .tasks import LiftTask, TaskError
 
 X_FROM = ("origin", "toe_tip")

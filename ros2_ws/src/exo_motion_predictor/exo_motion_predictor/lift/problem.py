@@ -75,13 +75,13 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from .body_model import ASSIST_DOF, ASSIST_JOINTS, HumanModel
+from ..body.body_model import ASSIST_DOF, ASSIST_JOINTS, HumanModel
 from .compiled import COMPILED
-from .derivatives import standing_jacobian
-from .dynamics import DYNAMICS, Contact, check_method, frames_for, split_between, standing_dynamics
-from .kinematics import Frames, foot_frames, hand_points, point, recursion
-from .passive import hamstring_range, passive_moments
-from .splines import SplineBasis, basis
+from ..body.derivatives import standing_jacobian
+from ..body.dynamics import DYNAMICS, Contact, check_method, frames_for, split_between, standing_dynamics
+from ..body.kinematics import Frames, foot_frames, hand_points, point, recursion
+from ..body.passive import hamstring_range, passive_moments
+from ..body.splines import SplineBasis, basis
 from .tasks import DEFAULTS, TECHNIQUES, assist_law
 
 HESSIANS = ("quasi-static", "exact")

@@ -20,13 +20,13 @@ Rules (all torques are extension moments in N·m, times in s):
 
 Modes (``mode``, chosen at ``start``): ``time`` plays the plan against the clock from ``start``;
 ``phase`` plays profile(phase), the phase estimated from the measured hip/knee angles against the
-plan's angles (assist_phase.PhaseTracker; measurements through ``measure``); ``auto`` is ``phase``
+plan's angles (assist.phase.PhaseTracker; measurements through ``measure``); ``auto`` is ``phase``
 when the plan has angles and fresh joint states have arrived, else ``time``. In phase mode:
 
 * ``start`` is refused without a plan with angles or without fresh joint states.
 * Until the measured posture enters the start region the desired torque is zero (reason says so).
 * At the plan's last point the target holds its value until the tracker says the lift is over (the phase
-  at the end and the wearer at rest for a dwell time, see assist_phase); then the state is FINISHED and
+  at the end and the wearer at rest for a dwell time, see assist.phase); then the state is FINISHED and
   the command ramps linearly from its value then to zero in ``finish_ramp_time`` (0: at the rate limit).
 * Stale, missing or non-finite joint states and leaving the tolerance tube trip a FAULT whose
   command ramps linearly from its last value to zero in ``fault_ramp_time`` (the bound; 0: at once).
@@ -34,7 +34,7 @@ when the plan has angles and fresh joint states have arrived, else ``time``. In 
   phase 0, in its own time), whether the controller is playing or has finished. Carried over to a new lift,
   the old phase would be looked up on the new path, e.g. the finished lift's end on the next lift's path
   while the wearer stands at its start (far outside the tube).
-* Re-plans (assist_replan.py; ``ReplanLimits.enabled``): ``replan_request`` says when the wearer has departed
+* Re-plans (assist/replan.py; ``ReplanLimits.enabled``): ``replan_request`` says when the wearer has departed
   from the plan and what to ask the planner; ``continue_with`` switches to the rest of the lift it answers,
   the observer's state mapped onto it and the command blended over ``blend_time``; ``replan_failed`` records
   an answer that came without a plan. A request unanswered after ``timeout`` is late: the old profile goes on.
@@ -66,8 +66,8 @@ from typing import Sequence
 
 import numpy as np
 
-from .assist_phase import PhaseLimits, PhaseTracker
-from .assist_replan import DepartureMonitor, ReplanLimits, ReplanRequest, mapped_state
+from .phase import PhaseLimits, PhaseTracker
+from .replan import DepartureMonitor, ReplanLimits, ReplanRequest, mapped_state
 
 # Order of the assist actuators in results.Prediction.trajectory.assist (dynamics.ASSIST_JOINTS;
 # repeated here so that the controller does not import the optimiser).
@@ -288,7 +288,7 @@ class AssistPlayback:
 
     # ------------------------------------------------------------------ re-plans
     def replan_request(self, now: float) -> ReplanRequest | None:
-        """The re-plan to ask for now, if the wearer has departed from the plan (assist_replan.py), else None;
+        """The re-plan to ask for now, if the wearer has departed from the plan (assist/replan.py), else None;
         it is then pending until ``continue_with``, ``replan_failed`` or its timeout."""
         lim, tracker = self.replan_limits, self.tracker
         if self._pending is not None and now - self._pending.time > lim.timeout:

@@ -44,10 +44,11 @@ PRUNE_AGE = 30 * 24 * 3600.0  # s: a cached library not loaded for this long goe
 _RUNNING: set[subprocess.Popen] = set()
 """The compilers running in this process, each the leader of its own process group (``stop_compilers``)."""
 _LOG = logging.getLogger(__name__)
-_PACKAGE = Path(__file__).resolve().parent
-_GRAPH_MODULES = ("body_model", "kinematics", "dynamics", "derivatives", "passive", "splines", "tasks", "problem")
+_PACKAGE = Path(__file__).resolve().parents[1]
+_GRAPH_MODULES = ("body/body_model", "body/kinematics", "body/dynamics", "body/derivatives", "body/passive",
+                  "body/splines", "lift/tasks", "lift/problem")
 _OTHER_DATA = ("battery.csv", "human_gates.csv")
-"""Data files no graph module reads (battery.py's tasks, lift_measures.py's gates): not in the sources' digest."""
+"""Data files no graph module reads (lift/battery.py's tasks, lift/measures.py's gates): not in the sources' digest."""
 
 
 def cache_dir() -> Path:

@@ -20,7 +20,7 @@ case that fell into a worse local optimum (e.g. a round-back stoop where its nei
 lifted out by a neighbour that did not.
 
 Starts compare by the value the solver minimised (the objective plus the joint-limit term); the record, a row
-of the table (study_store.TABLE_COLUMNS), reports the chapter's objective, that value, every start, and the
+of the table (studies.store.TABLE_COLUMNS), reports the chapter's objective, that value, every start, and the
 spread of the case's converged starts. ``solve_case`` and ``solve_from_neighbour`` run on the workers and never
 raise: a failed case (solver failure, a task with no feasible posture, an exception) is a record with its
 status.
@@ -40,12 +40,12 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from .problem import ProblemOptions
-from .results import Prediction, fixed_motion_objective
-from .solve import SolverOptions, predict_lift
-from .study_grid import Case, StudyGrid
-from .study_store import CaseOutcome, StudyStore
-from .tasks import LiftTask
+from ..lift.problem import ProblemOptions
+from ..lift.results import Prediction, fixed_motion_objective
+from ..lift.solve import SolverOptions, predict_lift
+from .grid import Case, StudyGrid
+from .store import CaseOutcome, StudyStore
+from ..lift.tasks import LiftTask
 
 WARM_MODES = ("auto", "check", "off")
 NEIGHBOUR_GAIN = 1e-3

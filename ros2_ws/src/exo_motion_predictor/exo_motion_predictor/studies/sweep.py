@@ -2,12 +2,12 @@
 
 ``run_sweep`` puts the parts together:
 
-* study_grid.py: the grid, its cases, the warm-start tree and the neighbours (``StudyGrid``);
-* study_policy.py: the starts each case takes (warm-start tree, multi-start, neighbour pass) and the result it
+* studies/grid.py: the grid, its cases, the warm-start tree and the neighbours (``StudyGrid``);
+* studies/policy.py: the starts each case takes (warm-start tree, multi-start, neighbour pass) and the result it
   keeps;
-* study_store.py: the output folder (settings, one JSON file per case, the table), which makes a sweep
+* studies/store.py: the output folder (settings, one JSON file per case, the table), which makes a sweep
   resumable;
-* study_cluster.py: where the solves run (a Dask cluster, or this process).
+* studies/cluster.py: where the solves run (a Dask cluster, or this process).
 
 A sweep solves the cases of the grid that are not yet stored (failed ones too with ``retry_failed``), the
 missing ones warm-starting from stored neighbours, then, unless ``warm_start="off"``, runs the neighbour pass
@@ -27,15 +27,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .problem import ProblemOptions
-from .results import Prediction
-from .solve import SolverOptions
-from .study_cluster import SYNCHRONOUS, check_scheduler, open_client, solve_starts, solve_tree
-from .study_grid import CHAPTER_ASSISTS, CHAPTER_LOADS, Case, StudyError, StudyGrid
-from .study_policy import (NEIGHBOUR_ROUNDS, WARM_MODES, CaseJob, merged_outcome, neighbour_proposals,
+from ..lift.problem import ProblemOptions
+from ..lift.results import Prediction
+from ..lift.solve import SolverOptions
+from .cluster import SYNCHRONOUS, check_scheduler, open_client, solve_starts, solve_tree
+from .grid import CHAPTER_ASSISTS, CHAPTER_LOADS, Case, StudyError, StudyGrid
+from .policy import (NEIGHBOUR_ROUNDS, WARM_MODES, CaseJob, merged_outcome, neighbour_proposals,
                            solve_case, tried_starts, warm_sources)
-from .study_store import CaseOutcome, StudyStore, load_study, study_settings, sweep_settings
-from .tasks import LiftTask
+from .store import CaseOutcome, StudyStore, load_study, study_settings, sweep_settings
+from ..lift.tasks import LiftTask
 
 
 @dataclass
@@ -171,7 +171,7 @@ def _sweep_cases(client: Any, scheduler: str | None, todo: list[Case], jobs: dic
 
 def _neighbour_pass(client: Any, grid: StudyGrid, cases: list[Case], jobs: dict[str, CaseJob], store: StudyStore,
                     result: SweepResult, progress: bool) -> None:
-    """Leave the local optima the warm-start tree fell into (study_policy.neighbour_proposals), in rounds until
+    """Leave the local optima the warm-start tree fell into (studies.policy.neighbour_proposals), in rounds until
     no neighbour promises a gain (at most NEIGHBOUR_ROUNDS); a start is kept when it improves the case, and no
     start is repeated (also not when resumed)."""
     from tqdm.auto import tqdm

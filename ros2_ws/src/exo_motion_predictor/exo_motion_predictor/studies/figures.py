@@ -9,7 +9,7 @@
 * ``animate``: a predicted lift, side and front views side by side, as a GIF (Pillow), and as an MP4 when
   ffmpeg is on the PATH.
 * ``torque_figure``: joint torques with and without assist, and the assist moments.
-* ``study_figures``: all of them for a study folder (study_store.py).
+* ``study_figures``: all of them for a study folder (studies/store.py).
 
 Motions are re-evaluated from the B-spline control points on a fine time grid with the core's own kinematics
 and inverse dynamics (results.evaluate), so curves and frames are smooth even on a coarse NLP grid; the NLP
@@ -27,10 +27,10 @@ from typing import Sequence
 import casadi as ca
 import numpy as np
 
-from .body_model import HumanModel, subject_model
-from .kinematics import point, recursion
-from .results import Prediction, Trajectory, evaluate
-from .tasks import LiftTask, assist_function
+from ..body.body_model import HumanModel, subject_model
+from ..body.kinematics import point, recursion
+from ..lift.results import Prediction, Trajectory, evaluate
+from ..lift.tasks import LiftTask, assist_function
 
 # stick figure: polylines of (segment, landmark); "L_" landmarks are the left side's
 _SIDE_BONES = (
@@ -587,7 +587,7 @@ def study_figures(out_dir: str | Path, fig_dir: str | Path | None = None, animat
     """Every figure of the study in `out_dir` into `fig_dir` (default out_dir/figures): table.md, table.png,
     contour.png; per load, of its best case: snapshots (with the no-assist lift above it), torque profiles
     (against no assist) and an animation. Returns name -> path."""
-    from .studies import StudyError, StudyStore, load_study
+    from .sweep import StudyError, StudyStore, load_study
 
     store = StudyStore(out_dir)
     table = load_study(out_dir)

@@ -12,7 +12,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from .body_model import ASSIST_DOF, ASSIST_JOINTS, HumanModel, _table, subject_error, subject_model
+from ..body.body_model import ASSIST_DOF, ASSIST_JOINTS, HumanModel, _table, subject_error, subject_model
 
 DEFAULTS = _table("task_defaults.csv")
 

@@ -16,8 +16,8 @@ import casadi as ca
 import numpy as np
 from scipy.integrate import trapezoid
 
-from .body_model import ASSIST_JOINTS, HumanModel
-from .kinematics import point, recursion
+from ..body.body_model import ASSIST_JOINTS, HumanModel
+from ..body.kinematics import point, recursion
 
 if TYPE_CHECKING:  # results.py reports the strategy of its predictions
     from .results import Trajectory

@@ -1,6 +1,6 @@
 """When the wearer departs from the plan: the re-plan's trigger, request and switch (plain Python, NumPy only).
 
-The phase observer (assist_phase.py) follows a wearer who lifts slower, faster or in another posture than
+The phase observer (assist/phase.py) follows a wearer who lifts slower, faster or in another posture than
 planned, but the profile it looks up stays the one predicted for the planned motion: a wearer at 0.6× of the
 plan's pace, or with the knees bent 0.2 rad more, gets the moments of another lift. In phase mode the
 controller then asks the planner for the rest of the lift from the measured state (continuation.py, through
@@ -29,7 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .assist_phase import START_RATE_STD, ObserverState, PhaseTracker
+from .phase import START_RATE_STD, ObserverState, PhaseTracker
 
 
 @dataclass(frozen=True)
@@ -104,7 +104,7 @@ class DepartureMonitor:
 def mapped_state(state: ObserverState, request: ReplanRequest) -> ObserverState:
     """The observer's state on the re-plan of `request`: its time 0 is the request's plan time, run at the
     request's rate r, so s' = (s − s_r)/r and ṡ' = ṡ/r (variances divided by r²), the rate's at least as uncertain
-    as that of an observer that has just engaged (assist_phase.START_RATE_STD): the old observer's rate may lag a
+    as that of an observer that has just engaged (assist.phase.START_RATE_STD): the old observer's rate may lag a
     wearer whose posture departed from the path (the departure that asked for the re-plan), and the wearer's
     motion on the new path is to set it."""
     r = request.phase_rate

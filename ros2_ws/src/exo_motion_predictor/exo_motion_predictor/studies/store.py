@@ -19,11 +19,11 @@ from typing import Any, Iterable, Sequence
 
 import numpy as np
 
-from .problem import ProblemOptions
-from .results import Prediction
-from .solve import START_POSTURES, SolverOptions
-from .study_grid import Case, StudyError, StudyGrid
-from .tasks import LiftTask
+from ..lift.problem import ProblemOptions
+from ..lift.results import Prediction
+from ..lift.solve import START_POSTURES, SolverOptions
+from .grid import Case, StudyError, StudyGrid
+from ..lift.tasks import LiftTask
 
 STORE_VERSION = 1
 TABLE_COLUMNS = ("case_id", "load", "waist", "knee", "effort", "normalized", "objective", "objective_value",

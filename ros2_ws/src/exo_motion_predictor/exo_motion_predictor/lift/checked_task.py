@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .body_model import HumanModel
+from ..body.body_model import HumanModel
 from .tasks import LiftTask
 
 

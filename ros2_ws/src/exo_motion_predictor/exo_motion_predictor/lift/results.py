@@ -18,12 +18,12 @@ import casadi as ca
 import numpy as np
 from scipy.integrate import trapezoid
 
-from .body_model import ASSIST_JOINTS, HumanModel, subject_model
-from .dynamics import standing_function
-from .kinematics import fk_function
-from .lift_measures import GateResult, LiftMeasures, check_gates
-from .passive import passive_trajectory
-from .splines import basis
+from ..body.body_model import ASSIST_JOINTS, HumanModel, subject_model
+from ..body.dynamics import standing_function
+from ..body.kinematics import fk_function
+from .measures import GateResult, LiftMeasures, check_gates
+from ..body.passive import passive_trajectory
+from ..body.splines import basis
 from .strategy import LiftStrategy, lift_strategy
 from .tasks import LiftTask, assist_function
 
@@ -163,7 +163,7 @@ class Prediction:
         return lift_strategy(subject_model(task.get("stature"), task.get("mass")), self.trajectory)
 
     def human_gates(self) -> list[GateResult]:
-        """The gates of data/human_gates.csv that apply to this lift, checked on its motion (lift_measures.py):
+        """The gates of data/human_gates.csv that apply to this lift, checked on its motion (lift/measures.py):
         which a motion no person would make fails, and by how much."""
         return check_gates(LiftMeasures.from_prediction(self), self.task)
 

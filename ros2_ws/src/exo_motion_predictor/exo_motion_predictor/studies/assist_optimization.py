@@ -33,11 +33,11 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from .problem import ProblemOptions
-from .results import Prediction, fixed_motion_objective
-from .solve import SolverOptions, predict_lift
-from .task_fields import task_keys
-from .tasks import DEFAULTS, LiftTask, task_with
+from ..lift.problem import ProblemOptions
+from ..lift.results import Prediction, fixed_motion_objective
+from ..lift.solve import SolverOptions, predict_lift
+from ..lift.task_fields import task_keys
+from ..lift.tasks import DEFAULTS, LiftTask, task_with
 
 
 def _value(p: Prediction) -> float:
@@ -252,7 +252,7 @@ def optimize_assist(task: LiftTask, bounds: AssistBounds = AssistBounds(),
 
 def best_grid_case(out_dir, load: float) -> Prediction:
     """The stored prediction of the best converged case for `load` in the study at `out_dir`."""
-    from .studies import StudyError, StudyStore, load_study
+    from .sweep import StudyError, StudyStore, load_study
 
     table = load_study(out_dir)
     rows = table[(table["load"] == load) & table["success"]]

@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING, Any, Sequence
 
 import numpy as np
 
-from .body_model import HumanModel, _read_csv, subject_model
+from ..body.body_model import HumanModel, _read_csv, subject_model
 from .strategy import SPINE_FLEXION, lift_strategy, trunk_line
 from .tasks import LiftTask
 

@@ -1,5 +1,5 @@
 """The grid of an assist-design study: loads × waist assist × knee assist, its cases, and the two orders over
-them that the case policy (study_policy.py) uses: the warm-start tree (``StudyGrid.parent``) and the
+them that the case policy (studies/policy.py) uses: the warm-start tree (``StudyGrid.parent``) and the
 neighbours (``StudyGrid.neighbours``).
 
 The default grid is the chapter's experiment (sections 5.2 and 6): loads 15 and 30 kg; (waist, knee) assist
@@ -14,7 +14,7 @@ from typing import Any, Iterable
 
 import numpy as np
 
-from .tasks import DEFAULTS, LiftTask, task_with
+from ..lift.tasks import DEFAULTS, LiftTask, task_with
 
 CHAPTER_LOADS = (15.0, 30.0)
 CHAPTER_ASSISTS = (10.0, 20.0, 30.0, 40.0, 50.0)

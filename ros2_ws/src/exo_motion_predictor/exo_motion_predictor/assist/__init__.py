@@ -1,0 +1,1 @@
+"""Assist control: the controller's playback, phase estimation and re-plan logic, a simulated wearer."""

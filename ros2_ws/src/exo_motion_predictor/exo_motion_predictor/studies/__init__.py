@@ -1,0 +1,1 @@
+"""Studies: sweeps over load x assist, their grid, store, policy and cluster, the optimal assist, figures."""
