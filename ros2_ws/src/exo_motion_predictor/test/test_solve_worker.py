@@ -109,6 +109,17 @@ def test_zero_queue_admits_only_when_idle():
     assert slot.reserve()
 
 
+def test_a_reservation_never_queued_expires():
+    """A goal rclpy accepted but could not answer never reaches handle_accepted: its place is given back after
+    ``reservation_timeout``, and the slot is idle again (the planner's shutdown does not wait for it)."""
+    slot = SolveSlot(Turns(), max_waiting=0, reservation_timeout=0.05)
+    assert slot.reserve() and not slot.reserve()
+    assert slot.busy and slot.reserved == 1
+    time.sleep(0.1)
+    assert not slot.busy and slot.reserved == 0
+    assert slot.reserve()
+
+
 def test_job_runs_reports_progress_and_finishes():
     finished = []
     job = SolveJob(fake_predict(iterations=5), "task", None, None, on_finish=finished.append).start()

@@ -101,11 +101,16 @@ class PhaseLimits:
     rate_noise: float = 5.0
 
     def validate(self) -> None:
-        for name in ("start_tolerance", "tube_tolerance", "max_age", "window", "rest_speed", "dwell_time",
-                     "rest_rate", "angle_noise", "velocity_noise", "rate_noise"):
-            v = getattr(self, name)
-            if not (v > 0 and math.isfinite(v)):
-                raise ValueError(f"{name} must be a finite number > 0, got {v!r}")
+        require_positive(self, ("start_tolerance", "tube_tolerance", "max_age", "window", "rest_speed", "dwell_time",
+                                "rest_rate", "angle_noise", "velocity_noise", "rate_noise"))
+
+
+def require_positive(limits: object, names: tuple[str, ...], prefix: str = "") -> None:
+    """Raise ValueError naming the first field of `limits` in `names` that is not a finite number > 0."""
+    for name in names:
+        v = getattr(limits, name)
+        if not (v > 0 and math.isfinite(v)):
+            raise ValueError(f"{prefix}{name} must be a finite number > 0, got {v!r}")
 
 
 @dataclass(frozen=True)

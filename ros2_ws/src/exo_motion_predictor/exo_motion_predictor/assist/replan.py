@@ -29,7 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .phase import START_RATE_STD, ObserverState, PhaseTracker
+from .phase import START_RATE_STD, ObserverState, PhaseTracker, require_positive
 
 
 @dataclass(frozen=True)
@@ -49,11 +49,8 @@ class ReplanLimits:
     min_rate: float = 0.3
 
     def validate(self) -> None:
-        for name in ("rate_departure", "posture_departure", "window", "timeout", "blend_time", "min_remaining",
-                     "min_rate"):
-            v = getattr(self, name)
-            if not (v > 0 and math.isfinite(v)):
-                raise ValueError(f"replan {name} must be a finite number > 0, got {v!r}")
+        require_positive(self, ("rate_departure", "posture_departure", "window", "timeout", "blend_time",
+                                "min_remaining", "min_rate"), prefix="replan ")
         if self.max_replans < 0:
             raise ValueError(f"replan max_replans must be >= 0, got {self.max_replans}")
 

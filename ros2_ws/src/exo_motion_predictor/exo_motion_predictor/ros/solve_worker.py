@@ -21,8 +21,15 @@ from __future__ import annotations
 import itertools
 import math
 import threading
+import time
 from collections import deque
 from typing import Any, Callable
+
+
+RESERVATION_TIMEOUT = 10.0
+"""s: a reservation not queued (``enqueue``) nor given back (``unreserve``) by then is dropped. rclpy calls
+handle_accepted in the same coroutine right after it answers the goal request (milliseconds), but not at all when
+that answer fails; a reservation kept then would hold a goal's place and keep the planner's shutdown waiting."""
 
 
 class SolveSlot:
@@ -32,13 +39,15 @@ class SolveSlot:
     queued the solve) when the solve ``enqueue``'d with ``item`` heads the queue and the solver is free: the ticket
     holds the slot then, until ``release``."""
 
-    def __init__(self, on_turn: Callable[[int, Any], None], max_waiting: int = 2) -> None:
+    def __init__(self, on_turn: Callable[[int, Any], None], max_waiting: int = 2,
+                 reservation_timeout: float = RESERVATION_TIMEOUT) -> None:
         self.max_waiting = max_waiting
+        self.reservation_timeout = reservation_timeout
         self._on_turn = on_turn
         self._lock = threading.Lock()
         self._queue: deque[int] = deque()
         self._items: dict[int, Any] = {}  # by queued ticket
-        self._reserved = 0
+        self._reserved: deque[float] = deque()  # monotonic times of the reservations not queued yet, oldest first
         self._running: int | None = None
         self._background = False  # the running solve is a background one (takes no goal's place)
         self._tickets = itertools.count(1)
@@ -46,39 +55,42 @@ class SolveSlot:
     @property
     def busy(self) -> bool:
         with self._lock:
-            return self._running is not None or bool(self._queue) or self._reserved > 0
+            return self._running is not None or bool(self._queue) or bool(self._live_reservations())
 
     @property
     def waiting(self) -> int:
         with self._lock:
-            return len(self._queue) + self._reserved
+            return len(self._queue) + len(self._live_reservations())
 
     @property
     def reserved(self) -> int:
         """Admitted solves not queued yet (goals accepted whose execution has not begun)."""
         with self._lock:
-            return self._reserved
+            return len(self._live_reservations())
 
     def reserve(self) -> bool:
         """Admit one more solve (an action goal) if it can run now or be one of at most ``max_waiting``
         solves that wait for the running one. A background solve is not counted: while it runs,
         ``max_waiting`` + 1 goals are admitted, as when idle."""
         with self._lock:
-            admitted = self._reserved + len(self._queue) + (self._running is not None and not self._background)
+            admitted = (len(self._live_reservations()) + len(self._queue)
+                        + (self._running is not None and not self._background))
             if admitted < self.max_waiting + 1:
-                self._reserved += 1
+                self._reserved.append(time.monotonic())
                 return True
             return False
 
     def unreserve(self) -> None:
         """Give a reservation back without queueing (the goal was invalid)."""
         with self._lock:
-            self._reserved = max(self._reserved - 1, 0)
+            if self._reserved:
+                self._reserved.popleft()
 
     def enqueue(self, item: Any = None) -> int:
         """Turn a reservation into a place at the end of the queue (``item``: what ``on_turn`` gets)."""
         with self._lock:
-            self._reserved = max(self._reserved - 1, 0)
+            if self._reserved:
+                self._reserved.popleft()
             ticket = next(self._tickets)
             self._queue.append(ticket)
             self._items[ticket] = item
@@ -100,7 +112,7 @@ class SolveSlot:
         """Take the slot now if nothing runs or waits (a service call), else None. A ``background`` solve
         (the start-up prebuild) takes no goal's place (see ``reserve``)."""
         with self._lock:
-            if self._running is None and not self._queue and self._reserved == 0:
+            if self._running is None and not self._queue and not self._live_reservations():
                 self._running = next(self._tickets)
                 self._background = background
                 return self._running
@@ -113,6 +125,14 @@ class SolveSlot:
                 self._background = False
             turn = self._hand_over()
         self._notify_turn(turn)
+
+    def _live_reservations(self) -> deque[float]:
+        """Under the lock: the reservations, less those older than ``reservation_timeout`` (a goal rclpy accepted but
+        could not tell its client about, which then never reaches handle_accepted: the client went away)."""
+        now = time.monotonic()
+        while self._reserved and now - self._reserved[0] > self.reservation_timeout:
+            self._reserved.popleft()
+        return self._reserved
 
     def _hand_over(self) -> tuple[int, Any] | None:
         """Under the lock: give the free solver to the queue's head; returns (ticket, item)."""
