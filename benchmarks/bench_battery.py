@@ -3,10 +3,10 @@
 Run: scripts/run.sh python benchmarks/bench_battery.py [--tasks floor_to_knuckle,knee_to_waist] [--symmetry off]
      [--chapter-model] [--times 11] [--snapshots DIR] [--json FILE]
 
-Prints, per battery task (battery.py), one line: name, IPOPT status, iterations (all starts), solve time (build
-excluded), effort ∫Στ²dt and the measures of lift.measures.LiftMeasures (trunk angle from vertical, spine flexion, joints at
-their limits, knee flexion and Stoop-Squat-Index at lift-off, end posture, pelvis yaw and roll, left-right
-asymmetry), the start postures (solve.START_POSTURES) with the objective each reached, the one refined and their
+Prints, per battery task (lift/battery.py), one line: name, IPOPT status, iterations (all starts), solve time
+(build excluded), effort ∫Στ²dt and the measures of lift.measures.LiftMeasures (trunk angle from vertical, spine
+flexion, joints at their limits, knee flexion and Stoop-Squat-Index at lift-off, end posture, pelvis yaw and roll,
+left-right asymmetry), the start postures (solve.START_POSTURES) with the objective each reached, the one refined and their
 spread, then every gate of data/human_gates.csv that applies to the task and fails, with its value against
 its threshold. Each task is solved cold with ``predict_lift`` on the default discretisation; ``--symmetry off``
 solves the full problem (both sides free) even for the symmetric tasks; ``--chapter-model`` solves the
