@@ -26,11 +26,11 @@ from dataclasses import replace
 
 import numpy as np
 
+from ..body.splines import basis, fit
 from .checked_task import check_task
 from .problem import ProblemOptions
 from .results import Prediction
 from .solve import SolverOptions, predict_checked
-from ..body.splines import basis, fit
 from .tasks import DEFAULTS, Assist, Continuation, LiftTask, TaskError, _finite
 
 _SAMPLES = 200  # instants of the plan's rest that the warm start's splines are fitted to

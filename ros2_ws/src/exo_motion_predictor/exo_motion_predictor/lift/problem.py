@@ -76,12 +76,12 @@ import casadi as ca
 import numpy as np
 
 from ..body.body_model import ASSIST_DOF, ASSIST_JOINTS, HumanModel
-from .compiled import COMPILED
 from ..body.derivatives import standing_jacobian
 from ..body.dynamics import DYNAMICS, Contact, check_method, frames_for, split_between, standing_dynamics
 from ..body.kinematics import Frames, foot_frames, hand_points, point, recursion
 from ..body.passive import hamstring_range, passive_moments
 from ..body.splines import SplineBasis, basis
+from .compiled import COMPILED
 from .tasks import DEFAULTS, TECHNIQUES, assist_law
 
 HESSIANS = ("quasi-static", "exact")

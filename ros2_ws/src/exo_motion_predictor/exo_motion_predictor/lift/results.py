@@ -21,9 +21,9 @@ from scipy.integrate import trapezoid
 from ..body.body_model import ASSIST_JOINTS, HumanModel, subject_model
 from ..body.dynamics import standing_function
 from ..body.kinematics import fk_function
-from .measures import GateResult, LiftMeasures, check_gates
 from ..body.passive import passive_trajectory
 from ..body.splines import basis
+from .measures import GateResult, LiftMeasures, check_gates
 from .strategy import LiftStrategy, lift_strategy
 from .tasks import LiftTask, assist_function
 

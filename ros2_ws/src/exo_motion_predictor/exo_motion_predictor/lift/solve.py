@@ -23,11 +23,11 @@ from scipy.integrate import trapezoid
 from threadpoolctl import OpenBLASController, register, threadpool_limits
 
 from ..body.body_model import HumanModel
+from ..body.splines import refit
 from .checked_task import CheckedTask, check_task
 from .oracle import Oracle, PathOracle, machine_code
 from .problem import N_PRM, OBJECTIVE_SCALE, PRM, Bounds, LiftProblem, ProblemOptions, cached_problem
 from .results import Prediction, StartResult, evaluate, objective_values
-from ..body.splines import refit
 from .tasks import DEFAULTS, LiftTask, TaskError, assist_function, task_with
 
 SOLVERS = ("ipopt", "sqp")

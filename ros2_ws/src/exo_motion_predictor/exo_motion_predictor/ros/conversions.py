@@ -23,8 +23,8 @@ from exo_msgs.msg import LiftTask as LiftTaskMsg
 from exo_msgs.msg import Prediction as PredictionMsg
 
 from .. import message_fields as mf
-from ..lift import task_fields
 from ..assist.playback import AssistPlan
+from ..lift import task_fields
 from ..lift.checked_task import CheckedTask, check_task
 from ..lift.continuation import continuation_task
 from ..lift.result_codes import ResultCode

@@ -34,8 +34,8 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
 from ..assist.playback import ASSIST_JOINTS, EncoderMap, MappingError
-from ..body.body_model import ASSIST_DOF
 from ..assist.simulated_wearer import WearerScript
+from ..body.body_model import ASSIST_DOF
 from . import conversions as conv
 from .node_common import LATCHED, spin_node
 from .parameters import ParameterSchema

@@ -73,14 +73,14 @@ from exo_msgs.msg import Prediction as PredictionMsg
 from exo_msgs.srv import PredictLift
 
 from ..body.body_model import subject_model
-from ..remote import protocol as P
-from ..remote import zenoh_config
 from ..lift.result_codes import ResultCode
 from ..lift.tasks import TaskError
+from ..remote import protocol as P
+from ..remote import zenoh_config
 from . import conversions as conv
-from .json_messages import prediction_json, task_json_from_msg, task_msg_from_json
 from .cdr import serialize as serialize_message
 from .config import config_dir
+from .json_messages import prediction_json, task_json_from_msg, task_msg_from_json
 from .node_common import LATCHED, publish_diagnostics, spin_node
 from .parameters import ParameterSchema
 

@@ -43,9 +43,9 @@ import numpy as np
 from ..lift.problem import ProblemOptions
 from ..lift.results import Prediction, fixed_motion_objective
 from ..lift.solve import SolverOptions, predict_lift
+from ..lift.tasks import LiftTask
 from .grid import Case, StudyGrid
 from .store import CaseOutcome, StudyStore
-from ..lift.tasks import LiftTask
 
 WARM_MODES = ("auto", "check", "off")
 NEIGHBOUR_GAIN = 1e-3

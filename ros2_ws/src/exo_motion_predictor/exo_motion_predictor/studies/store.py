@@ -22,8 +22,8 @@ import numpy as np
 from ..lift.problem import ProblemOptions
 from ..lift.results import Prediction
 from ..lift.solve import START_POSTURES, SolverOptions
-from .grid import Case, StudyError, StudyGrid
 from ..lift.tasks import LiftTask
+from .grid import Case, StudyError, StudyGrid
 
 STORE_VERSION = 1
 TABLE_COLUMNS = ("case_id", "load", "waist", "knee", "effort", "normalized", "objective", "objective_value",

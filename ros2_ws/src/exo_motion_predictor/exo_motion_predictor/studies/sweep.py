@@ -30,12 +30,12 @@ from typing import Any
 from ..lift.problem import ProblemOptions
 from ..lift.results import Prediction
 from ..lift.solve import SolverOptions
+from ..lift.tasks import LiftTask
 from .cluster import SYNCHRONOUS, check_scheduler, open_client, solve_starts, solve_tree
 from .grid import CHAPTER_ASSISTS, CHAPTER_LOADS, Case, StudyError, StudyGrid
 from .policy import (NEIGHBOUR_ROUNDS, WARM_MODES, CaseJob, merged_outcome, neighbour_proposals,
                            solve_case, tried_starts, warm_sources)
 from .store import CaseOutcome, StudyStore, load_study, study_settings, sweep_settings
-from ..lift.tasks import LiftTask
 
 
 @dataclass
