@@ -32,3 +32,43 @@ Module map, lowest layer first; a module imports only modules above it in this l
     ros.simulated_wearer_node, ros.zenoh_bridge_node, ros.demo,
     ros.suite                             the ROS 2 shell
 """
+
+import importlib
+import importlib.abc
+import importlib.util
+import sys
+
+_MOVED = {
+    "body_model": "body.body_model", "kinematics": "body.kinematics", "dynamics": "body.dynamics",
+    "derivatives": "body.derivatives", "passive": "body.passive", "splines": "body.splines",
+    "tasks": "lift.tasks", "checked_task": "lift.checked_task", "task_fields": "lift.task_fields",
+    "strategy": "lift.strategy", "lift_measures": "lift.measures", "results": "lift.results",
+    "result_codes": "lift.result_codes", "battery": "lift.battery", "problem": "lift.problem",
+    "oracle": "lift.oracle", "compiled": "lift.compiled", "solve": "lift.solve", "continuation": "lift.continuation",
+    "study_grid": "studies.grid", "study_store": "studies.store", "study_policy": "studies.policy",
+    "study_cluster": "studies.cluster", "studies": "studies.sweep", "assist_optimization": "studies.assist_optimization",
+    "figures": "studies.figures", "assist_phase": "assist.phase", "assist_replan": "assist.replan",
+    "assist_playback": "assist.playback", "simulated_wearer": "assist.simulated_wearer",
+}
+"""The modules' names before the subpackages (``exo_motion_predictor.solve``, now ``exo_motion_predictor.lift.solve``)
+and where they are: scripts written against the old names import the same module objects (_OldNames). The name
+``studies`` is the subpackage's now; its old module is ``studies.sweep``."""
+
+
+class _OldNames(importlib.abc.MetaPathFinder, importlib.abc.Loader):
+    """Imports ``exo_motion_predictor.<old name>`` of _MOVED as the module it became (one module, two names)."""
+
+    def find_spec(self, fullname, path=None, target=None):
+        parent, _, name = fullname.rpartition(".")
+        if parent == __name__ and name in _MOVED and name != "studies":
+            return importlib.util.spec_from_loader(fullname, self)
+        return None
+
+    def create_module(self, spec):
+        return importlib.import_module(f"{__name__}.{_MOVED[spec.name.rpartition('.')[2]]}")
+
+    def exec_module(self, module) -> None:
+        pass  # the module it became is already executed
+
+
+sys.meta_path.append(_OldNames())

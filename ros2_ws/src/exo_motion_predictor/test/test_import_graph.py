@@ -110,3 +110,22 @@ def test_the_planner_and_the_controller_import_nothing_from_remote(name):
     modules = _modules()
     assert not {d for d in _runtime_imports(name, modules[name], set(modules)) if d.startswith("remote.")}
     assert "lift.result_codes" in _runtime_imports("ros.lift_planner_node", modules["ros.lift_planner_node"], set(modules))
+
+
+def test_the_old_module_names_import_the_modules_they_became():
+    """Scripts written before the subpackages keep working: ``exo_motion_predictor.solve`` is
+    ``exo_motion_predictor.lift.solve`` (the same module object), for every moved module but ``studies``
+    (now the subpackage; its old module is ``studies.sweep``)."""
+    import importlib
+    moved = exo_motion_predictor._MOVED
+    assert set(moved.values()) <= set(_modules())
+    for old, new in moved.items():
+        if old != "studies":
+            module = importlib.import_module(f"exo_motion_predictor.{old}")
+            assert module is importlib.import_module(f"exo_motion_predictor.{new}"), old
+    from exo_motion_predictor.body_model import HumanModel
+    from exo_motion_predictor.solve import predict_lift
+    assert HumanModel.__module__ == "exo_motion_predictor.body.body_model"
+    assert predict_lift.__module__ == "exo_motion_predictor.lift.solve"
+    with pytest.raises(ModuleNotFoundError):
+        importlib.import_module("exo_motion_predictor.no_such_module")
