@@ -126,8 +126,8 @@ class ExoControllerNode(Node):
         self.create_subscription(JointTrajectory, "lift_planner/assist_torque_profile", self._on_plan, LATCHED)
         self.create_service(Trigger, "~/start", self._on_start)
         self.create_service(Trigger, "~/stop", self._on_stop)
-        self.create_subscription(JointState, self.get_parameter("joint_states_topic").value, self._on_joint_state,
-                                 qos_profile_sensor_data)
+        self._js_sub = self.create_subscription(JointState, self.get_parameter("joint_states_topic").value,
+                                                self._on_joint_state, qos_profile_sensor_data)
         self._replan_client = self.create_client(ReplanLift, p["replan_service"])
         self._plan_stamp = None  # header stamp of the profile being played: the plan a re-plan continues
         self._lift_stamp = None  # that of the last profile from the planner's topic, which each start plays
@@ -207,7 +207,12 @@ class ExoControllerNode(Node):
                                    f"age {plan.age_at_receipt:.2f} s")
         self._publish_state()
 
-    def _on_joint_state(self, msg: JointState) -> None:
+    def _on_joint_state(self, msg: JointState, info: dict) -> None:
+        """A joint state, measured when it reached this process (``info``'s ``received_timestamp``, system clock
+        [ns]; the time of this callback where the middleware gives none)."""
+        received = info.get("received_timestamp", 0) * 1e-9
+        now = self._now()
+        measured = now - max(time.time() - received, 0.0) if received > 0 else now
         index = {n: i for i, n in enumerate(msg.name)}
         names = self._encoders.names
         try:
@@ -220,7 +225,16 @@ class ExoControllerNode(Node):
             return
         velocities = [msg.velocity[i] for i in rows] if len(msg.velocity) == len(msg.name) else None
         angles, rates = self._encoders.flexion(positions, velocities)
-        self.playback.measure(angles, self._now(), rates)
+        self.playback.measure(angles, measured, rates)
+
+    def _read_joint_states(self) -> None:
+        """Take the joint states that arrived since the last callback, as a control loop reads its state before it
+        updates. The executor runs a ready timer before a ready subscription: after a tick delayed by a busy
+        process, the watchdog would otherwise judge joint states stale that are waiting here."""
+        handle = self._js_sub.handle
+        with handle:
+            while (taken := handle.take_message(JointState, False)) is not None:
+                self._on_joint_state(*taken)
 
     def _on_start(self, request, response):
         response.success, response.message = self.playback.start(self._now())
@@ -238,6 +252,7 @@ class ExoControllerNode(Node):
         return response
 
     def _tick(self, force_state: bool = False) -> None:
+        self._read_joint_states()
         request = self.playback.replan_request(self._now())
         if request is not None:
             self._request_replan(request)

@@ -1,0 +1,103 @@
+"""A controller whose executor falls behind: an exo_controller node spun by hand in this process (real DDS), fed
+joint states by a simulated wearer in its own process at 100 Hz. rclpy's executor runs a ready timer before a
+ready subscription, so after a held-up spin the control tick comes before the joint states that arrived
+meanwhile. The tick reads them first, as a control loop reads its state before it updates: a stall longer
+than max_joint_state_age (here 150 ms against 0.1 s) with joint states flowing is no fault; joint states that
+really stop are."""
+import os
+import time
+import uuid
+
+import pytest
+import rclpy
+from builtin_interfaces.msg import Time
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from std_msgs.msg import Header
+from std_srvs.srv import Trigger
+
+from exo_motion_predictor.assist.playback import FAULT, PLAYING
+from exo_motion_predictor.ros.conversions import assist_profile_msg
+from exo_motion_predictor.ros.exo_controller_node import ExoControllerNode
+from phase_rig import MAX_AGE, SYNTHETIC, Rig, new_topics
+from processes import NodeProcess, node_environment
+from ros_helpers import wait_until_served
+
+pytestmark = [pytest.mark.ros, pytest.mark.timeout(120)]
+
+STALL = 0.15    # executor held up [s], > MAX_AGE
+STALLS = 30
+
+
+@pytest.fixture
+def held_controller(tmp_path, ros_domain_id):
+    """(controller node, its executor, the wearer's process): the controller in phase mode, playing the
+    synthetic profile with the wearer at rest at its start posture."""
+    ns = '/late_ticks_' + uuid.uuid4().hex[:6]
+    topics = new_topics('late_ticks')
+    wearer = NodeProcess('exo_motion_predictor.ros.simulated_wearer_node', [
+        '-r', '__node:=simulated_wearer', '-r', f'__ns:={ns}',
+        '-r', f'lift_planner/assist_torque_profile:={topics["plan"]}', '-r', f'joint_states:={topics["js"]}'],
+        node_environment(ros_domain_id), tmp_path / 'simulated_wearer.log')
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=int(os.environ['ROS_DOMAIN_ID']))
+    node = ExoControllerNode(context=context, namespace=ns, cli_args=[
+        '--ros-args', '-r', f'lift_planner/assist_torque_profile:={topics["plan"]}'], parameter_overrides=[
+        Parameter('mode', value='phase'), Parameter('joint_states_topic', value=topics['js']),
+        Parameter('max_joint_state_age', value=MAX_AGE), Parameter('max_plan_age', value=3600.0)])
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    rig = Rig(topics, ns)
+    try:
+        assert wait_until_served(rig.wearer_start, timeout=20.0), wearer.log()
+        rig.pub.publish(_profile_message())
+        _spin_until(executor, lambda: node.playback.plan is not None)
+        _spin_for(executor, 0.3)   # the wearer's joint states
+        started = rig.ctrl_start.call_async(Trigger.Request())
+        _spin_until(executor, started.done)
+        assert started.result().success, started.result().message
+        yield node, executor, wearer
+    finally:
+        rig.close()
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+        wearer.stop()
+
+
+def _profile_message():
+    t = time.time()
+    return assist_profile_msg(SYNTHETIC.times, SYNTHETIC.torques, SYNTHETIC.angles,
+                              Header(stamp=Time(sec=int(t), nanosec=int((t % 1) * 1e9))))
+
+
+def _spin_until(executor, predicate, timeout=20.0):
+    end = time.monotonic() + timeout
+    while not predicate():
+        assert time.monotonic() < end, 'timed out'
+        executor.spin_once(timeout_sec=0.01)
+
+
+def _spin_for(executor, seconds):
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        executor.spin_once(timeout_sec=0.005)
+
+
+def test_a_controller_held_up_longer_than_max_joint_state_age_reads_the_joint_states_that_arrived(held_controller):
+    node, executor, _ = held_controller
+    for stall in range(STALLS):
+        _spin_for(executor, 0.05)
+        assert node.playback.state == PLAYING, f'stall {stall}: {node.playback.reason}'
+        time.sleep(STALL)
+        executor.spin_once(timeout_sec=0.0)   # the first ready callback: the tick's timer
+        assert node.playback.state == PLAYING, f'after stall {stall}: {node.playback.reason}'
+
+
+def test_joint_states_that_stop_still_trip_the_watchdog(held_controller):
+    node, executor, wearer = held_controller
+    _spin_for(executor, 0.2)
+    assert node.playback.state == PLAYING, node.playback.reason
+    wearer.stop()
+    _spin_until(executor, lambda: node.playback.state == FAULT, timeout=5.0)
+    assert 'joint states stale' in node.playback.reason, node.playback.reason
