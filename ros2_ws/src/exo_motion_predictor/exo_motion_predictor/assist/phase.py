@@ -65,7 +65,7 @@ The observer's state (``ObserverState``: phase, rate, covariance) is all that ti
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -101,16 +101,17 @@ class PhaseLimits:
     rate_noise: float = 5.0
 
     def validate(self) -> None:
-        require_positive(self, ("start_tolerance", "tube_tolerance", "max_age", "window", "rest_speed", "dwell_time",
-                                "rest_rate", "angle_noise", "velocity_noise", "rate_noise"))
+        require_positive(self)
 
 
-def require_positive(limits: object, names: tuple[str, ...], prefix: str = "") -> None:
-    """Raise ValueError naming the first field of `limits` in `names` that is not a finite number > 0."""
-    for name in names:
-        v = getattr(limits, name)
+def require_positive(limits: object, prefix: str = "") -> None:
+    """Raise ValueError naming the first float field of the dataclass `limits` that is not a finite number > 0."""
+    for f in fields(limits):
+        if f.type not in (float, "float"):
+            continue
+        v = getattr(limits, f.name)
         if not (v > 0 and math.isfinite(v)):
-            raise ValueError(f"{prefix}{name} must be a finite number > 0, got {v!r}")
+            raise ValueError(f"{prefix}{f.name} must be a finite number > 0, got {v!r}")
 
 
 @dataclass(frozen=True)

@@ -49,8 +49,7 @@ class ReplanLimits:
     min_rate: float = 0.3
 
     def validate(self) -> None:
-        require_positive(self, ("rate_departure", "posture_departure", "window", "timeout", "blend_time",
-                                "min_remaining", "min_rate"), prefix="replan ")
+        require_positive(self, prefix="replan ")
         if self.max_replans < 0:
             raise ValueError(f"replan max_replans must be >= 0, got {self.max_replans}")
 
