@@ -6,9 +6,9 @@ No rclpy here (unit-testable with a fake solve function):
   and not re-entrant, so exactly one solve runs at a time. Action goals take a place in a FIFO
   queue (``reserve`` when the goal arrives, refused when ``max_waiting`` goals already wait; then
   ``enqueue``). The slot hands itself to the queue's head whenever the solver is free and calls
-  ``on_turn`` for it: no thread waits for its turn. A blocking service call only takes the slot when nothing runs or waits (``try_acquire``), else it
-  is answered BUSY. The start-up prebuild takes it the same way as a background solve, which holds
-  the solver but no goal's place.
+  ``on_turn`` for it: no thread waits for its turn. A blocking service call only takes the slot
+  when nothing runs or waits (``try_acquire``), else it is answered BUSY. The start-up prebuild
+  takes it the same way as a background solve, which holds the solver but no goal's place.
 * ``SolveJob`` runs ``predict_lift`` in its own thread. ``cancel()`` sets a threading.Event that
   the progress callback returns to the solver, so the solver stops at its next iteration; the
   caller does not wait for that. The job keeps the slot until its thread has really finished, so
