@@ -14,6 +14,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint  # noqa: E
 from exo_msgs.msg import LiftTask as LiftTaskMsg  # noqa: E402
 from exo_motion_predictor.body.body_model import subject_model  # noqa: E402
 from exo_motion_predictor.lift.results import Prediction, Trajectory  # noqa: E402
+from exo_motion_predictor.lift.task_fields import wire_field  # noqa: E402
 from exo_motion_predictor.lift.result_codes import ResultCode  # noqa: E402
 from exo_motion_predictor.ros import conversions as conv  # noqa: E402
 from exo_motion_predictor.lift.tasks import Assist, LiftTask, TaskError  # noqa: E402
@@ -127,11 +128,11 @@ def test_invalid_fields_are_named(fields, named):
 
 
 def test_core_error_fields_map_to_message_fields():
-    assert conv.msg_field("load_mass") == "load_mass" and conv.msg_field("duration") == "lift_duration"
-    assert conv.msg_field("assist.waist_neutral") == "waist_neutral" and conv.msg_field("assist.waist") == "waist_assist"
-    assert [conv.msg_field(f"box_size[{i}]") for i in range(3)] == ["box_depth", "box_width", "box_height"]
-    assert conv.msg_field("joint_weights[lumbar_flexion]") == "joint_weights"
-    assert conv.msg_field("box_size") is None and conv.msg_field(None) is None  # no single message field
+    assert wire_field("load_mass") == "load_mass" and wire_field("duration") == "lift_duration"
+    assert wire_field("assist.waist_neutral") == "waist_neutral" and wire_field("assist.waist") == "waist_assist"
+    assert [wire_field(f"box_size[{i}]") for i in range(3)] == ["box_depth", "box_width", "box_height"]
+    assert wire_field("joint_weights[lumbar_flexion]") == "joint_weights"
+    assert wire_field("box_size") is None and wire_field(None) is None  # no single message field
     assert conv.task_error_string(TaskError(None, "no feasible start")) == "LiftTask: no feasible start"
 
 

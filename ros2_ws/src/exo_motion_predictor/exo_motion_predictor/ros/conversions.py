@@ -33,16 +33,9 @@ from ..lift.tasks import OBJECTIVES, LiftTask, TaskError
 _ERROR_PREFIX = "LiftTask"
 
 
-def msg_field(core_field: str | None) -> str | None:
-    """The LiftTask message field of a core TaskError field (``duration`` -> ``lift_duration``, ``box_size[2]``
-    -> ``box_height``, ``joint_weights[lumbar_flexion]`` -> ``joint_weights``; task_fields.wire_field); None when
-    it has none."""
-    return task_fields.wire_field(core_field)
-
-
 def msg_task_error(exc: TaskError) -> TaskError:
-    """A core TaskError restated for the LiftTask message: its field is the message's."""
-    return TaskError(msg_field(exc.field), exc.reason)
+    """A core TaskError restated for the LiftTask message: its field is the message's (task_fields.wire_field)."""
+    return TaskError(task_fields.wire_field(exc.field), exc.reason)
 
 
 def task_error_string(exc: TaskError) -> str:
