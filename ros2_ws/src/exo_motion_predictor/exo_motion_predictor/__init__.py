@@ -46,13 +46,13 @@ _MOVED = {
     "result_codes": "lift.result_codes", "battery": "lift.battery", "problem": "lift.problem",
     "oracle": "lift.oracle", "compiled": "lift.compiled", "solve": "lift.solve", "continuation": "lift.continuation",
     "study_grid": "studies.grid", "study_store": "studies.store", "study_policy": "studies.policy",
-    "study_cluster": "studies.cluster", "studies": "studies.sweep", "assist_optimization": "studies.assist_optimization",
+    "study_cluster": "studies.cluster", "assist_optimization": "studies.assist_optimization",
     "figures": "studies.figures", "assist_phase": "assist.phase", "assist_replan": "assist.replan",
     "assist_playback": "assist.playback", "simulated_wearer": "assist.simulated_wearer",
 }
 """The modules' names before the subpackages (``exo_motion_predictor.solve``, now ``exo_motion_predictor.lift.solve``)
-and where they are: scripts written against the old names import the same module objects (_OldNames). The name
-``studies`` is the subpackage's now; its old module is ``studies.sweep``."""
+and where they are: scripts written against the old names import the same module objects (_OldNames). Not the old
+``studies`` module (now ``studies.sweep``): the name is the subpackage's."""
 
 
 class _OldNames(importlib.abc.MetaPathFinder, importlib.abc.Loader):
@@ -60,7 +60,7 @@ class _OldNames(importlib.abc.MetaPathFinder, importlib.abc.Loader):
 
     def find_spec(self, fullname, path=None, target=None):
         parent, _, name = fullname.rpartition(".")
-        if parent == __name__ and name in _MOVED and name != "studies":
+        if parent == __name__ and name in _MOVED:
             return importlib.util.spec_from_loader(fullname, self)
         return None
 

@@ -120,9 +120,8 @@ def test_the_old_module_names_import_the_modules_they_became():
     moved = exo_motion_predictor._MOVED
     assert set(moved.values()) <= set(_modules())
     for old, new in moved.items():
-        if old != "studies":
-            module = importlib.import_module(f"exo_motion_predictor.{old}")
-            assert module is importlib.import_module(f"exo_motion_predictor.{new}"), old
+        module = importlib.import_module(f"exo_motion_predictor.{old}")
+        assert module is importlib.import_module(f"exo_motion_predictor.{new}"), old
     from exo_motion_predictor.body_model import HumanModel
     from exo_motion_predictor.solve import predict_lift
     assert HumanModel.__module__ == "exo_motion_predictor.body.body_model"
