@@ -2,14 +2,21 @@
 # The test step of `make test` (after `make setup`): pytest over the
 # cross-package tests and the predictor package's tests, in the workspace
 # environment. Extra arguments go to pytest. pytest's exit code is passed on
-# and written to build/pytest-exit-code; exit code 5 ("no tests collected")
-# is reported as a failure.
+# and written to build/pytest-exit-code; exit code 5 ("no tests collected"),
+# and 0 without the JUnit report pytest writes when its session ends,
+# are reported as failures.
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$ROOT" || exit 1
 mkdir -p build
-rm -f build/pytest-exit-code
-scripts/run.sh python -m pytest "$@" tests ros2_ws/src/exo_motion_predictor/test
+rm -f build/pytest-exit-code build/pytest-report.xml
+scripts/run.sh python -m pytest --junitxml=build/pytest-report.xml "$@" tests ros2_ws/src/exo_motion_predictor/test
 rc=$?
+if [ "$rc" -eq 0 ] && ! [ -s build/pytest-report.xml ]; then
+    # pytest writes the report when its session ends: a process ended without it (an _exit in a test's
+    # process) reports nothing of the tests it did not run
+    echo "test: error: pytest exited 0 without ending its session (no build/pytest-report.xml)" >&2
+    rc=3
+fi
 echo "$rc" >build/pytest-exit-code
 if [ "$rc" -eq 5 ]; then
     echo "test: error: pytest collected no tests (exit code 5); that counts as a failure" >&2

@@ -171,31 +171,39 @@ def test_a_node_whose_teardown_hangs_exits_1_with_its_stack_within_the_bound(tmp
     assert 'Timeout (0:00:01)!' in log and 'in destroy_node' in log, log
 
 
-# a controller whose node rclpy never finishes destroying (the hang seen in about one SIGINT run in 30-90)
+# a controller whose node rclpy never finishes destroying (the hang seen in about one SIGINT run in 30-90): in a
+# call that lets the GIL go, or in one that holds it (ctypes.PyDLL keeps the GIL), as a test run of 30 SIGINTs saw
 STUCK_CONTROLLER = """
-import time
+import ctypes, time
 from rclpy.node import Node
 from exo_motion_predictor.ros import exo_controller_node
 
-Node.destroy_node = lambda self: time.sleep(3600)
+Node.destroy_node = lambda self: {hang}
 exo_controller_node.main()
 """
+HANGS = {'releasing_the_gil': 'time.sleep(3600)', 'holding_the_gil': 'ctypes.PyDLL(None).sleep(3600)'}
 
 
-def test_a_controller_whose_node_destruction_hangs_exits_0_after_its_last_zero(tmp_path, ros_domain_id):
+@pytest.mark.parametrize('hang', list(HANGS))
+def test_a_controller_whose_node_destruction_hangs_exits_0_after_its_last_zero(tmp_path, ros_domain_id, hang):
     """The controller commands its zero, then gives rclpy MIDDLEWARE_TEARDOWN_TIMEOUT to destroy the node and
-    exits 0 without it (its last duty is done), well before the 10 s teardown watchdog."""
-    from exo_motion_predictor.ros.exo_controller_node import MIDDLEWARE_TEARDOWN_TIMEOUT, ZERO_ACK_TIMEOUT
-    proc = Proc([sys.executable, '-c', STUCK_CONTROLLER], node_environment(ros_domain_id), tmp_path / 'ctrl.log')
+    exits 0 without it (its last duty is done), well before the 10 s teardown watchdog; a hung call that holds
+    the GIL ends at the C library's timer, GIL_HELD_MARGIN later (exit_after)."""
+    from exo_motion_predictor.ros.exo_controller_node import (GIL_HELD_MARGIN, MIDDLEWARE_TEARDOWN_TIMEOUT,
+                                                              ZERO_ACK_TIMEOUT)
+    proc = Proc([sys.executable, '-c', STUCK_CONTROLLER.format(hang=HANGS[hang])], node_environment(ros_domain_id),
+                tmp_path / 'ctrl.log')
     try:
         assert wait_until(lambda: 'ready:' in proc.log(), 30.0), proc.log()
         code, seconds = _sigint_and_time(proc)
     finally:
         proc.stop()
     log = proc.log_path.read_text(errors='replace')
-    print(f'\nstuck node destruction: exit {code} {seconds:.2f} s after SIGINT')
-    assert code == 0 and seconds < ZERO_ACK_TIMEOUT + MIDDLEWARE_TEARDOWN_TIMEOUT + EXIT_BOUND, (code, seconds, log)
-    assert 'shutting down: commanded zero' in log and 'exiting without it' in log, log
+    print(f'\nstuck node destruction ({hang}): exit {code} {seconds:.2f} s after SIGINT')
+    bound = ZERO_ACK_TIMEOUT + MIDDLEWARE_TEARDOWN_TIMEOUT + GIL_HELD_MARGIN + EXIT_BOUND
+    assert code == 0 and seconds < bound, (code, seconds, log)
+    assert 'shutting down: commanded zero' in log, log
+    assert ('exiting without it' in log) == (hang == 'releasing_the_gil'), log  # holding it, nothing more runs
 
 
 def test_controller_state_right_after_start_is_the_started_plan(tmp_path, ros_domain_id):

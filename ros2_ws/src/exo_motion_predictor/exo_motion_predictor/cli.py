@@ -12,7 +12,7 @@ from pathlib import Path
 from .body.body_model import HumanModel
 from .lift.compiled import COMPILED
 from .lift.task_fields import add_options, options_task
-from .lift.tasks import SYMMETRY, LiftTask, task_with
+from .lift.tasks import LiftTask, task_with
 
 
 def _model(args: argparse.Namespace) -> int:
@@ -69,15 +69,20 @@ def _compile(args: argparse.Namespace) -> int:
     from .lift.oracle import compile_problem
     from .lift.problem import ProblemOptions, cached_problem
 
-    task = LiftTask(stature=args.stature, mass=args.mass, symmetry=args.symmetry)
-    task.validate()
-    model = task.model()
-    t0 = time.perf_counter()
-    problem = cached_problem(model, ProblemOptions(hessian=args.hessian, compiled="build"), task.objective,
-                             task.solve_symmetric(model), task.human_model)
-    names, missing = compile_problem(problem)
-    print(f"{len(names) - len(missing)} of {len(names)} per-point functions as machine code "
-          f"({problem.point_key()}) in {time.perf_counter() - t0:.1f} s")
+    missing: list[str] = []
+    # "both": the full mode without its initial guess, which a lift solved with both sides free does not use (it
+    # starts from its mid-plane lift, solved in the symmetric mode)
+    for symmetric in {"both": (True, False), "on": (True,), "off": (False,)}[args.symmetry]:
+        task = LiftTask(stature=args.stature, mass=args.mass, symmetry="on" if symmetric else "off")
+        task.validate()
+        model = task.model()
+        t0 = time.perf_counter()
+        problem = cached_problem(model, ProblemOptions(hessian=args.hessian, compiled="build"), task.objective,
+                                 symmetric, task.human_model)
+        names, left = compile_problem(problem, initial_guess=symmetric or args.symmetry == "off")
+        print(f"{len(names) - len(left)} of {len(names)} per-point functions as machine code "
+              f"({problem.point_key()}) in {time.perf_counter() - t0:.1f} s")
+        missing += left
     if missing:
         print(f"exo-predict: error: not compiled (they run in CasADi's virtual machine): {', '.join(missing)}",
               file=sys.stderr)
@@ -215,8 +220,10 @@ def build_parser() -> argparse.ArgumentParser:
                        "(the set-up does for the default subject)")
     p.add_argument("--stature", type=float, default=None, help="subject stature in m (default 1.755)")
     p.add_argument("--mass", type=float, default=None, help="subject body mass in kg (default 78)")
-    p.add_argument("--symmetry", choices=SYMMETRY, default="auto",
-                   help="the mode to build: auto or on (mirror-symmetric, default) or off (the full mode)")
+    p.add_argument("--symmetry", choices=("both", "on", "off"), default="both",
+                   help="the modes to build: both (default: the mirror-symmetric mode and the full mode's solver "
+                        "functions), on (the mirror-symmetric mode) or off (the full mode with its initial guess, "
+                        "which only lifts without a mid-plane start use)")
     p.add_argument("--hessian", choices=("quasi-static", "exact"), default="quasi-static")
     p.set_defaults(func=_compile)
     p = sub.add_parser("lift", help="predict a lift and print a summary")

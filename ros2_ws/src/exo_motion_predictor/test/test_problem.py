@@ -245,3 +245,44 @@ def test_the_soft_minimum_bounds_the_least_clearance_from_below():
         assert np.all(w >= 0) and w.sum() == pytest.approx(1.0, abs=1e-12)
     assert float(f([0.0, 0.5, 0.6, 0.7])) == pytest.approx(0.0, abs=1e-12)
     assert np.asarray(g([0.0, 0.5, 0.6, 0.7])).ravel() == pytest.approx([1.0, 0.0, 0.0, 0.0], abs=1e-12)
+
+
+def test_the_clearance_rows_derivatives_through_their_capsules_equal_direct_differentiation(problem):
+    """FH, FKH, FJ and FKJ differentiate the clearance rows through each capsule's six coordinates (``_curvature``,
+    ``_jacobian``); CasADi's derivatives of the same rows taken directly w.r.t. the point's coordinates agree, at
+    random postures with the box near the body (most spheres within reach of it) and random weights."""
+    p = problem
+    n, ns = p.n, p.ns
+    yq, prm, sigma = ca.SX.sym("y_q", ns), ca.SX.sym("prm", N_PRM), ca.SX.sym("sigma", p.n_out)
+    q = ca.mtimes(ca.DM(p.S), yq)
+    static = p._point_outputs(q, ca.SX.zeros(n), ca.SX.zeros(n), prm)
+    direct_h = ca.Function("h", [yq, prm, sigma], [ca.hessian(ca.dot(sigma, static), yq)[0]])
+    kin = p.kinematic_rows.tolist()
+    direct_j = ca.Function("j", [yq, prm], [ca.jacobian(static[kin], yq)])
+    qs = ca.SX.sym("q", n)
+    kin_q = p._point_outputs(qs, ca.SX.zeros(n), ca.SX.zeros(n), prm)[kin]
+    sk = ca.SX.sym("sk", len(kin))
+    direct_kh = ca.Function("kh", [qs, prm, sk], [ca.hessian(ca.dot(sk, kin_q), qs)[0]])
+    direct_kj = ca.Function("kj", [qs, prm], [ca.jacobian(kin_q, qs)])
+    rng = np.random.default_rng(8)
+    prm0, _ = task_parameters(p, LiftTask(load_mass=15.0), p.model)
+    lo, hi = p.model.limits()
+    clearance = [p.point_names.index(nm) for nm in p.point_names if nm.startswith("clearance:")]
+    for _ in range(4):
+        y = np.linalg.lstsq(p.S, lo + (hi - lo) * rng.uniform(0.3, 0.7, n), rcond=None)[0]
+        pr = prm0[:, 0].copy()
+        pr[PRM["box_half"]] = rng.uniform(0.15, 0.3, 3)  # a box big enough to reach the legs, trunk and forearms
+        s = rng.normal(size=p.n_out)
+        ref = np.asarray(direct_h(y, pr, s))
+        np.testing.assert_allclose(np.asarray(p.FH(y, pr, s)), ref, rtol=0, atol=1e-10 * np.abs(ref).max())
+        x = np.concatenate([y, np.zeros(2 * ns)])
+        jac = np.asarray(p.FJ(x, pr)[1])[-len(kin):, :ns]
+        ref = np.asarray(direct_j(y, pr))
+        np.testing.assert_allclose(jac, ref, rtol=0, atol=1e-12 * np.abs(ref).max())
+        assert np.abs(ref[[kin.index(r) for r in clearance]]).max() > 0.1  # the clearance rows move with y
+        qv = p.S @ y
+        sk_v = s[kin]
+        ref = np.asarray(direct_kh(qv, pr, sk_v))
+        np.testing.assert_allclose(np.asarray(p.FKH(qv, pr, sk_v)), ref, rtol=0, atol=1e-10 * np.abs(ref).max())
+        ref = np.asarray(direct_kj(qv, pr))
+        np.testing.assert_allclose(np.asarray(p.FKJ(qv, pr)[1]), ref, rtol=0, atol=1e-12 * np.abs(ref).max())

@@ -89,16 +89,25 @@ class Capsule:
     r_end: float
     max_gap: float  # m: the deepest the box may reach into the capsule between two of its spheres
 
-    def spheres(self) -> list["Sphere"]:
-        """Spheres centred on the axis, evenly spaced, as few as keep the surface between two neighbours within
-        ``max_gap`` of the capsule's: neighbours d apart of radius ≥ r leave a dip of r − √(r² − d²/4) midway,
-        so d ≤ 2√(2 r g − g²) with r the smaller end radius and g = max_gap."""
+    def fractions(self) -> np.ndarray:
+        """Where the spheres' centres lie along the axis (0 at `start`, 1 at `end`): evenly spaced, as few as keep
+        the surface between two neighbours within ``max_gap`` of the capsule's: neighbours d apart of radius ≥ r
+        leave a dip of r − √(r² − d²/4) midway, so d ≤ 2√(2 r g − g²) with r the smaller end radius and
+        g = max_gap."""
         length = float(np.linalg.norm(self.end - self.start))
         r, g = min(self.r_start, self.r_end), self.max_gap
         spacing = 2.0 * math.sqrt(2.0 * r * g - g * g)
-        n = max(2, math.ceil(length / spacing) + 1)
-        return [Sphere(f"{self.name}_{j}", self.dof, self.start * (1 - f) + self.end * f,
-                       self.r_start * (1 - f) + self.r_end * f) for j, f in enumerate(np.linspace(0.0, 1.0, n))]
+        return np.linspace(0.0, 1.0, max(2, math.ceil(length / spacing) + 1))
+
+    def radii(self) -> np.ndarray:
+        """The spheres' radii (m), at ``fractions``."""
+        f = self.fractions()
+        return self.r_start * (1 - f) + self.r_end * f
+
+    def spheres(self) -> list["Sphere"]:
+        """Spheres centred on the axis at ``fractions``, of ``radii``."""
+        return [Sphere(f"{self.name}_{j}", self.dof, self.start * (1 - f) + self.end * f, r)
+                for j, (f, r) in enumerate(zip(self.fractions(), self.radii()))]
 
 
 @dataclass(frozen=True)

@@ -265,12 +265,12 @@ class PathOracle:
         return _callbacks(self, None)
 
 
-def compile_problem(problem: LiftProblem) -> tuple[list[str], list[str]]:
-    """Build (or find in the cache) the machine code of every per-point function the oracles evaluate and of the
-    initial guess's inverse-kinematics derivatives: their names, and those left in the virtual machine (no
-    compiler, or a failed compilation)."""
+def compile_problem(problem: LiftProblem, initial_guess: bool = True) -> tuple[list[str], list[str]]:
+    """Build (or find in the cache) the machine code of every per-point function the oracles evaluate and, with
+    `initial_guess`, of the initial guess's inverse-kinematics derivatives: their names, and those left in the
+    virtual machine (no compiler, or a failed compilation)."""
     makers = {name: partial(getattr, problem, name) for name in (*POINT_FUNCTIONS, *PATH_FUNCTIONS)}
-    makers.update({name: partial(ik.derivative, name) for ik in problem.ik_problems
+    makers.update({name: partial(ik.derivative, name) for ik in problem.ik_problems if initial_guess
                    for name in ik.derivative_names})
     compiled = compile_functions(list(makers), problem.point_key(), lambda name: makers[name]())
     return list(makers), [name for name in makers if name not in compiled]

@@ -55,7 +55,8 @@ left hamstrings, the grips' sideways offset and their separation along x and z) 
 Derivatives: exact first derivatives, one Jacobian per time point, mapped over the grid: in the recursive
 Newton–Euler form (``ProblemOptions.dynamics``, the default) the torque and ground rows' by the analytic RNEA
 derivatives (``derivatives``; the passive moments' by automatic differentiation), the rest by automatic
-differentiation of the SX graph (all of it in Eq. (10)'s),
+differentiation of the SX graph (all of it in Eq. (10)'s; the clearance rows' through their capsules' six
+coordinates each, ``_jacobian``, ``_curvature``),
 taken w.r.t. the point's free coordinates y (q = S y, ``posture_basis``: the mirror relations and the flat
 toes hold inside the point functions, so each differentiates along only the directions this mode can move)
 and chained to z through the spline basis. Hessian of the Lagrangian ("quasi-static", default): Gauss–Newton for
@@ -71,12 +72,13 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import cached_property, lru_cache
+from itertools import groupby
 from typing import Any
 
 import casadi as ca
 import numpy as np
 
-from ..body.body_model import ASSIST_DOF, ASSIST_JOINTS, HumanModel
+from ..body.body_model import ASSIST_DOF, ASSIST_JOINTS, Capsule, HumanModel
 from ..body.derivatives import standing_jacobian
 from ..body.dynamics import DYNAMICS, Contact, check_method, frames_for, split_between, standing_dynamics
 from ..body.kinematics import Frames, foot_frames, hand_points, point, recursion
@@ -194,10 +196,10 @@ def _orientation_error(r: ca.SX, r0: np.ndarray) -> ca.SX:
     return 0.5 * ca.vertcat(e[2, 1] - e[1, 2], e[0, 2] - e[2, 0], e[1, 0] - e[0, 1])
 
 
-def box_distance(p: ca.SX, centre: ca.SX, half: ca.SX) -> ca.SX:
-    """Signed distance (m) from point p to the axis-aligned box of half sizes `half` about `centre`: positive
-    outside, negative inside; C¹ outside the box (the norm smoothed by _SMOOTH)."""
-    d = ca.fabs(p - centre) - half
+def box_distance(r: ca.SX, half: ca.SX) -> ca.SX:
+    """Signed distance (m) from the point r (from the box's centre, world axes) to the axis-aligned box of half
+    sizes `half`: positive outside, negative inside; C¹ outside the box (the norm smoothed by _SMOOTH)."""
+    d = ca.fabs(r) - half
     outside = ca.sqrt(ca.sumsqr(ca.fmax(d, 0)) + _SMOOTH ** 2) - _SMOOTH
     return outside + ca.fmin(ca.fmax(d[0], ca.fmax(d[1], d[2])), 0)
 
@@ -208,6 +210,19 @@ def soft_minimum(values: list[ca.SX], sharpness: float) -> ca.SX:
     v = ca.vertcat(*values)
     low = ca.mmin(v)
     return low - ca.log(ca.sum1(ca.exp(-sharpness * (v - low)))) / sharpness
+
+
+def capsule_clearance(capsule: Capsule, w: ca.SX, half: ca.SX) -> ca.SX:
+    """The capsule's clearance row (module docstring) of w = (a, b): its axis's start less the box centre and its
+    axis (end less start), world axes; its sphere at fraction f of the axis is centred at a + f b from the box's."""
+    a, b = w[:3], w[3:]
+    return soft_minimum([box_distance(a + f * b, half) - r for f, r in zip(capsule.fractions(), capsule.radii())],
+                        CLEARANCE_SHARPNESS)
+
+
+def symmetric_part(h: ca.SX) -> ca.SX:
+    """The symmetric matrix of h's upper triangle: the lower triangle's entries are not computed."""
+    return ca.tril2symm(ca.triu(h).T)
 
 
 def reverse_jacobian(ex: ca.SX, x: ca.SX, p: ca.SX) -> ca.SX:
@@ -299,6 +314,15 @@ class LiftProblem:
         self.nb = len(self.body)
         first = self.point_names.index("grips_across_path_1")
         self.kinematic_rows = np.arange(first, self.n_out)  # hands, feet, clearance, hamstrings, technique: of q only
+        self.clearance_rows = [i for i, nm in enumerate(self.point_names) if nm.startswith("clearance:")]
+        self.kept_capsules = [c for c in self.capsules if f"clearance:{c.name}" in self.point_names]
+        # w = M X (capsule_clearance's (a, b) of every kept capsule) of X: their axes' ends and the box centre
+        nc = len(self.kept_capsules)
+        M = np.zeros((6 * nc, 6 * nc + 3))
+        for k in range(nc):
+            M[6 * k:6 * k + 6, 6 * k:6 * k + 6] = np.block([[np.eye(3), np.zeros((3, 3))], [-np.eye(3), np.eye(3)]])
+            M[6 * k:6 * k + 3, 6 * nc:] = -np.eye(3)
+        self.clearance_map = ca.sparsify(ca.DM(M))
 
     # Each per-point function is built on first use (``_per_point``: once per subject and mode, for the problems of
     # every grid) and named as its attribute (the name of its machine code, compiled.py): with the machine code in
@@ -324,29 +348,28 @@ class LiftProblem:
         q, prm, static = self._static_outputs
         return ca.Function("F_static", [q, prm], [static])
 
-    def _kinematic(self) -> tuple[ca.SX, ca.SX, ca.SX]:
-        """Symbols q and prm and the kinematic rows (hands, feet, clearance: functions of q only)."""
-        q, prm, static = self._static_outputs
-        return q, prm, static[self.kinematic_rows.tolist()]
-
     @_per_point
     def F_kinematic(self) -> ca.Function:
-        """The kinematic rows of q (the path projection's constraints, oracle.PathOracle)."""
-        q, prm, kin = self._kinematic()
-        return ca.Function("F_kinematic", [q, prm], [kin])
+        """The kinematic rows of q (hands, feet, clearance...: functions of q only; the path projection's
+        constraints, oracle.PathOracle)."""
+        q, prm, static = self._static_outputs
+        return ca.Function("F_kinematic", [q, prm], [static[self.kinematic_rows.tolist()]])
 
     @_per_point
     def FKJ(self) -> ca.Function:
         """The kinematic rows and their Jacobian w.r.t. q."""
-        q, prm, kin = self._kinematic()
-        return ca.Function("FKJ", [q, prm], [kin, ca.jacobian(kin, q)])
+        q, prm, static = self._static_outputs
+        kin = self.kinematic_rows.tolist()
+        return ca.Function("FKJ", [q, prm], [static[kin], self._jacobian(static, kin, q)])
 
     @_per_point
     def FKH(self) -> ca.Function:
         """The Hessian w.r.t. q of the kinematic rows weighted by sigma."""
-        q, prm, kin = self._kinematic()
-        sigma = ca.SX.sym("sigma", kin.numel())
-        return ca.Function("FKH", [q, prm, sigma], [ca.hessian(ca.dot(sigma, kin), q)[0]])
+        q, prm, _ = self._static_outputs
+        zero = ca.SX.zeros(self.n)
+        sigma = ca.SX.sym("sigma", self.kinematic_rows.size)
+        return ca.Function("FKH", [q, prm, sigma],
+                           [self._curvature(q, (q, zero, zero), prm, sigma, self.kinematic_rows.tolist())])
 
     @_per_point
     def _free_outputs(self) -> tuple[ca.SX, ca.SX, ca.SX]:
@@ -367,9 +390,9 @@ class LiftProblem:
         (``derivatives``) in the Newton–Euler form, by CasADi's of the graph in Eq. (10)'s (the reference)."""
         y, prm, out = self._free_outputs
         if self.options.dynamics == "lagrangian":
-            return ca.Function("FJ", [y, prm], [out, ca.jacobian(out, y)])
+            return ca.Function("FJ", [y, prm], [out, self._jacobian(out, range(self.n_out), y)])
         kin = self.kinematic_rows.tolist()
-        return ca.Function("FJ", [y, prm], [out, ca.vertcat(self._dynamic_jacobian(y, prm), ca.jacobian(out[kin], y))])
+        return ca.Function("FJ", [y, prm], [out, ca.vertcat(self._dynamic_jacobian(y, prm), self._jacobian(out, kin, y))])
 
     def _dynamic_jacobian(self, y: ca.SX, prm: ca.SX) -> ca.SX:
         """∂/∂y of the dynamic rows (torques and ``_ground_rows``: those before ``kinematic_rows``, kept in every mode)
@@ -406,13 +429,13 @@ class LiftProblem:
     def FH(self) -> ca.Function:
         """The Hessian of the outputs weighted by sigma: w.r.t. y ("exact"), or of the static outputs w.r.t. y_q
         ("quasi-static", module docstring)."""
-        sigma = ca.SX.sym("sigma", self.n_out)
+        sigma, rows = ca.SX.sym("sigma", self.n_out), range(self.n_out)
         if self.options.hessian == "exact":
-            y, prm, out = self._free_outputs
-            return ca.Function("FH", [y, prm, sigma], [ca.hessian(ca.dot(sigma, out), y)[0]])
+            y, prm, _ = self._free_outputs
+            return ca.Function("FH", [y, prm, sigma], [self._curvature(y, self._free_states(y), prm, sigma, rows)])
         n, yq, prm = self.n, ca.SX.sym("y_q", self.ns), ca.SX.sym("prm", N_PRM)
-        static = self._point_outputs(ca.mtimes(ca.sparsify(ca.DM(self.S)), yq), ca.SX.zeros(n), ca.SX.zeros(n), prm)
-        return ca.Function("FH", [yq, prm, sigma], [ca.hessian(ca.dot(sigma, static), yq)[0]])
+        states = (ca.mtimes(ca.sparsify(ca.DM(self.S)), yq), ca.SX.zeros(n), ca.SX.zeros(n))
+        return ca.Function("FH", [yq, prm, sigma], [self._curvature(yq, states, prm, sigma, rows)])
 
     @_per_point
     def F_limit(self) -> ca.Function:
@@ -466,6 +489,11 @@ class LiftProblem:
     def _point_outputs(self, q: ca.SX, qd: ca.SX, qdd: ca.SX, prm: ca.SX) -> ca.SX:
         """The kept rows of: body-DOF torques (Eq. (10), in the form ``options.dynamics``), vertical ground
         reaction, ZMP, friction-cone margin, hand rows, foot rows and box clearances (module docstring), in the order of ``point_names``."""
+        return self._point_rows(q, qd, qdd, prm)[0]
+
+    def _point_rows(self, q: ca.SX, qd: ca.SX, qdd: ca.SX, prm: ca.SX, w: ca.SX | None = None) -> tuple[ca.SX, ca.SX]:
+        """``_point_outputs`` and X, the kept capsules' axis ends and the box centre (world, ``clearance_map``); the
+        clearance rows are those of w = M X, or of the symbols `w` when given (``_curvature``)."""
         m = self.model
         method = self.options.dynamics
         fr = frames_for(m, q, qd, qdd, method)
@@ -479,14 +507,44 @@ class LiftProblem:
                            lh - rh - ca.vertcat(0, prm[PRM["grip_width"]], 0), ca.dot(prm[PRM["along"]], rel))
         feet = [ca.vertcat(f[:3, 3] - t[:3, 3], _orientation_error(f[:3, :3], t[:3, :3]))
                 for f, t in zip(foot_frames(m, fr), self.foot_targets)]
-        half = prm[PRM["box_half"]]
-        clearance = [soft_minimum([box_distance(point(fr.A[s.dof], s.centre), centre, half) - s.radius
-                                   for s in c.spheres()], CLEARANCE_SHARPNESS) for c in self.capsules]
+        X = ca.vertcat(*[ca.vertcat(point(fr.A[c.dof], c.start), point(fr.A[c.dof], c.end))
+                         for c in self.kept_capsules], centre)
+        w = ca.mtimes(self.clearance_map, X) if w is None else w
+        kept = {c.name: capsule_clearance(c, w[6 * k:6 * k + 6], prm[PRM["box_half"]])
+                for k, c in enumerate(self.kept_capsules)}
+        clearance = [kept.get(c.name, ca.SX.zeros(1)) for c in self.capsules]  # the others are not kept
         hamstrings = [hamstring_range(m, q), gastrocnemius_range(m, q)] if self.human else []
         technique = [self._technique_row(fr, q)] if self.technique != TECHNIQUES[0] else []
         out = ca.vertcat(tau[self.body], self._ground_rows(contact), hands, *feet, *clearance, *hamstrings,
                          *technique)
-        return out[self.keep]
+        return out[self.keep], X
+
+    def _jacobian(self, out: ca.SX, rows: Sequence[int], x: ca.SX) -> ca.SX:
+        """∂out[rows]/∂x, the clearance rows' blocks apart from the others' (CasADi then chooses forward or reverse
+        mode for each: together they took three times the instructions)."""
+        blocks = [list(b) for _, b in groupby(rows, key=lambda r: r in self.clearance_rows)]
+        return ca.vertcat(*[ca.jacobian(out[b], x) for b in blocks])
+
+    def _curvature(self, y: ca.SX, states: tuple[ca.SX, ca.SX, ca.SX], prm: ca.SX, sigma: ca.SX,
+                   rows: Sequence[int]) -> ca.SX:
+        """∇²_y Σ_k σ_k out[rows[k]] at the states (q, q̇, q̈) of y. The clearance rows Φ(w) are functions of the kept
+        capsules' w = M X (capsule_clearance), so their part is chained through w: Jᵀ Mᵀ ∇²_w(σ·Φ) M J +
+        ∇²_y(g·M X) with g = ∇_w(σ·Φ) held, J = ∂X/∂y: the spheres are differentiated along the six directions
+        of their capsule's w instead of y's (the full problem's quasi-static Hessian in half the instructions of
+        the direct one)."""
+        nc = len(self.kept_capsules)
+        ws, gs = ca.SX.sym("w", 6 * nc), ca.SX.sym("g", 6 * nc)
+        out, X = self._point_rows(*states, prm, ws)
+        rows = list(rows)
+        clear = [k for k, r in enumerate(rows) if r in self.clearance_rows]
+        other = [k for k, r in enumerate(rows) if r not in self.clearance_rows]
+        hw, gw = ca.hessian(ca.dot(sigma[clear], out[[rows[k] for k in clear]]), ws)
+        M = self.clearance_map
+        h = symmetric_part(ca.hessian(ca.dot(sigma[other], out[[rows[k] for k in other]])
+                                      + ca.dot(gs, ca.mtimes(M, X)), y)[0])
+        jx = ca.jacobian(X, y)
+        h = h + symmetric_part(ca.mtimes(jx.T, ca.mtimes(ca.mtimes([M.T, hw, M]), jx)))
+        return ca.substitute(ca.substitute(h, gs, gw), ws, ca.mtimes(M, X))
 
     def _technique_row(self, fr: Frames, q: ca.SX) -> ca.SX:
         """The instructed technique's row (bounded ≥ 0 at lift-off only, ``point_bounds``). A squat, as in a squat to

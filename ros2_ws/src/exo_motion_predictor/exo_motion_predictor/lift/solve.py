@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field, replace
-from functools import lru_cache
+from functools import cached_property, lru_cache
 from typing import Callable
 
 import casadi as ca
@@ -236,11 +236,16 @@ class Solver:
         self.fns = {(k, warm): self._build(k, warm) for k in self.rows for warm in (False, True)}
         self._fallbacks: dict[str, ca.Function] = {}
         linear = MUMPS_ORDERINGS[options.mumps_ordering]
-        self._ik = _ik_solvers(problem, linear)
         self._path_oracle = PathOracle(problem)
         self._path_callbacks = self._path_oracle.callbacks()  # kept alive here
         self._path = _path_solver(problem, self._path_callbacks, linear)
         self.build_time = time.perf_counter() - t0
+
+    @cached_property
+    def ik(self) -> list[tuple[ca.Function, list[int]]]:
+        """The initial guess's inverse-kinematics solvers (``_ik_solvers``), built on first use: a lift solved with
+        both sides free starts from its mid-plane lift's motion and needs none."""
+        return _ik_solvers(self.problem, MUMPS_ORDERINGS[self.options.mumps_ordering])
 
     def fallback(self, rows: str) -> ca.Function:
         """The cold NLP of `rows` with IPOPT's adaptive barrier (built on first use): a cold solve with the
@@ -334,7 +339,7 @@ def _initial_guess(solver: Solver, task: LiftTask, prm: np.ndarray, start: str =
     par = np.concatenate([unassisted[:, 0], unassisted[:, -1], task.weights(p.model)[p.body],
                           [task.discomfort_weight(p.model)]])
     x = np.zeros(2 * ny)
-    for k, (fn, kept) in enumerate(solver._ik):
+    for k, (fn, kept) in enumerate(solver.ik):
         res = fn(x0=x, p=par, lbx=lo, ubx=hi, lbg=np.concatenate([lb_s[kept], lb_e[kept]]),
                  ubg=np.concatenate([ub_s[kept], ub_e[kept]]))
         if fn.stats()["success"]:

@@ -85,11 +85,12 @@ from ..assist.replan import ReplanLimits, ReplanRequest
 from ..body.body_model import ASSIST_DOF
 from .assist_profile import plan_from_trajectory
 from .config import config_dir
-from .node_common import LATCHED, publish_diagnostics, spin_node
+from .node_common import LATCHED, exit_after, publish_diagnostics, spin_node
 from .parameters import ParameterSchema
 
 ZERO_ACK_TIMEOUT = 1.0  # s: longest wait at shutdown for the subscribers' acknowledgement of the last zero
 MIDDLEWARE_TEARDOWN_TIMEOUT = 3.0  # s: longest wait, after the last zero, for rclpy to destroy the node
+GIL_HELD_MARGIN = 0.5  # s: after that wait, the process exits 0 even if a hung call holds the GIL (exit_after)
 
 SCHEMA = ParameterSchema.load("exo_controller", refs={
     "ASSIST_JOINTS": ASSIST_JOINTS, "JOINT_STATE_NAMES": [ASSIST_DOF[j] for j in ASSIST_JOINTS], "MODES": MODES,
@@ -358,10 +359,14 @@ class ExoControllerNode(Node):
         return DiagnosticStatus.OK, f"{state}: {pb.reason}" if pb.reason else state, values
 
     def destroy_node(self) -> None:
+        """The last zero (``command_last_zero``), then rclpy destroys the node."""
+        self.command_last_zero()
+        super().destroy_node()
+
+    def command_last_zero(self) -> None:
         """A last zero command before the node goes: a ros2_control forward command controller would hold
         the last moment it got. The node waits (at most ZERO_ACK_TIMEOUT) until every reliable subscriber
-        has acknowledged it, since destroying the publisher at once can lose it; then rclpy destroys the node
-        (at most MIDDLEWARE_TEARDOWN_TIMEOUT, else the process exits 0 without it)."""
+        has acknowledged it, since destroying the publisher at once can lose it."""
         self.playback.stop("shutting down")
         self._pub_command.publish(Float64MultiArray(layout=self._layout, data=[0.0] * len(self.joints)))
         t0 = time.monotonic()
@@ -372,16 +377,23 @@ class ExoControllerNode(Node):
         else:
             self.get_logger().warn(f"shutting down: commanded zero, NOT acknowledged by every subscriber "
                                    f"within {ZERO_ACK_TIMEOUT:g} s")
-        # rclpy's destruction of the node handle once hung for good (1 SIGINT run in 30-90, in
-        # Node.destroy_node's node-handle destruction, after the zero was acknowledged); the controller's last duty
-        # is done, so a process whose middleware does not let the node go in time exits without it
-        done = threading.Thread(target=super().destroy_node, name="destroy_node", daemon=True)
-        done.start()
-        done.join(MIDDLEWARE_TEARDOWN_TIMEOUT)
-        if done.is_alive():
-            self.get_logger().warn(f"shutting down: the middleware did not destroy the node within "
-                                   f"{MIDDLEWARE_TEARDOWN_TIMEOUT:g} s of the last zero; exiting without it")
-            os._exit(0)
+
+
+def destroy_within_bound(node: ExoControllerNode) -> None:
+    """The controller process's end (``spin_node``'s `destroy`): the last zero, then rclpy destroys the node
+    within MIDDLEWARE_TEARDOWN_TIMEOUT, else the process exits 0 without it. rclpy's destruction of the node
+    handle once hung for good (1 SIGINT run in 30-90, after the zero was acknowledged); the controller's last
+    duty is done by then. The join below bounds a hung call that lets the GIL go; the C library's timer
+    (``exit_after``), GIL_HELD_MARGIN later, one that holds it (seen in one test run of 30 SIGINTs)."""
+    node.command_last_zero()
+    exit_after(MIDDLEWARE_TEARDOWN_TIMEOUT + GIL_HELD_MARGIN, 0)
+    done = threading.Thread(target=Node.destroy_node, args=(node,), name="destroy_node", daemon=True)
+    done.start()
+    done.join(MIDDLEWARE_TEARDOWN_TIMEOUT)
+    if done.is_alive():
+        node.get_logger().warn(f"shutting down: the middleware did not destroy the node within "
+                               f"{MIDDLEWARE_TEARDOWN_TIMEOUT:g} s of the last zero; exiting without it")
+        os._exit(0)
 
 
 def fast_heartbeat_profile() -> None:
@@ -399,7 +411,7 @@ def fast_heartbeat_profile() -> None:
 
 def main(args=None) -> None:
     fast_heartbeat_profile()
-    spin_node(ExoControllerNode, args)
+    spin_node(ExoControllerNode, args, destroy=destroy_within_bound)
 
 
 if __name__ == "__main__":

@@ -3,6 +3,7 @@ the one ``main()`` body (init, spin until Ctrl-C or shutdown, clean up)."""
 
 from __future__ import annotations
 
+import ctypes
 import faulthandler
 import gc
 import signal
@@ -30,6 +31,34 @@ DRAIN_LINGER = 0.3   # s: spinning after the last answer, so that queued respons
 TEARDOWN_TIMEOUT = 10.0  # s: longest clean-up and exit after the spin ends; then the stacks are dumped and exit 1
 
 
+class _Sigevent(ctypes.Structure):
+    """The C library's struct sigevent (64 bytes on Linux) for a SIGEV_THREAD notification."""
+
+    _fields_ = [("value", ctypes.c_void_p), ("signo", ctypes.c_int), ("notify", ctypes.c_int),
+                ("function", ctypes.c_void_p), ("attributes", ctypes.c_void_p), ("pad", ctypes.c_int * 8)]
+
+
+class _Itimerspec(ctypes.Structure):
+    _fields_ = [("interval", ctypes.c_long * 2), ("value", ctypes.c_long * 2)]  # (s, ns) each
+
+
+def exit_after(seconds: float, status: int) -> None:
+    """End the process with `status` `seconds` from now, whatever its Python threads do: a POSIX timer
+    (timer_create, CLOCK_MONOTONIC) whose SIGEV_THREAD notification calls the C library's ``_exit(status)`` in a
+    thread of its own, so it needs no GIL (a thread of the process's can hold it in a call that never returns:
+    rclpy's destruction of a node was seen to). Linux (glibc ≥ 2.34 has the timers in libc; else librt)."""
+    libc = ctypes.CDLL(None, use_errno=True)
+    lib = libc if hasattr(libc, "timer_create") else ctypes.CDLL("librt.so.1", use_errno=True)
+    event = _Sigevent(value=status, notify=2, function=ctypes.cast(libc._exit, ctypes.c_void_p))  # SIGEV_THREAD
+    timer = ctypes.c_void_p()
+    if lib.timer_create(1, ctypes.byref(event), ctypes.byref(timer)) != 0:  # CLOCK_MONOTONIC
+        raise OSError(ctypes.get_errno(), "timer_create failed")
+    whole = int(seconds)
+    spec = _Itimerspec(value=(ctypes.c_long * 2)(whole, int((seconds - whole) * 1e9)))
+    if lib.timer_settime(timer, 0, ctypes.byref(spec), None) != 0:
+        raise OSError(ctypes.get_errno(), "timer_settime failed")
+
+
 def publish_diagnostics(node: Node, status: Callable[[], tuple[bytes, str, Mapping[str, Any]]],
                         period: float = DIAGNOSTICS_PERIOD) -> None:
     """Publish the node's health on ``/diagnostics`` (diagnostic_msgs/DiagnosticArray, one DiagnosticStatus
@@ -50,8 +79,10 @@ def publish_diagnostics(node: Node, status: Callable[[], tuple[bytes, str, Mappi
 def spin_node(make_node: Callable[[], Node], args: list[str] | None = None,
               make_executor: Callable[[], Executor] = SingleThreadedExecutor,
               startup_errors: tuple[type[BaseException], ...] = (),
-              teardown_timeout: float = TEARDOWN_TIMEOUT) -> None:
-    """Run one node in its own process until SIGINT or SIGTERM, then ``destroy_node`` and shut down. The node
+              teardown_timeout: float = TEARDOWN_TIMEOUT,
+              destroy: Callable[[Node], None] | None = None) -> None:
+    """Run one node in its own process until SIGINT or SIGTERM, then ``destroy(node)`` (by default its
+    ``destroy_node``) and shut down. The node
     cleans up while its context is still valid (rclpy's own signal handler would shut the context down first,
     so a controller could not send its last zero command): the signals are recorded and end the spin loop,
     whose waits last at most SPIN_PERIOD. A node with ``begin_shutdown()`` and ``shutdown_pending()``
@@ -62,7 +93,7 @@ def spin_node(make_node: Callable[[], Node], args: list[str] | None = None,
     as fatal and exits with status 1 (e.g. a bridge that cannot open its port). The clean-up and the interpreter's
     exit (where the middleware deletes its participant) are bounded: a process still there ``teardown_timeout`` s
     after its spin ended writes every thread's stack to stderr and exits with status 1 (faulthandler; the
-    controller bounds rclpy's destruction of its node on its own: exo_controller_node.MIDDLEWARE_TEARDOWN_TIMEOUT).
+    controller bounds rclpy's destruction of its node on its own: exo_controller_node.destroy_within_bound).
     Once the node is made, the objects of start-up that are in use (the imported modules and the node: some
     43,000 in the controller, 80,000 in the planner) are frozen (``gc.freeze``): a full collection no longer
     walks them (one took 40 ms in the controller, eight of its control ticks, and 68 ms in the planner)."""
@@ -89,7 +120,10 @@ def spin_node(make_node: Callable[[], Node], args: list[str] | None = None,
         if node is not None:
             if executor is not None:
                 _drain(node, executor)
-            node.destroy_node()
+            if destroy is None:
+                node.destroy_node()
+            else:
+                destroy(node)
         rclpy.try_shutdown()
     if failed:
         sys.exit(1)
