@@ -41,7 +41,7 @@ def test_a_planner_that_does_not_answer_in_time_leaves_the_old_profile(tmp_path,
         commands, phases, states = r.run(SYNTHETIC.duration / 0.6 + 1.0, speed=1.0, speed_change_at=0.5,
                                          speed_after=0.6)
         faults = [s.reason for _, s in states if s.state == S.FAULT]
-        assert not faults, f'{faults[0]}; {r.publication_gap()}'
+        assert not faults, f'{faults[0]}; {r.publication_gap()}\n{ctrl.log()}'
         last = states[-1][1]
         assert last.replans_requested >= 1 and last.replans_used == 0
         assert (last.replans_failed if answer == 'none' else last.replans_late) == last.replans_requested, last

@@ -18,7 +18,8 @@ Module map, lowest layer first; a module imports only modules above it in this l
     lift.tasks, lift.strategy, lift.measures    LiftTask and the assist law; lift strategy (SSI); measures, human gates
     lift.checked_task, lift.task_fields   a task checked once (fields, path, reach); its fields in messages, JSON, CLIs
     lift.results, lift.result_codes, lift.battery    Prediction, evaluation; what became of a plan request; the battery
-    lift.problem, lift.oracle, lift.solve    the NLP (Eq. 11-16); its derivatives; predict_lift
+    lift.problem, lift.similarity         the NLP (Eq. 11-16); every subject's point functions from the reference's
+    lift.oracle, lift.solve               its derivatives; predict_lift
     lift.continuation                     the rest of a lift in progress from a measured state (re-plans)
     studies.grid, studies.store           a study's grid (warm-start tree, neighbours); its folder of results
     studies.policy, studies.cluster       the starts each case takes; where cases run (Dask, or this process)

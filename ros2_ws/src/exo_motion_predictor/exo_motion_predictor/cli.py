@@ -201,7 +201,7 @@ def _add_task_arguments(p: argparse.ArgumentParser, study: bool = True) -> None:
     p.add_argument("--compiled", choices=COMPILED, default=COMPILED[0],
                    help="per-point functions as machine code (same results, faster): the cached libraries (default; "
                         "exo-predict compile builds them), build the missing ones first (under two minutes per "
-                        "subject and mode), or off (CasADi's virtual machine); docs/performance.md")
+                        "mode), or off (CasADi's virtual machine); docs/performance.md")
     p.add_argument("--max-time", type=float, default=120.0, help="solver wall-time limit per solve in s")
     p.add_argument("--start-postures", default="standing,bent_knees", metavar="NAMES",
                    help="start postures of a cold solve, comma-separated, the best optimum is kept (solve."
@@ -216,10 +216,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--stature", type=float, default=None, help="subject stature in m (default 1.755)")
     p.add_argument("--mass", type=float, default=None, help="subject body mass in kg (default 78)")
     p.set_defaults(func=_model)
-    p = sub.add_parser("compile", help="build the per-point functions' machine code of a subject and mode "
-                       "(the set-up does for the default subject)")
-    p.add_argument("--stature", type=float, default=None, help="subject stature in m (default 1.755)")
-    p.add_argument("--mass", type=float, default=None, help="subject body mass in kg (default 78)")
+    p = sub.add_parser("compile", help="build the per-point functions' machine code of a mode (every subject's are "
+                       "the reference subject's, scaled) and a subject's initial guess (the set-up does for the "
+                       "default subject)")
+    p.add_argument("--stature", type=float, default=None,
+                   help="stature in m of the subject whose initial guess to build (default 1.755)")
+    p.add_argument("--mass", type=float, default=None, help="body mass in kg of that subject (default 78)")
     p.add_argument("--symmetry", choices=("both", "on", "off"), default="both",
                    help="the modes to build: both (default: the mirror-symmetric mode and the full mode's solver "
                         "functions), on (the mirror-symmetric mode) or off (the full mode with its initial guess, "

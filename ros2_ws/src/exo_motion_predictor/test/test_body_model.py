@@ -77,9 +77,10 @@ def _capsule_surface(capsule, n_axis: int = 81, n_around: int = 24) -> np.ndarra
 
 @pytest.mark.parametrize("stature,mass", [(1.755, 78.0), (1.60, 55.0), (1.90, 100.0)])
 def test_the_spheres_cover_the_capsules_to_2_mm(stature: float, mass: float) -> None:
-    """Every point of every capsule's surface lies within its max_gap (2 mm) of the capsule's spheres, which lie
-    within the capsule but where it tapers: a box outside the spheres enters the capsule by at most 2 mm (with 7
-    spheres on a thigh it entered by 1 cm)."""
+    """Every point of every capsule's surface lies within its max_gap (2 mm at the reference stature, scaled by
+    stature: 1.8 mm at 1.60 m, 2.2 mm at 1.90 m) of the capsule's spheres, which lie within the capsule but where
+    it tapers: a box outside the spheres enters the capsule by at most max_gap (with 7 spheres on a thigh it
+    entered by 1 cm)."""
     from exo_motion_predictor.body.body_model import subject_model
 
     for capsule in subject_model(stature, mass).capsules():
@@ -88,7 +89,8 @@ def test_the_spheres_cover_the_capsules_to_2_mm(stature: float, mass: float) -> 
         radii = np.array([s.radius for s in spheres])
         points = _capsule_surface(capsule)
         depth = (np.linalg.norm(points[:, None, :] - centres[None], axis=2) - radii[None]).min(axis=1)
-        assert capsule.max_gap == 0.002 and depth.max() <= capsule.max_gap, (capsule.name, depth.max())
+        assert capsule.max_gap == pytest.approx(0.002 * stature / 1.755, rel=1e-12)
+        assert depth.max() <= capsule.max_gap, (capsule.name, depth.max())
         # the spheres' envelope lies outside the cone by r·(1 − cos α) where the radius tapers at angle α: < 0.5 mm
         assert depth.min() >= -0.5e-3, (capsule.name, depth.min())
 

@@ -387,9 +387,18 @@ class HumanModel:
         self._build_segments(rows, frames)
 
     def strength_scale(self) -> float:
-        """Torque limits scale with body mass × stature (Anderson et al. 2007: T = C1·m·g·h)."""
+        """Torque limits and passive moments scale with body mass × stature (Anderson et al. 2007: T = C1·m·g·h)."""
         ref = self._reference
         return self.mass_parameter * self.stature / (ref["strength_reference_mass"] * ref["strength_reference_stature"])
+
+    def length_scale(self) -> float:
+        """Every length of the body (segments, landmarks, surface) scales with stature: this subject's over the
+        reference subject's (data/subject.csv)."""
+        return self.stature / self._reference["stature"]
+
+    def mass_scale(self) -> float:
+        """Every segment's mass scales with body mass: this subject's over the reference subject's."""
+        return self.mass_parameter / self._reference["mass"]
 
     def _segment_world(self) -> list[tuple[str, str, float, np.ndarray, np.ndarray]]:
         """(segment, side, mass, COM, inertia about COM) in world axes at the zero posture."""
@@ -561,9 +570,10 @@ class HumanModel:
         return partner, sign
 
     def capsules(self) -> list[Capsule]:
-        """The body surface for the box clearance (data/surface.csv), radii scaled by stature: one tapered capsule
-        per row and side, from its first to its last landmark."""
-        scale = self.stature / self._reference["stature"]
+        """The body surface for the box clearance (data/surface.csv), radii and gaps scaled by stature (so a
+        subject's spheres are the reference subject's, scaled): one tapered capsule per row and side, from its first
+        to its last landmark."""
+        scale = self.length_scale()
         out = []
         for r in _read_csv("surface.csv"):
             for side, prefix in ((("right_", ""), ("left_", "L_")) if r["side"] == "B" else (("", ""),)):
@@ -571,7 +581,7 @@ class HumanModel:
                 a, b = (self.local_point(seg, prefix + r[k] if prefix + r[k] in self.landmarks else r[k])
                         for k in ("from", "to"))
                 out.append(Capsule(seg, self.segment_dof(seg), a, b, float(r["r_from"]) * scale,
-                                   float(r["r_to"]) * scale, float(r["max_gap"])))
+                                   float(r["r_to"]) * scale, float(r["max_gap"]) * scale))
         return out
 
     def surface(self) -> list[Sphere]:

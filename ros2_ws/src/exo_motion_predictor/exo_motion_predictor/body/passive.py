@@ -11,6 +11,13 @@ The net joint torque of the inverse dynamics (Eq. (10)) is the sum of the active
 passive moment. The effort and the torque limits apply to the active part, τ_active = τ − τ_passive(q)
 (``problem.LiftProblem``). The passive moments are internal: they act between two segments and do not change
 the ground reaction. The arithmetic is generic, so the same function serves CasADi symbols and NumPy arrays.
+
+Riener & Edrich's moments are taken as the reference subject's and scaled with the subject's strength scale (body
+mass × stature, ``HumanModel.strength_scale``), as the torque limits are: a muscle's passive force is a fixed
+function of its length times its maximum isometric force in Hill-type models (Zajac 1989, Crit Rev Biomed Eng
+17:359), so passive and active moments scale together. The two-joint ranges' moment limits scale alike, so the
+ranges in degrees are every subject's. With every length ∝ stature and every mass ∝ body mass, a subject is then
+the reference subject scaled (lift/similarity.py).
 """
 
 from __future__ import annotations
@@ -48,14 +55,17 @@ def _moment(c: dict[str, float], deg: dict[str, Any]) -> Any:
 
 
 def passive_moments(model: HumanModel, q: ca.SX) -> ca.SX:
-    """τ_passive (n_dof; N·m along each DOF, zero where the model has none) at posture q (CasADi SX)."""
+    """τ_passive (n_dof; N·m along each DOF, zero where the model has none) at posture q (CasADi SX): Riener &
+    Edrich's moments times the subject's strength scale (module docstring)."""
     tau = [ca.SX(0)] * model.ndof
     rows = coefficients()
+    scale = model.strength_scale()
     for side in ("right", "left"):
         deg = {j: q[model.dof_index(f"{side}_{_DOF[j]}")] * (180.0 / math.pi) for j in _ANGLES}
         for j in _ANGLES:
             dof = _DOF[j]
-            tau[model.dof_index(f"{side}_{dof}")] = _moment(rows[dof], deg)
+            moment = _moment(rows[dof], deg)
+            tau[model.dof_index(f"{side}_{dof}")] = moment if scale == 1.0 else scale * moment
     return ca.vertcat(*tau)
 
 
@@ -96,7 +106,7 @@ def gastrocnemius_range(model: HumanModel, q: ca.SX) -> ca.SX:
 
 
 def _range_margin(tau: Any, model: HumanModel, dof: str) -> Any:
-    limit = DEFAULTS[TWO_JOINT_RANGES[dof]]
+    limit = DEFAULTS[TWO_JOINT_RANGES[dof]] * model.strength_scale()  # as the moments scale: the same angles
     return ca.vertcat(*(tau[model.dof_index(f"{side}_{dof}")] + limit for side in ("right", "left")))
 
 
@@ -109,5 +119,6 @@ def at_two_joint_range(model: HumanModel, q: np.ndarray, within: float) -> dict[
     shifted = q.copy()
     shifted[:, idx] += within  # a hip's passive moment does not depend on the ankle, nor the ankle's on the hip
     tau = passive_trajectory(model, shifted)
-    return {n: bool((tau[:, i] + DEFAULTS[TWO_JOINT_RANGES[n.split("_", 1)[1]]] < 0).any())
+    scale = model.strength_scale()
+    return {n: bool((tau[:, i] + DEFAULTS[TWO_JOINT_RANGES[n.split("_", 1)[1]]] * scale < 0).any())
             for n, i in zip(names, idx)}

@@ -7,7 +7,8 @@ CasADi's virtual machine in the same order (no -ffast-math, no contraction into 
 compiled functions return the same values bit for bit and a solve takes the same iterates. A library is named
 by the function's name and a hash of what determines its source (the modules that build the graphs and the
 body data, the CasADi version and the problem's ``key``) and of the compiler command, so it is built once per
-subject, symmetry mode, Hessian kind and form of the dynamics, and found without the function's graph (built
+subject (the reference subject's point functions serve every subject, similarity.py; an initial guess's are per
+subject), symmetry mode, Hessian kind and form of the dynamics, and found without the function's graph (built
 only to be compiled, or to run in the virtual machine). ``COMPILED`` are ProblemOptions.compiled's
 modes: "cached" loads the libraries the cache has (``exo-predict compile`` builds them; the set-up does for the
 default subject) and leaves the others in the virtual machine (a warning names them once), "build" compiles

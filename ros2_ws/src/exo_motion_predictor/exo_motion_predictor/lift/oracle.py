@@ -35,6 +35,7 @@ import numpy as np
 
 from .compiled import compile_functions
 from .problem import N_PRM, OBJECTIVE_SCALE, LiftProblem
+from .similarity import reference_problem, subject_functions
 
 
 POINT_FUNCTIONS = ("F", "FJ", "F_lite", "FH")
@@ -269,11 +270,14 @@ def compile_problem(problem: LiftProblem, initial_guess: bool = True) -> tuple[l
     """Build (or find in the cache) the machine code of every per-point function the oracles evaluate and, with
     `initial_guess`, of the initial guess's inverse-kinematics derivatives: their names, and those left in the
     virtual machine (no compiler, or a failed compilation)."""
-    makers = {name: partial(getattr, problem, name) for name in (*POINT_FUNCTIONS, *PATH_FUNCTIONS)}
-    makers.update({name: partial(ik.derivative, name) for ik in problem.ik_problems if initial_guess
-                   for name in ik.derivative_names})
-    compiled = compile_functions(list(makers), problem.point_key(), lambda name: makers[name]())
-    return list(makers), [name for name in makers if name not in compiled]
+    source = reference_problem(problem) or problem  # every subject's point functions are the reference's
+    makers = {name: partial(getattr, source, name) for name in (*POINT_FUNCTIONS, *PATH_FUNCTIONS)}
+    compiled = compile_functions(list(makers), source.point_key(), lambda name: makers[name]())
+    ik = {name: partial(ik.derivative, name) for ik in problem.ik_problems if initial_guess
+          for name in ik.derivative_names}
+    compiled.update(compile_functions(list(ik), problem.point_key(), lambda name: ik[name]()))
+    names = [*makers, *ik]
+    return names, [name for name in names if name not in compiled]
 
 
 def machine_code(p: LiftProblem, names: Sequence[str],
@@ -291,7 +295,12 @@ def _mapped(p: LiftProblem, names: Sequence[str]) -> tuple[list[ca.Function], li
     """The LiftProblem functions `names` (``machine_code``), the same mapped over the grid, and the names of those
     that are machine code: mapped serially (starting the map's threads costs about as much as they save on such
     short calls: docs/design-log.md), the others in ``options.threads`` threads."""
-    fns, compiled = machine_code(p, names, partial(getattr, p))
+    source = reference_problem(p)
+    if source is None:
+        fns, compiled = machine_code(p, names, partial(getattr, p))
+    else:  # another subject: the reference subject's functions, scaled (similarity.py)
+        fns, compiled = machine_code(source, names, partial(getattr, source))
+        fns = subject_functions(p, list(names), fns)
     return fns, [_Buffered(f.map(p.nt, "serial") if name in compiled else f.map(p.nt, p.mode, p.options.threads))
                  for name, f in zip(names, fns)], compiled
 

@@ -97,10 +97,11 @@ N_PRM = 23
 HAND_ROWS = ("grips_across_path_1", "grips_across_path_2", "grip_separation_x", "grip_separation_y",
              "grip_separation_z", "load_progress")
 FOOT_ROWS = ("x", "y", "z", "roll", "pitch", "yaw")
-_SMOOTH = 1e-4  # m: smoothing of the box distance's norm, sqrt(d² + ε²) − ε
+_SMOOTH = 1e-4  # m: smoothing of the box distance's norm, sqrt(d² + ε²) − ε (reference subject; ∝ stature)
 CLEARANCE_SHARPNESS = 2000.0
-"""1/m: k of the capsules' soft minimum; it stays within ln(n)/k of the least sphere clearance (0.35 mm with two
-spheres equally near the box, 1.5 mm with a shank's 19 all equally near)."""
+"""1/m: k of the capsules' soft minimum for the reference subject (∝ 1/stature, so that a subject's clearance rows
+are the reference's scaled: lift/similarity.py); it stays within ln(n)/k of the least sphere clearance (0.35 mm
+with two spheres equally near the box, 1.5 mm with a shank's 19 all equally near)."""
 STOOP_INDEX = 90.0
 """An instructed stoop starts with a Stoop–Squat Index above this (Schmid 2022: above 90 in instructed stoops)."""
 
@@ -157,11 +158,11 @@ class ProblemOptions:
     Jacobian of its Gauss–Newton term is evaluated at every n-th iterate and kept in between (oracle.py; 1: at
     every iterate); the gradient and the constraint Jacobian are exact at every iterate. ``compiled``
     (``compiled.COMPILED``): the oracle evaluates the per-point functions as machine code (compiled.py: built
-    once per subject, symmetry mode, Hessian kind and form of the dynamics, then cached; the same values bit
-    for bit) where the cache has them ("cached", default; the set-up builds the default subject's), after
-    building what it lacks ("build"), or in CasADi's virtual machine ("off"). ``dynamics``: the form of the
-    torques (``dynamics.DYNAMICS``): recursive Newton–Euler (default, the smaller graph) or the chapter's
-    Eq. (10) (the reference); the same values to rounding."""
+    once per symmetry mode, Hessian kind and form of the dynamics, then cached; the same values bit for bit; the
+    reference subject's serve every subject, similarity.py) where the cache has them ("cached", default; the
+    set-up builds them), after building what it lacks ("build"), or in CasADi's virtual machine ("off").
+    ``dynamics``: the form of the torques (``dynamics.DYNAMICS``): recursive Newton–Euler (default, the smaller
+    graph) or the chapter's Eq. (10) (the reference); the same values to rounding."""
 
     n_control: int = 6
     n_times: int = 11
@@ -196,11 +197,11 @@ def _orientation_error(r: ca.SX, r0: np.ndarray) -> ca.SX:
     return 0.5 * ca.vertcat(e[2, 1] - e[1, 2], e[0, 2] - e[2, 0], e[1, 0] - e[0, 1])
 
 
-def box_distance(r: ca.SX, half: ca.SX) -> ca.SX:
+def box_distance(r: ca.SX, half: ca.SX, smooth: float = _SMOOTH) -> ca.SX:
     """Signed distance (m) from the point r (from the box's centre, world axes) to the axis-aligned box of half
-    sizes `half`: positive outside, negative inside; C¹ outside the box (the norm smoothed by _SMOOTH)."""
+    sizes `half`: positive outside, negative inside; C¹ outside the box (the norm smoothed by `smooth`, m)."""
     d = ca.fabs(r) - half
-    outside = ca.sqrt(ca.sumsqr(ca.fmax(d, 0)) + _SMOOTH ** 2) - _SMOOTH
+    outside = ca.sqrt(ca.sumsqr(ca.fmax(d, 0)) + smooth ** 2) - smooth
     return outside + ca.fmin(ca.fmax(d[0], ca.fmax(d[1], d[2])), 0)
 
 
@@ -212,12 +213,14 @@ def soft_minimum(values: list[ca.SX], sharpness: float) -> ca.SX:
     return low - ca.log(ca.sum1(ca.exp(-sharpness * (v - low)))) / sharpness
 
 
-def capsule_clearance(capsule: Capsule, w: ca.SX, half: ca.SX) -> ca.SX:
+def capsule_clearance(capsule: Capsule, w: ca.SX, half: ca.SX, scale: float = 1.0) -> ca.SX:
     """The capsule's clearance row (module docstring) of w = (a, b): its axis's start less the box centre and its
-    axis (end less start), world axes; its sphere at fraction f of the axis is centred at a + f b from the box's."""
+    axis (end less start), world axes; its sphere at fraction f of the axis is centred at a + f b from the box's.
+    `scale`: the subject's length scale (``HumanModel.length_scale``), which the smoothing and the soft minimum's
+    width scale with."""
     a, b = w[:3], w[3:]
-    return soft_minimum([box_distance(a + f * b, half) - r for f, r in zip(capsule.fractions(), capsule.radii())],
-                        CLEARANCE_SHARPNESS)
+    return soft_minimum([box_distance(a + f * b, half, _SMOOTH * scale) - r
+                         for f, r in zip(capsule.fractions(), capsule.radii())], CLEARANCE_SHARPNESS / scale)
 
 
 def symmetric_part(h: ca.SX) -> ca.SX:
@@ -510,7 +513,7 @@ class LiftProblem:
         X = ca.vertcat(*[ca.vertcat(point(fr.A[c.dof], c.start), point(fr.A[c.dof], c.end))
                          for c in self.kept_capsules], centre)
         w = ca.mtimes(self.clearance_map, X) if w is None else w
-        kept = {c.name: capsule_clearance(c, w[6 * k:6 * k + 6], prm[PRM["box_half"]])
+        kept = {c.name: capsule_clearance(c, w[6 * k:6 * k + 6], prm[PRM["box_half"]], m.length_scale())
                 for k, c in enumerate(self.kept_capsules)}
         clearance = [kept.get(c.name, ca.SX.zeros(1)) for c in self.capsules]  # the others are not kept
         hamstrings = [hamstring_range(m, q), gastrocnemius_range(m, q)] if self.human else []
@@ -540,11 +543,11 @@ class LiftProblem:
         other = [k for k, r in enumerate(rows) if r not in self.clearance_rows]
         hw, gw = ca.hessian(ca.dot(sigma[clear], out[[rows[k] for k in clear]]), ws)
         M = self.clearance_map
-        h = symmetric_part(ca.hessian(ca.dot(sigma[other], out[[rows[k] for k in other]])
-                                      + ca.dot(gs, ca.mtimes(M, X)), y)[0])
+        w = ca.mtimes(M, X)
+        h = symmetric_part(ca.hessian(ca.dot(sigma[other], out[[rows[k] for k in other]]) + ca.dot(gs, w), y)[0])
         jx = ca.jacobian(X, y)
         h = h + symmetric_part(ca.mtimes(jx.T, ca.mtimes(ca.mtimes([M.T, hw, M]), jx)))
-        return ca.substitute(ca.substitute(h, gs, gw), ws, ca.mtimes(M, X))
+        return ca.substitute(ca.substitute(h, gs, gw), ws, w)
 
     def _technique_row(self, fr: Frames, q: ca.SX) -> ca.SX:
         """The instructed technique's row (bounded ≥ 0 at lift-off only, ``point_bounds``). A squat, as in a squat to

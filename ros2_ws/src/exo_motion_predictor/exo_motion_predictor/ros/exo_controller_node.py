@@ -134,6 +134,9 @@ class ExoControllerNode(Node):
         self._lift_stamp = None  # that of the last profile from the planner's topic, which each start plays
         self._profile_dofs = {j: ASSIST_DOF[j] for j in ASSIST_JOINTS}  # the prediction's DOF of each joint
         self._js_warned = False
+        self._tick_at = math.nan   # monotonic time of the last tick [s]
+        self._js_taken_at = math.nan   # ... at which the last joint state was taken, and its reception delay [s]
+        self._js_delay = math.nan
         self._commands_sent = 0
         self._prev_nonzero = False
         self._publish_when_idle = bool(self.get_parameter("publish_when_idle").value)
@@ -227,6 +230,7 @@ class ExoControllerNode(Node):
         velocities = [msg.velocity[i] for i in rows] if len(msg.velocity) == len(msg.name) else None
         angles, rates = self._encoders.flexion(positions, velocities)
         self.playback.measure(angles, measured, rates)
+        self._js_taken_at, self._js_delay = now, now - measured
 
     def _read_joint_states(self) -> None:
         """Take the joint states that arrived since the last callback, as a control loop reads its state before it
@@ -253,6 +257,7 @@ class ExoControllerNode(Node):
         return response
 
     def _tick(self, force_state: bool = False) -> None:
+        previous, self._tick_at = self._tick_at, self._now()
         self._read_joint_states()
         request = self.playback.replan_request(self._now())
         if request is not None:
@@ -267,8 +272,15 @@ class ExoControllerNode(Node):
         self._prev_nonzero = nonzero
         if cmd.state != self._last_state or force_state:
             if cmd.state == FAULT and cmd.state != self._last_state:
-                self.get_logger().warn(f"watchdog: {cmd.reason}; commanding zero")
+                self.get_logger().warn(f"watchdog: {cmd.reason}; commanding zero ({self._timing(previous)})")
             self._publish_state()
+
+    def _timing(self, previous: float) -> str:
+        """When this tick came and when the last joint state was taken: whether a fault's cause is this process
+        (its ticks late) or the joint states' way here (ticks on time, none taken)."""
+        return (f"this tick {(self._tick_at - previous) * 1e3:.0f} ms after the previous one; the last joint state "
+                f"taken {(self._now() - self._js_taken_at) * 1e3:.0f} ms ago, {self._js_delay * 1e3:.1f} ms after its "
+                f"receipt")
 
     # ------------------------------------------------------------------ re-plans
     def _request_replan(self, request: ReplanRequest) -> None:
