@@ -2,11 +2,11 @@
 
 The body model scales every length with stature and every segment mass with body mass (body_model: s = stature /
 the reference's, μ = body mass / the reference's; inertias μ s², torque limits and passive moments μ s, the
-surface's radii and gaps and the clearance's smoothing s). The lift equations then map a subject onto the reference
-exactly (Froude similarity: gravity unchanged, so the reference's time runs 1/√s as fast): at the state (q, q̇, q̈)
-the subject's rows are the reference's at (D q, √s D q̇, s D q̈), D = 1/s on the pelvis's translations and 1 on
-every rotation, with the load mass divided by μ, the box's position and size and the grip width by s and the assist
-moments and stiffnesses by μ s, times a factor per row:
+surface's radii and gaps and the clearance's smoothing s). The lift equations then map a subject onto the
+reference exactly (Froude similarity: gravity unchanged, the reference's time t/√s for the subject's t): at the state
+(q, q̇, q̈) the subject's rows are the reference's at (D q, √s D q̇, s D q̈), D = 1/s on the pelvis's translations and
+1 on every rotation, with the load mass divided by μ, the box's position and size and the grip width by s and the
+assist moments and stiffnesses by μ s, times a factor per row:
 
 * joint torques, the two-joint ranges' moment margins: μ s; vertical ground reaction, friction-cone margin: μ;
 * ZMP, grips, feet positions, box clearances, the squat's hip-to-knee height: s;
@@ -53,7 +53,7 @@ class Similarity:
     def of(cls, problem: LiftProblem) -> "Similarity":
         m = problem.model
         s, mu = m.length_scale(), m.mass_scale()
-        factor = {"length": s, "mass": mu, "strength": m.strength_scale(), "one": 1.0}
+        factor = {"length": s, "mass": mu, "strength": s * mu, "one": 1.0}  # strength: torques, passive moments
         q = np.array([1.0 / s if d.prismatic else 1.0 for d in m.dofs])
         # each free coordinate moves translations only or rotations only (posture_basis)
         cols = [np.flatnonzero(problem.S[:, j]) for j in range(problem.S.shape[1])]
@@ -89,7 +89,7 @@ class Similarity:
             out, jac = fn(ins[0] * ca.DM(state), prm)
             outs = [_rows(r, out), _both(r, jac, state)]
         elif name == "F_lite":
-            k2 = self.row_factor[0] ** 2  # the effort Σ w τ² of the subject's torques: the reference's times (μ s)²
+            k2 = self.row_factor[0] ** 2  # the subject's effort Σ w τ²: the reference's times (μ s)²
             out, jac, grad = fn(ins[0] * ca.DM(state), prm, k2 * ins[2], k2 * ins[3])
             outs = [_rows(r, out), _both(r[self.nb:], jac, state), grad * ca.DM(state)]
         elif name == "FH":
