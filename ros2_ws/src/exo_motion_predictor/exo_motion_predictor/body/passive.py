@@ -105,8 +105,14 @@ def gastrocnemius_range(model: HumanModel, q: ca.SX) -> ca.SX:
     return _range_margin(passive_moments(model, q), model, "ankle_dorsiflexion")
 
 
+def _range_limit(model: HumanModel, dof: str) -> float:
+    """The passive moment (N·m) at which the two-joint range of `dof` ends, scaled as the moments are (the same
+    angles for every subject)."""
+    return DEFAULTS[TWO_JOINT_RANGES[dof]] * model.strength_scale()
+
+
 def _range_margin(tau: Any, model: HumanModel, dof: str) -> Any:
-    limit = DEFAULTS[TWO_JOINT_RANGES[dof]] * model.strength_scale()  # as the moments scale: the same angles
+    limit = _range_limit(model, dof)
     return ca.vertcat(*(tau[model.dof_index(f"{side}_{dof}")] + limit for side in ("right", "left")))
 
 
@@ -119,6 +125,4 @@ def at_two_joint_range(model: HumanModel, q: np.ndarray, within: float) -> dict[
     shifted = q.copy()
     shifted[:, idx] += within  # a hip's passive moment does not depend on the ankle, nor the ankle's on the hip
     tau = passive_trajectory(model, shifted)
-    scale = model.strength_scale()
-    return {n: bool((tau[:, i] + DEFAULTS[TWO_JOINT_RANGES[n.split("_", 1)[1]]] * scale < 0).any())
-            for n, i in zip(names, idx)}
+    return {n: bool((tau[:, i] + _range_limit(model, n.split("_", 1)[1]) < 0).any()) for n, i in zip(names, idx)}

@@ -295,11 +295,9 @@ def _mapped(p: LiftProblem, names: Sequence[str]) -> tuple[list[ca.Function], li
     """The LiftProblem functions `names` (``machine_code``), the same mapped over the grid, and the names of those
     that are machine code: mapped serially (starting the map's threads costs about as much as they save on such
     short calls: docs/design-log.md), the others in ``options.threads`` threads."""
-    source = reference_problem(p)
-    if source is None:
-        fns, compiled = machine_code(p, names, partial(getattr, p))
-    else:  # another subject: the reference subject's functions, scaled (similarity.py)
-        fns, compiled = machine_code(source, names, partial(getattr, source))
+    source = reference_problem(p) or p
+    fns, compiled = machine_code(source, names, partial(getattr, source))
+    if source is not p:  # another subject: the reference subject's functions, scaled (similarity.py)
         fns = subject_functions(p, list(names), fns)
     return fns, [_Buffered(f.map(p.nt, "serial") if name in compiled else f.map(p.nt, p.mode, p.options.threads))
                  for name, f in zip(names, fns)], compiled
