@@ -7,7 +7,9 @@ Prints, for the default 15 kg task without assist on the full 55-DOF model:
 * which per-point functions run as machine code (--compiled, ProblemOptions.compiled; default "cached": those
   the set-up compiled);
 * problem build time and the median cold solve time (build excluded) over --repeats solves, the median time of
-  its initial guess, and the same cold solve with IPOPT's adaptive barrier (SolverOptions.barrier);
+  its initial guess, the same cold solve with IPOPT's adaptive barrier (SolverOptions.barrier), and with the
+  bent-knee start's inverse kinematics in the calling thread after the standing start's solve instead of in a
+  thread of its own during it (solve._later_postures);
 * a warm re-solve after a 10 N·m change of the waist assist, and the spread of twelve such re-solves (+10 N·m
   waist or knee from six tasks of 15 and 30 kg), with their efforts against cold solves of the same tasks;
 * peak resident memory of the process;
@@ -27,6 +29,7 @@ Prints, for the default 15 kg task without assist on the full 55-DOF model:
 from __future__ import annotations
 
 import argparse
+import contextlib
 import resource
 import statistics
 import time
@@ -35,6 +38,7 @@ import casadi as ca
 import numpy as np
 from threadpoolctl import threadpool_limits
 
+from exo_motion_predictor.lift import solve
 from exo_motion_predictor.lift.compiled import COMPILED
 from exo_motion_predictor.lift.problem import OBJECTIVE_SCALE, LiftProblem, ProblemOptions, cached_problem
 from exo_motion_predictor.lift.solve import SolverOptions, task_parameters, _initial_guess, cached_solver, predict_lift
@@ -107,6 +111,12 @@ def main() -> None:
     ref = cold[0]
     adaptive = [predict_lift(task, options, SolverOptions(barrier="adaptive")) for _ in range(args.repeats)]
     adaptive_times = [p.solve_time for p in adaptive]
+    concurrent = solve._later_postures
+    solve._later_postures = lambda *args: contextlib.nullcontext({})
+    serial = [predict_lift(task, options) for _ in range(args.repeats)]
+    solve._later_postures = concurrent
+    serial_times = [p.solve_time for p in serial]
+    assert all(np.array_equal(p.control_points, ref.control_points) for p in serial)  # the same solve
     prm, par = task_parameters(problem, task, model)
     guess_times = []
     with threadpool_limits(limits=1, user_api="blas"):  # as predict_lift runs it
@@ -154,6 +164,9 @@ def main() -> None:
     print(f"the same with IPOPT's adaptive barrier (SolverOptions(barrier='adaptive'), formerly the default): "
           f"median {statistics.median(adaptive_times):.2f} s ({', '.join(f'{t:.2f}' for t in adaptive_times)} s), "
           f"{adaptive[0].iterations} iterations, effort {adaptive[0].effort_objective:.1f} N²·m²·s")
+    print(f"the same with the later start's inverse kinematics after the first start's solve, in the calling thread: "
+          f"median {statistics.median(serial_times):.2f} s ({', '.join(f'{t:.2f}' for t in serial_times)} s), "
+          f"{statistics.median(serial_times) / statistics.median(times):.2f}x ours")
     print(f"warm re-solve after +10 N·m waist assist: {warm.solve_time:.2f} s, {warm.iterations} iterations, "
           f"effort {warm.effort_objective:.1f} (cold: {cold_10.solve_time:.2f} s, {cold_10.iterations} iterations, "
           f"effort {cold_10.effort_objective:.1f})")

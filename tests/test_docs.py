@@ -109,10 +109,14 @@ def printed_vocabulary(script: Path) -> list[str]:
                 if isinstance(field, ast.FormattedValue):
                     vocabulary += [n.attr for n in ast.walk(field.value) if isinstance(n, ast.Attribute)]
         if isinstance(node, ast.ImportFrom) and (node.module or '').startswith('exo_motion_predictor.'):
-            module = CORE.joinpath(*node.module.split('.')[1:]).with_suffix('.py')
-            for n in ast.walk(ast.parse(module.read_text(encoding='utf-8'))):
-                if isinstance(n, (ast.JoinedStr, ast.Constant)):
-                    vocabulary.append(_render(n))
+            package = CORE.joinpath(*node.module.split('.')[1:])
+            # from a module its names; from a package its modules
+            modules = ([package / f'{a.name}.py' for a in node.names] if package.is_dir()
+                       else [package.with_suffix('.py')])
+            for module in modules:
+                for n in ast.walk(ast.parse(module.read_text(encoding='utf-8'))):
+                    if isinstance(n, (ast.JoinedStr, ast.Constant)):
+                        vocabulary.append(_render(n))
     return [v for v in vocabulary if v]
 
 

@@ -350,7 +350,8 @@ def test_a_fine_grid_refines_the_best_of_the_coarse_grids_starts(monkeypatch):
     guesses, reports, built = [], [], []
     make_guess, build = solve._initial_guess, solve._built
     monkeypatch.setattr(solve, "_initial_guess",
-                        lambda s, t, prm, start: guesses.append((s.problem.nt, start)) or make_guess(s, t, prm, start))
+                        lambda s, t, prm, start, postures=None: guesses.append((s.problem.nt, start))
+                        or make_guess(s, t, prm, start, postures))
     monkeypatch.setattr(solve, "_built", lambda t, m, po, so: built.append((po.n_times, so)) or build(t, m, po, so))
     pred = predict_lift(task, FINE, both, progress=reports.append)
     _converged(direct, pred)
@@ -390,6 +391,28 @@ def test_on_a_grid_without_a_coarse_stage_every_start_is_solved_and_the_best_kep
     capped = predict_lift(task, GRID, replace(SOLVER, starts=("standing", "bent_knees"), start_max_iter=2))
     assert capped.start == "standing" and capped.starts[1].status == "Start_Iteration_Cap"
     assert not np.isfinite(capped.starts[1].objective) and "bent_knees Start_Iteration_Cap" in capped.summary()
+
+
+def test_a_later_start_posture_solved_in_its_thread_is_the_calling_threads_to_the_bit():
+    """A start after the first finds its postures in a thread while the first start solves (``_later_postures``):
+    ten times over, with the standing start's guess made in the calling thread meanwhile, the bent-knee guess is
+    the one made in the calling thread alone, both where it exists (the floor lift) and where it does not (the
+    default lift: None)."""
+    from exo_motion_predictor.lift import solve
+    from exo_motion_predictor.lift.battery import battery_task
+
+    for task in (battery_task("floor_to_knuckle"), LiftTask()):
+        problem, solver, _ = solve._built(task, task.model(), GRID, SOLVER)
+        prm = task_parameters(problem, task, task.model())[0]
+        alone = solve._initial_guess(solver, task, prm, "bent_knees")
+        standing = solve._initial_guess(solver, task, prm, "standing")
+        for _ in range(10):
+            with solve._later_postures(solver, task, task.model(), ("standing", "bent_knees")) as postures:
+                assert list(postures) == ["bent_knees"]
+                assert np.array_equal(solve._initial_guess(solver, task, prm, "standing"), standing)
+                guess = solve._initial_guess(solver, task, prm, "bent_knees", postures["bent_knees"])
+            assert (guess is None and alone is None) or np.array_equal(guess, alone)
+        assert (alone is None) == (task == LiftTask())
 
 
 def test_starts_are_validated():

@@ -247,6 +247,39 @@ def test_the_soft_minimum_bounds_the_least_clearance_from_below():
     assert np.asarray(g([0.0, 0.5, 0.6, 0.7])).ravel() == pytest.approx([1.0, 0.0, 0.0, 0.0], abs=1e-12)
 
 
+@pytest.mark.parametrize("stature", [1.2, 1.6, 1.755, 1.9, 2.2])
+def test_a_box_that_keeps_a_clearance_row_enters_its_capsule_by_less_than_2_mm(stature):
+    """Each point of a box whose clearance row holds keeps the row of a box shrunk to that point (it is at least as
+    far from every sphere centre as the box, and the soft minimum grows with its arguments), so a box enters a
+    capsule no deeper than such a point can. That depth, found with the row itself (problem.capsule_clearance of
+    a box of zero size) by bisection at every 0.25 mm of the capsule's axis, is below 2 mm for every subject
+    within the stature limits (1.0 mm at 1.2 m, 1.4 mm at the reference, 1.5 mm at 1.90 m, 1.75 mm at 2.2 m),
+    although the dip between two neighbouring spheres (``Capsule.max_gap``) is 2.2 mm at 1.90 m and 2.5 mm at
+    2.2 m: the soft minimum keeps a point ln(2)/k from two equally near spheres."""
+    from exo_motion_predictor.lift.problem import capsule_clearance
+
+    model = subject_model(stature, 78.0)
+    depths = {}
+    for capsule in model.capsules():
+        length = float(np.linalg.norm(capsule.end - capsule.start))
+        xr = ca.SX.sym("xr", 2)  # the point: along the axis from its start, and off it (m)
+        w = ca.vertcat(-xr[0], -xr[1], 0.0, length, 0.0, 0.0)
+        row = ca.Function("row", [xr], [capsule_clearance(capsule, w, ca.DM.zeros(3), model.length_scale())])
+        x = np.arange(0.0, length, 2.5e-4)
+        radius = capsule.r_start + (capsule.r_end - capsule.r_start) * x / length
+        row_map = row.map(x.size)
+        lo, hi = np.zeros_like(x), radius + 0.01
+        assert np.all(np.asarray(row_map(np.vstack([x, lo]))) < 0)
+        assert np.all(np.asarray(row_map(np.vstack([x, hi]))) > 0)
+        for _ in range(40):
+            mid = 0.5 * (lo + hi)
+            inside = np.asarray(row_map(np.vstack([x, mid]))).ravel() < 0
+            lo, hi = np.where(inside, mid, lo), np.where(inside, hi, mid)
+        depths[capsule.name] = float((radius - hi).max())
+    assert max(depths.values()) < 2e-3, depths
+    assert max(depths.values()) > 0.5 * model.capsules()[0].max_gap  # the spheres' dips, not a margin everywhere
+
+
 def test_the_clearance_rows_derivatives_through_their_capsules_equal_direct_differentiation(problem):
     """FH, FKH, FJ and FKJ differentiate the clearance rows through each capsule's six coordinates (``_curvature``,
     ``_jacobian``); CasADi's derivatives of the same rows taken directly w.r.t. the point's coordinates agree, at

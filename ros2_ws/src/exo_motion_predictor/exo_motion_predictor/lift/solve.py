@@ -13,9 +13,11 @@ violated constraints; invalid tasks raise tasks.TaskError naming the field befor
 from __future__ import annotations
 
 import time
+from concurrent.futures import Future, ThreadPoolExecutor
+from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from functools import cached_property, lru_cache
-from typing import Callable
+from typing import Callable, Iterator
 
 import casadi as ca
 import numpy as np
@@ -247,6 +249,12 @@ class Solver:
         both sides free starts from its mid-plane lift's motion and needs none."""
         return _ik_solvers(self.problem, MUMPS_ORDERINGS[self.options.mumps_ordering])
 
+    @cached_property
+    def later_ik(self) -> list[tuple[ca.Function, list[int]]]:
+        """``ik`` again, for the starts after the first, whose postures are found in a thread of their own while
+        the first start solves (``_later_postures``): a CasADi function is not called from two threads at once."""
+        return _ik_solvers(self.problem, MUMPS_ORDERINGS[self.options.mumps_ordering])
+
     def fallback(self, rows: str) -> ca.Function:
         """The cold NLP of `rows` with IPOPT's adaptive barrier (built on first use): a cold solve with the
         monotone barrier that fails starts again with it from the same guess. On the coarsest grids the
@@ -311,16 +319,15 @@ def _ik_solvers(problem: LiftProblem, linear: dict[str, str | int]) -> list[tupl
     return out
 
 
-def _initial_guess(solver: Solver, task: LiftTask, prm: np.ndarray, start: str = START_POSTURES[0]) -> np.ndarray | None:
-    """NLP variables of control points moving smoothly from the least-static-effort start posture (``start``:
-    "bent_knees": with the knees bent at least BENT_KNEES) to the end posture, projected onto the kinematic
-    constraints of every grid point (hands, feet, clearance). None when the bent-knee start posture does not exist
-    (a box too high to hold with the knees bent so far, or an instructed stoop: its Stoop–Squat Index above 90 at
-    lift-off leaves the knees straighter than BENT_KNEES); a task whose standing postures do not exist raises
-    TaskError."""
+def _start_postures(p: LiftProblem, ik: list[tuple[ca.Function, list[int]]], task: LiftTask, prm: np.ndarray,
+                    start: str) -> np.ndarray | None:
+    """The start and end postures (y, both at once) of least static effort of the start posture ``start``
+    ("bent_knees": with the knees bent at least BENT_KNEES) that hold the handles (the solvers `ik`,
+    ``_ik_solvers``). None when the bent-knee start posture does not exist (a box too high to hold with the knees
+    bent so far, or an instructed stoop: its Stoop–Squat Index above 90 at lift-off leaves the knees straighter
+    than BENT_KNEES); a task whose standing postures do not exist raises TaskError."""
     if start == "bent_knees" and task.technique == "stoop":
         return None
-    p = solver.problem
     (lb_s, ub_s), (lb_e, ub_e) = p.point_bounds(0), p.point_bounds(p.nt - 1)
     lb_s, ub_s, lb_e, ub_e = (v.copy() for v in (lb_s, ub_s, lb_e, ub_e))
     zmp = [p.point_names.index("zmp_x"), p.point_names.index("zmp_y")]
@@ -342,7 +349,7 @@ def _initial_guess(solver: Solver, task: LiftTask, prm: np.ndarray, start: str =
     par = np.concatenate([unassisted[:, 0], unassisted[:, -1], task.weights(p.model)[p.body],
                           [task.discomfort_weight(p.model)]])
     x = np.zeros(2 * ny)
-    for k, (fn, kept) in enumerate(solver.ik):
+    for k, (fn, kept) in enumerate(ik):
         res = fn(x0=x, p=par, lbx=lo, ubx=hi, lbg=np.concatenate([lb_s[kept], lb_e[kept]]),
                  ubg=np.concatenate([ub_s[kept], ub_e[kept]]))
         if fn.stats()["success"]:
@@ -353,6 +360,20 @@ def _initial_guess(solver: Solver, task: LiftTask, prm: np.ndarray, start: str =
             raise TaskError("load_start", "load_start/load_end: no standing posture with both feet planted and balanced puts "
                              "the hands on the box handles without the body passing through the box (box_size; "
                              f"inverse kinematics: {fn.stats()['return_status']})")
+    return x
+
+
+def _initial_guess(solver: Solver, task: LiftTask, prm: np.ndarray, start: str = START_POSTURES[0],
+                   postures: Future | None = None) -> np.ndarray | None:
+    """NLP variables of control points moving smoothly from the start posture ``start`` to the end posture
+    (``_start_postures``; `postures`: those already under way, ``_later_postures``), projected onto the
+    kinematic constraints of every grid point (hands, feet, clearance). None when the start posture does not
+    exist."""
+    p = solver.problem
+    x = _start_postures(p, solver.ik, task, prm, start) if postures is None else postures.result()
+    if x is None:
+        return None
+    ny = p.S.shape[1]
     q_s, q_e = p.S @ x[:ny], p.S @ x[ny:]
     frac = np.clip((np.arange(p.nc) - 1) / max(p.nc - 3, 1), 0.0, 1.0)
     z0 = p.free_variables(q_s[:, None] * (1 - frac)[None, :] + q_e[:, None] * frac[None, :])
@@ -493,27 +514,43 @@ def _starts(task: LiftTask, model: HumanModel, built: tuple[LiftProblem, Solver,
         mid = mid_plane_task(task, model)
         mid_built = _built(mid, model, stage[0], stage[1] if symmetric else stage[1].coarse_solver())
         try:
-            seeds = {name: _solve(mid, model, *mid_built, name, clock, stage[1].start_max_iter) for name in names
-                     if not clock.stopped}
+            with _later_postures(mid_built[1], mid, model, names) as postures:
+                seeds = {name: _solve(mid, model, *mid_built, name, clock, stage[1].start_max_iter,
+                                      postures=postures.get(name)) for name in names if not clock.stopped}
         except TaskError:
             seeds = {}
     out: dict[str, Prediction | _SameSeed | None] = {}
-    for name in names:
-        if clock.stopped:
-            break
-        if not seeds:
-            out[name] = _solve(task, model, *built, name, clock, caps[name])
-        elif (twin := next((other for other, pred in out.items() if isinstance(pred, Prediction) and pred.success
-                            and _same_seed(seeds.get(other), seeds.get(name))), None)) is not None:
-            out[name] = _SameSeed(twin, seeds[name].iterations)
-        elif (seed := seeds.get(name)) is not None:
-            pred = _solve(task, model, *built, seed, clock, caps[name], mirrored=symmetric)
-            assert pred is not None  # a solve from a prediction
-            pred.start, pred.iterations = name, pred.iterations + seed.iterations
-            out[name] = pred
-        else:
-            out[name] = None
+    with _later_postures(built[1], task, model, names if not seeds else ()) as postures:
+        for name in names:
+            if clock.stopped:
+                break
+            if not seeds:
+                out[name] = _solve(task, model, *built, name, clock, caps[name], postures=postures.get(name))
+            elif (twin := next((other for other, pred in out.items() if isinstance(pred, Prediction) and pred.success
+                                and _same_seed(seeds.get(other), seeds.get(name))), None)) is not None:
+                out[name] = _SameSeed(twin, seeds[name].iterations)
+            elif (seed := seeds.get(name)) is not None:
+                pred = _solve(task, model, *built, seed, clock, caps[name], mirrored=symmetric)
+                assert pred is not None  # a solve from a prediction
+                pred.start, pred.iterations = name, pred.iterations + seed.iterations
+                out[name] = pred
+            else:
+                out[name] = None
     return out
+
+
+@contextmanager
+def _later_postures(solver: Solver, task: LiftTask, model: HumanModel,
+                    names: tuple[str, ...]) -> Iterator[dict[str, Future]]:
+    """The postures (``_start_postures``) of the start postures `names` after the first, found one after the other
+    in a thread while the caller solves the first start; waited for on leaving (a solve stopped early leaves some
+    unused). CasADi runs IPOPT without Python's lock, and IPOPT 3.14 takes MUMPS's calls in turn under a lock of
+    its own (MUMPS is not thread-safe). On two cores the default lift's cold solve took 0.61 s against 0.78 s with
+    its bent-knee start's inverse kinematics after its standing start's solve (benchmarks/bench_lift.py)."""
+    prm = task_parameters(solver.problem, task, model)[0]
+    with ThreadPoolExecutor(1, thread_name_prefix="start_postures") as executor:
+        yield {name: executor.submit(_start_postures, solver.problem, solver.later_ik, task, prm, name)
+               for name in names[1:]}
 
 
 def _same_seed(a: Prediction | None, b: Prediction | None) -> bool:
@@ -611,7 +648,8 @@ def _run(solver: Solver, fn: ca.Function, stage: str, hook: Callable[[np.ndarray
 
 
 def _solve(task: LiftTask, model: HumanModel, problem: LiftProblem, solver: Solver, build_time: float,
-           start: Prediction | str, clock: _Clock, cap: int | None = None, mirrored: bool = False) -> Prediction | None:
+           start: Prediction | str, clock: _Clock, cap: int | None = None, mirrored: bool = False,
+           postures: Future | None = None) -> Prediction | None:
     """Solve the screened NLP (no torque-limit rows: the limits are rarely reached and their rows are four fifths
     of the constraint Jacobian), then, if its solution exceeds a torque limit on the grid, the full NLP from
     there. A solution of the screened NLP that keeps every limit solves the full NLP too (the limits'
@@ -624,10 +662,11 @@ def _solve(task: LiftTask, model: HumanModel, problem: LiftProblem, solver: Solv
     floor lift then ends 0.4 % higher). A cold solve with the monotone barrier that
     fails other than by a cap starts again with the adaptive one (``Solver.fallback``). ``max_iter`` applies to
     each IPOPT call; `cap` (``SolverOptions.start_max_iter``) to all of this solve's together: a solve stopped
-    by it has the status "Start_Iteration_Cap"."""
+    by it has the status "Start_Iteration_Cap". `postures`: the start posture's inverse kinematics already under
+    way (``_later_postures``)."""
     prm, par = task_parameters(problem, task, model)
     bounds = task_bounds(problem, task, model)
-    point = _start_point(solver, task, prm, bounds, start, mirrored)
+    point = _start_point(solver, task, prm, bounds, start, mirrored, postures)
     if point is None:
         return None
     hook = _Hook(clock, bounds, solver.rows["screened"], cap)
@@ -644,9 +683,10 @@ def _solve(task: LiftTask, model: HumanModel, problem: LiftProblem, solver: Solv
 
 
 def _start_point(solver: Solver, task: LiftTask, prm: np.ndarray, bounds: Bounds, start: Prediction | str,
-                 mirrored: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[str], bool] | None:
-    """The solve's first iterate (x, lam_x, lam_g), its stages and whether it is warm (``_solve``'s `start` and
-    `mirrored`); None when the start posture does not exist."""
+                 mirrored: bool,
+                 postures: Future | None) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[str], bool] | None:
+    """The solve's first iterate (x, lam_x, lam_g), its stages and whether it is warm (``_solve``'s `start`,
+    `mirrored` and `postures`); None when the start posture does not exist."""
     problem = solver.problem
     lbx, ubx = bounds.lbx, bounds.ubx
     lam_g = np.zeros(problem.lbg.size)
@@ -661,7 +701,7 @@ def _start_point(solver: Solver, task: LiftTask, prm: np.ndarray, bounds: Bounds
             lam_g = start.lam_g.copy()
         stages = ["full"] if np.any(lam_g[problem.torque_rows]) else ["screened", "full"]
         return x, lam_x, lam_g, stages, same or mirrored
-    guess = _initial_guess(solver, task, prm, start)
+    guess = _initial_guess(solver, task, prm, start, postures)
     if guess is None:
         return None
     return np.clip(guess, lbx, ubx), np.zeros(problem.nz), lam_g, ["screened", "full"], False
